@@ -1,0 +1,45 @@
+# make run   - set up .venv (if needed) and reproduce Simulation I (the ground station replaces this later)
+# make test  - set up .venv (if needed) and run the whole test suite
+# make bench - set up .venv with the bench extra and run the benchmarks
+# Re-running is quick: each step is a stamp file that is only rebuilt when its inputs change.
+
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+PIP    := $(PY) -m pip --disable-pip-version-check -q
+SRC    := $(shell find controllers sim_vehicle -name '*.py' 2>/dev/null)
+
+.PHONY: run test bench compile clean
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install --upgrade pip
+
+$(VENV)/.installed: pyproject.toml | $(PY)
+	$(PIP) install -e '.[test]'
+	touch $@
+
+$(VENV)/.installed-bench: pyproject.toml $(VENV)/.installed
+	$(PIP) install -e '.[test,bench]'
+	touch $@
+
+# Compile the numba kernels once at install time (cached on disk beside the sources), so that the
+# first flight does not pay for it.
+$(VENV)/.compiled: $(VENV)/.installed $(SRC)
+	$(PY) -m sim_vehicle.precompile
+	touch $@
+
+compile: $(VENV)/.compiled
+
+run: $(VENV)/.compiled
+	$(VENV)/bin/sim-vehicle reproduce sim1
+
+test: $(VENV)/.compiled
+	$(PY) -m pytest $(PYTEST_ARGS)
+
+bench: $(VENV)/.installed-bench $(VENV)/.compiled
+	$(PY) bench/sim_speed.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info
+	find . -name __pycache__ -prune -exec rm -rf {} +

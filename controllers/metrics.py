@@ -1,0 +1,202 @@
+"""Control-performance figures as pure functions on numpy arrays (PAPER_SPEC §5-7, DESIGN.md).
+
+Shared by ``sim-vehicle reproduce``, the ground station's offline analysis and its live hover score, so
+this module imports numpy only. Times are seconds; a figure that never happens is ``None``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from controllers.errors import ControllerError
+
+
+class MetricsError(ControllerError, ValueError):
+    """Inputs a metric cannot be computed from (empty window, mismatched shapes)."""
+
+
+def _arr(a: np.ndarray | list[float]) -> np.ndarray:
+    return np.asarray(a, dtype=float)
+
+
+def arrival_time(t_s: np.ndarray, y: np.ndarray, target: float, t0_s: float) -> float | None:
+    """First time after t0 at which y reaches ``target`` (100 % of a step), measured from t0."""
+    t, y = _arr(t_s), _arr(y)
+    after = t >= t0_s
+    y0 = y[after][0] if after.any() else target
+    hit = after & ((y >= target) if target >= y0 else (y <= target))
+    return float(t[np.argmax(hit)] - t0_s) if hit.any() else None
+
+
+def rise_time(t_s: np.ndarray, y: np.ndarray, y0: float, target: float, t0_s: float, fraction: float = 0.98) -> float | None:
+    """First time after t0 at which y has covered ``fraction`` of the step y0 → target (t98 by default)."""
+    level = y0 + fraction * (target - y0)
+    return arrival_time(t_s, y, level, t0_s)
+
+
+def peak(t_s: np.ndarray, y: np.ndarray, t0_s: float) -> float:
+    """Largest value of y at or after t0 (Table 3's 'overshoot' column is this peak value)."""
+    t, y = _arr(t_s), _arr(y)
+    return float(np.max(y[t >= t0_s]))
+
+
+def settling_index(t_s: np.ndarray, y: np.ndarray, target: float, band: float, t0_s: float) -> int | None:
+    """Index of the first sample after which |y − target| ≤ band for the rest of the run (None if never)."""
+    t, y = _arr(t_s), _arr(y)
+    idx = np.nonzero(t >= t0_s)[0]
+    if idx.size == 0:
+        return None
+    out = np.abs(y[idx] - target) > band
+    if out[-1]:
+        return None
+    if not out.any():
+        return int(idx[0])
+    return int(idx[np.nonzero(out)[0][-1] + 1])
+
+
+def settling_time(t_s: np.ndarray, y: np.ndarray, target: float, step: float, t0_s: float,
+                  fraction: float = 0.02) -> float | None:
+    """Time from t0 after which y stays within ``fraction``·|step| of the target (2 % band by default)."""
+    k = settling_index(t_s, y, target, fraction * abs(step), t0_s)
+    return None if k is None else float(_arr(t_s)[k] - t0_s)
+
+
+def chatter_count(u: np.ndarray, start: int = 0, threshold: float = 5e-4) -> int:
+    """Thresholded chattering count (PAPER_SPEC §5): sign changes of Δu at which both |Δu[k]| and
+    |Δu[k−1]| ≥ ``threshold`` (N), counted from sample ``start`` on. u is sampled once per step."""
+    du = np.diff(_arr(u)[start:])
+    if du.size < 2:
+        return 0
+    a, b = du[1:], du[:-1]
+    return int(np.count_nonzero((a * b < 0.0) & (np.abs(a) >= threshold) & (np.abs(b) >= threshold)))
+
+
+def chatter_amplitude(u: np.ndarray, start: int = 0) -> float:
+    """RMS of Δu from sample ``start`` on (N)."""
+    du = np.diff(_arr(u)[start:])
+    return float(np.sqrt(np.mean(du**2))) if du.size else 0.0
+
+
+def chatter_index(t_s: np.ndarray, u: np.ndarray, t0_s: float, t1_s: float) -> list[float]:
+    """Total variation per second of each input column over [t0, t1] (PAPER_SPEC §6). u: (S, m)."""
+    t, u = _arr(t_s), _arr(u)
+    sel = (t >= t0_s) & (t <= t1_s)
+    if np.count_nonzero(sel) < 2:
+        raise MetricsError(f"chatter window [{t0_s}, {t1_s}] s holds fewer than two samples")
+    span = float(t[sel][-1] - t[sel][0])
+    tv = np.sum(np.abs(np.diff(u[sel], axis=0)), axis=0)
+    return [float(v) for v in tv / span]
+
+
+def convergence_time(t_s: np.ndarray, err_norm: np.ndarray, tol: float = 0.1) -> float | None:
+    """Last time the error norm is above ``tol`` (0 if never; None if it still is at the end)."""
+    t, e = _arr(t_s), _arr(err_norm)
+    above = np.nonzero(e > tol)[0]
+    if above.size == 0:
+        return 0.0
+    if above[-1] == e.size - 1:
+        return None
+    return float(t[above[-1]])
+
+
+def rms(x: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Root mean square along ``axis``."""
+    return np.sqrt(np.mean(_arr(x) ** 2, axis=axis))
+
+
+# ---------------------------------------------------------------- hover score (Experiment I)
+
+HOVER_BAND_M = 0.1
+GUST_ON_M_S = 0.5
+STEADY_SPAN_S = 5.0
+
+
+@dataclass(frozen=True)
+class HoverScore:
+    """The hover score of DESIGN.md; field names are the JSON names. Vectors are [e, n, u] in metres."""
+
+    rms_3d_m: float
+    rms_m: list[float]
+    mean_abs_m: list[float]
+    max_abs_m: float
+    steady_state_m: float
+    time_to_within_0p1_s: float | None
+    fraction_within_0p1: float
+    window_s: list[float]
+    objective_enu_m: list[float]
+
+    def to_dict(self) -> dict[str, object]:
+        return asdict(self)
+
+
+def gust_window(t_s: np.ndarray, wind_t_s: np.ndarray | None, wind_h_speed_m_s: np.ndarray | None,
+                threshold_m_s: float = GUST_ON_M_S) -> tuple[float, float]:
+    """Window from the first to the last position sample at which the latest wind sample's horizontal
+    speed is above the threshold; the whole span when there is no wind data or no wind above it."""
+    t = _arr(t_s)
+    if t.size == 0:
+        raise MetricsError("no position samples")
+    if wind_t_s is None or wind_h_speed_m_s is None or np.size(wind_t_s) == 0:
+        return float(t[0]), float(t[-1])
+    wt, ws = _arr(wind_t_s), _arr(wind_h_speed_m_s)
+    order = np.argsort(wt, kind="stable")
+    wt, ws = wt[order], ws[order]
+    k = np.searchsorted(wt, t, side="right") - 1
+    latest = np.where(k >= 0, ws[np.clip(k, 0, None)], 0.0)
+    on = np.nonzero(latest > threshold_m_s)[0]
+    if on.size == 0:
+        return float(t[0]), float(t[-1])
+    return float(t[on[0]]), float(t[on[-1]])
+
+
+def hover_score(t_s: np.ndarray, pos_enu_m: np.ndarray, objective_enu_m: tuple[float, float, float] = (1.0, 1.0, 1.0),
+                *, window_s: tuple[float, float] | None = None, wind_t_s: np.ndarray | None = None,
+                wind_h_speed_m_s: np.ndarray | None = None) -> HoverScore:
+    """Score hover error against an objective point (DESIGN.md, "Hover score").
+
+    Args:
+        t_s: vehicle time of each position sample, s, shape (S,).
+        pos_enu_m: positions, ENU m, shape (S, 3).
+        objective_enu_m: the objective point, ENU m.
+        window_s: (T0, T1) to score over; else the gust window from the wind samples, else everything.
+        wind_t_s, wind_h_speed_m_s: wind sample times (s) and horizontal speeds (m/s), shape (W,).
+    """
+    t, p = _arr(t_s), _arr(pos_enu_m)
+    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] != t.size:
+        raise MetricsError(f"positions must have shape (S, 3) matching t (S,), got {p.shape} and {t.shape}")
+    obj = _arr(objective_enu_m)
+    if obj.shape != (3,) or not np.all(np.isfinite(obj)):
+        raise MetricsError(f"objective must be 3 finite numbers, got {objective_enu_m}")
+    if window_s is None:
+        t0, t1 = gust_window(t, wind_t_s, wind_h_speed_m_s)
+    else:
+        t0, t1 = float(window_s[0]), float(window_s[1])
+        if not (math.isfinite(t0) and math.isfinite(t1) and t0 < t1):
+            raise MetricsError(f"window must be T0:T1 with T0 < T1, got {window_s}")
+    sel = (t >= t0) & (t <= t1) & np.all(np.isfinite(p), axis=1)
+    if not sel.any():
+        raise MetricsError(f"no position samples inside the window [{t0}, {t1}] s")
+    tw, e = t[sel], p[sel] - obj
+    dist = np.linalg.norm(e, axis=1)
+    inside = dist <= HOVER_BAND_M
+    if not inside[-1]:
+        t_in = None
+    elif inside.all():
+        t_in = 0.0
+    else:
+        t_in = float(tw[np.nonzero(~inside)[0][-1] + 1] - t0)
+    steady = dist[tw >= min(t1, tw[-1]) - STEADY_SPAN_S]
+    return HoverScore(
+        rms_3d_m=float(np.sqrt(np.mean(dist**2))),
+        rms_m=[float(v) for v in rms(e)],
+        mean_abs_m=[float(v) for v in np.mean(np.abs(e), axis=0)],
+        max_abs_m=float(dist.max()),
+        steady_state_m=float(steady.mean()),
+        time_to_within_0p1_s=t_in,
+        fraction_within_0p1=float(np.mean(inside)),
+        window_s=[t0, t1],
+        objective_enu_m=[float(v) for v in obj],
+    )

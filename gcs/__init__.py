@@ -1,0 +1,1 @@
+"""Ground station (later issue): async client, MCAP recorder, analysis, Textual TUI."""

@@ -1,0 +1,1 @@
+"""MAVLink layer (later issue): codec, transports, sans-IO microservices, frames."""

@@ -1,0 +1,120 @@
+"""Command line of ``sim-vehicle`` (argv is read here only, then passed down)."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import os
+import sys
+from pathlib import Path
+
+from controllers.errors import ControllerError
+from controllers.params import LAW_NAMES
+from controllers.presets import PRESET_NAMES
+from sim_vehicle.errors import SimVehicleError
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a usage error in one line and exits with 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def _laws(text: str) -> tuple[str, ...]:
+    names = tuple(LAW_NAMES) if text == "all" else tuple(s.strip() for s in text.split(",") if s.strip())
+    bad = [n for n in names if n not in LAW_NAMES]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"unknown law {','.join(bad) or text!r}; choose from {', '.join(LAW_NAMES)} or all")
+    return names
+
+
+def _duration(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"duration must be a number of seconds, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0.0):
+        raise argparse.ArgumentTypeError(f"duration must be a positive number of seconds, got {text}")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seed must be a non-negative integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"seed must be a non-negative integer, got {v}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="sim-vehicle", description="Simulated Parrot-Mambo quadrotor with the paper's controllers.")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    r = sub.add_parser("reproduce", help="re-run the paper's Simulation I, II or Experiment I in pure simulation")
+    r.add_argument("scenario", choices=("sim1", "sim2", "exp1"))
+    r.add_argument("--law", type=_laws, default=None,
+                   help="law or comma list: csmc, tsta, astrl, pid, all (default: csmc,tsta,astrl)")
+    r.add_argument("--preset", choices=PRESET_NAMES, default=None,
+                   help="gain set (default: paper-sim1 for sim1, paper-sim2 for sim2, default for exp1)")
+    r.add_argument("--seed", type=_seed, default=0, help="random seed for noise and wind (default 0)")
+    r.add_argument("--duration", type=_duration, default=None, help="run length in s (default: the scenario's)")
+    r.add_argument("--json", type=Path, default=None, metavar="PATH", help="write the figures as JSON here")
+    r.add_argument("--plot", type=Path, default=None, metavar="DIR", help="write one PNG per figure into DIR")
+    return p
+
+
+def _check_writable(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
+    """Fail before simulating when an output cannot be written."""
+    if args.json is not None:
+        parent = args.json.resolve().parent
+        if args.json.is_dir() or not parent.is_dir() or not os.access(parent, os.W_OK):
+            parser.error(f"cannot write JSON to {args.json}: not a writable file path")
+    if args.plot is not None:
+        try:
+            args.plot.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            parser.error(f"cannot create plot directory {args.plot}: {exc.strerror}")
+        if not os.access(args.plot, os.W_OK):
+            parser.error(f"plot directory {args.plot} is not writable")
+
+
+def _reproduce(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    from sim_vehicle.plots import FIGURES
+    from sim_vehicle.reproduce import DEFAULT_LAWS, format_table, reproduce, to_json_text
+    from sim_vehicle.scenarios import SCENARIOS
+
+    _check_writable(args, parser)
+    laws = args.law or DEFAULT_LAWS
+    doc, runs = reproduce(args.scenario, laws, preset_name=args.preset, seed=args.seed, duration_s=args.duration)
+    print(format_table(doc))
+    if args.json is not None:
+        args.json.write_text(to_json_text(doc))
+        print(f"wrote {args.json}")
+    if args.plot is not None:
+        for path in FIGURES[args.scenario](SCENARIOS[args.scenario](), runs, args.plot):
+            print(f"wrote {path}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    parser = build_parser()
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        if args.command == "reproduce":
+            return _reproduce(args, parser)
+        print("sim-vehicle: the MAVLink vehicle is not part of this build yet; use 'sim-vehicle reproduce'",
+              file=sys.stderr)
+        return EXIT_USAGE
+    except (ControllerError, SimVehicleError) as exc:
+        print(f"sim-vehicle: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,31 @@
+"""Compile and cache every numba kernel entry point (run by ``make`` at install time).
+
+Each call below takes the same argument types as the real callers, so the on-disk cache that numba
+writes beside the sources is what later runs load instead of compiling.
+"""
+
+from __future__ import annotations
+
+import time
+
+
+def main() -> None:
+    t0 = time.perf_counter()
+    import numpy as np
+
+    from controllers.interface import hold_reference
+    from controllers.law import control_step
+    from controllers.presets import preset
+    from sim_vehicle.scenarios import exp1, sim1, sim2
+    from sim_vehicle.simulate import simulate, simulate_batch
+
+    control_step(0.0, np.zeros(12), np.zeros(6), hold_reference((0.0, 0.0, 1.0)), preset("default", "astrl"))
+    simulate(sim1(), preset("paper-sim1", "astrl"), duration_s=0.05)
+    simulate(sim2(), preset("paper-sim2", "astrl"), duration_s=0.05)
+    simulate(exp1(), preset("default", "astrl"), duration_s=0.05)
+    simulate_batch(exp1(), preset("default", "astrl"), [0, 1], duration_s=0.05, chunk_steps=3)
+    print(f"numba kernels compiled and cached in {time.perf_counter() - t0:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
