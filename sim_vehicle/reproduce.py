@@ -81,10 +81,10 @@ def sim1_metrics(scenario: Scenario, tr: Trajectory) -> dict[str, Any]:
     }
 
 
-def _window(t_s: np.ndarray, t0: float, t1: float) -> tuple[float, float]:
-    """The spec's window clipped to the run; when nothing of it is left, the last 40 % of the run."""
-    end = float(t_s[-1])
-    if t0 < end:
+def _window(tr: Trajectory, h_s: float, t0: float, t1: float) -> tuple[float, float]:
+    """The spec's window clipped to the run [0, duration]; when nothing of it is left, the last 40 % of it."""
+    end = float(round(tr.t_s[-1] / h_s) + 1) * h_s
+    if t0 < end - h_s / 2:
         return t0, min(t1, end)
     return 0.6 * end, end
 
@@ -93,7 +93,7 @@ def sim2_metrics(scenario: Scenario, tr: Trajectory) -> dict[str, Any]:
     """Tracking figures for the circle: convergence, RMS over 60-100 s, tilt, input ranges, chattering."""
     ref = scenario.reference(tr.t_s)
     e = tr.x[:, :3] - ref[:, :3]
-    t0, t1 = _window(tr.t_s, *scenario.window_s)
+    t0, t1 = _window(tr, scenario.h_s, *scenario.window_s)
     sel = (tr.t_s >= t0) & (tr.t_s <= t1)
     return {
         "convergence_s": metrics.convergence_time(tr.t_s, np.linalg.norm(e, axis=1), 0.1),
@@ -108,7 +108,7 @@ def sim2_metrics(scenario: Scenario, tr: Trajectory) -> dict[str, Any]:
 
 def exp1_metrics(scenario: Scenario, tr: Trajectory, params: ControlParams) -> dict[str, Any]:
     """The hover score over the gust window, plus how often each input sat on its limit there."""
-    t0, t1 = _window(tr.t_s, *scenario.window_s)
+    t0, t1 = _window(tr, scenario.h_s, *scenario.window_s)
     objective = tuple(scenario.meta["objective_enu_m"])  # type: ignore[arg-type]
     hs = metrics.hover_score(tr.t_s, tr.x[:, :3], objective, window_s=(t0, t1))  # type: ignore[arg-type]
     sel = (tr.t_s >= t0) & (tr.t_s <= t1)
