@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from controllers._jit import njit
+from controllers._jit import njit, njit_inline
 from controllers.interface import (
     REF_ACC,
     REF_ATT_MODE,
@@ -49,7 +49,7 @@ from controllers.params import (
 from controllers.smc import clip, virtual_attitude, wrap_pi
 
 
-@njit
+@njit_inline
 def _pid_channel(i: int, e: float, e_dot: float, w: np.ndarray, p: np.ndarray,
                  w_dot: np.ndarray, diag: np.ndarray) -> float:
     """PID output −(kp e + ki ∫e + kd ė) of channel i; integrator derivative with clamp anti-windup."""

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from controllers._jit import njit
+from controllers._jit import njit, njit_inline
 from controllers.interface import (
     REF_ACC,
     REF_ATT_MODE,
@@ -60,7 +60,7 @@ from controllers.params import (
 )
 
 
-@njit
+@njit_inline
 def sgn(x: float) -> float:
     """sgn with sgn(0) = 0 (numpy.sign), PAPER_SPEC §2.3."""
     if x > 0.0:
@@ -70,12 +70,12 @@ def sgn(x: float) -> float:
     return 0.0
 
 
-@njit
+@njit_inline
 def clip(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else (hi if x > hi else x)
 
 
-@njit
+@njit_inline
 def wrap_pi(a: float) -> float:
     """Wrap an angle (rad) into (-π, π]."""
     two_pi = 2.0 * math.pi
@@ -83,20 +83,20 @@ def wrap_pi(a: float) -> float:
     return math.pi if b == -math.pi else b
 
 
-@njit
+@njit_inline
 def sliding_surface(c: float, e: float, e_dot: float) -> float:
     """σ = c·e + ė (Eq. 7; Eq. 16's ``e + c ė`` is a typo, PAPER_SPEC §9 #16)."""
     return c * e + e_dot
 
 
-@njit
+@njit_inline
 def adaptive_gain(sigma: float, alpha: float, beta: float, l_min: float) -> float:
     """L(σ) = max(L_min, α + (1 − α)·exp(−|σ|^β)) (Eq. 13-14). L(0) = 1, L → α for large |σ|."""
     lv = alpha + (1.0 - alpha) * math.exp(-(abs(sigma) ** beta))
     return lv if lv > l_min else l_min
 
 
-@njit
+@njit_inline
 def reaching_law(
     law: int, sigma: float, w: float, k: float, k1: float, k2: float, alpha: float, beta: float, l_min: float
 ) -> tuple[float, float, float]:
@@ -118,7 +118,7 @@ def reaching_law(
     return r, (k2 / lv) * s, lv
 
 
-@njit
+@njit_inline
 def rot_drag(v: float, form: int) -> float:
     """Rotational aerodynamic term D(v) (PAPER_SPEC §1.3 / §9 #5)."""
     if form == DRAG_PAPER_SQUARE:
@@ -130,7 +130,7 @@ def rot_drag(v: float, form: int) -> float:
     return v * abs(v)
 
 
-@njit
+@njit_inline
 def attitude_drift(dphi: float, dth: float, dpsi: float, omega_r: float, jr: float, p: np.ndarray) -> tuple[float, float, float]:
     """f4, f5, f6 of Eq. 4 (rad/s²): Coriolis, gyroscopic (Ω rad/s, rotor inertia jr) and rotational drag."""
     ix, iy, iz = p[P_IX], p[P_IY], p[P_IZ]
@@ -141,7 +141,7 @@ def attitude_drift(dphi: float, dth: float, dpsi: float, omega_r: float, jr: flo
     return f4, f5, f6
 
 
-@njit
+@njit_inline
 def virtual_attitude(
     ax: float, ay: float, u1: float, psi_r: float, m: float, u1_floor: float, tilt_max: float
 ) -> tuple[float, float]:
@@ -157,13 +157,13 @@ def virtual_attitude(
     return clip(phi_d, -tilt_max, tilt_max), clip(th_d, -tilt_max, tilt_max)
 
 
-@njit
+@njit_inline
 def equivalent_control(acc_ref: float, c: float, e_dot: float, f: float) -> float:
     """Equivalent-control acceleration a = ẍ_ref − c·ė − F (PAPER_SPEC §2.2); σ̇ = 0 with exact cancellation."""
     return acc_ref - c * e_dot - f
 
 
-@njit
+@njit_inline
 def _channel(law: int, i: int, e: float, e_dot: float, w: np.ndarray, p: np.ndarray,
              w_dot: np.ndarray, diag: np.ndarray) -> float:
     """σ, R and ẇ for channel i; records σ, e, ė and L in ``diag``. Returns R."""
@@ -178,7 +178,7 @@ def _channel(law: int, i: int, e: float, e_dot: float, w: np.ndarray, p: np.ndar
     return r
 
 
-@njit
+@njit_inline
 def _position_channel(law: int, i: int, x: np.ndarray, w: np.ndarray, ref: np.ndarray, p: np.ndarray,
                       w_dot: np.ndarray, diag: np.ndarray) -> tuple[float, float]:
     """Reaching term R_i and equivalent-control acceleration a_i (m/s²) of translational channel i."""

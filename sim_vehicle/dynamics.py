@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from controllers._jit import njit
+from controllers._jit import njit, njit_inline
 from controllers.smc import rot_drag
 from sim_vehicle.mixer import mix, overall_rotor_speed, unmix
 from sim_vehicle.params import (
@@ -35,7 +35,7 @@ from sim_vehicle.params import (
 )
 
 
-@njit
+@njit_inline
 def actuate(u_cmd: np.ndarray, q: np.ndarray, u_act: np.ndarray, w_sq: np.ndarray) -> float:
     """Turn commanded inputs into what the rotors deliver.
 
@@ -47,7 +47,7 @@ def actuate(u_cmd: np.ndarray, q: np.ndarray, u_act: np.ndarray, w_sq: np.ndarra
     b, k = q[Q_B], q[Q_K]
     unmix(u_cmd, b, k, w_sq)
     if q[Q_ROTOR_LIMITS] > 0.5:
-        lo, hi = q[Q_WMIN] ** 2, q[Q_WMAX] ** 2
+        lo, hi = q[Q_WMIN] * q[Q_WMIN], q[Q_WMAX] * q[Q_WMAX]
         for i in range(4):
             w_sq[i] = lo if w_sq[i] < lo else (hi if w_sq[i] > hi else w_sq[i])
         mix(w_sq, b, k, u_act)
@@ -59,7 +59,7 @@ def actuate(u_cmd: np.ndarray, q: np.ndarray, u_act: np.ndarray, w_sq: np.ndarra
     return 0.0
 
 
-@njit
+@njit_inline
 def plant_deriv(x: np.ndarray, u: np.ndarray, omega_r: float, wind: np.ndarray, f_ext: np.ndarray,
                 q: np.ndarray, dx: np.ndarray) -> None:
     """dx/dt of Eq. 1 for delivered inputs u (4,), rotor speed sum Ω, wind velocity and external force (3,)."""
@@ -101,7 +101,7 @@ def plant_deriv(x: np.ndarray, u: np.ndarray, omega_r: float, wind: np.ndarray, 
     dx[9], dx[10], dx[11] = ddphi, ddth, ddpsi
 
 
-@njit
+@njit_inline
 def ground_contact(x: np.ndarray, q: np.ndarray) -> None:
     """Project the state onto z ≥ 0 after a step (PAPER_SPEC §6 [assumption]): on touching down, the
     vertical velocity, horizontal velocity and roll/pitch rates go to zero."""

@@ -121,7 +121,13 @@ class SensorNoise:
 
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """n draws, shape (n, 12)."""
-        return rng.standard_normal((n, 12)) * self.std
+        return self.sample_into(np.empty((n, 12)), rng)
+
+    def sample_into(self, out: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Fill ``out`` (shape (n, 12), C-contiguous float64) with n draws, without allocating."""
+        rng.standard_normal(out=out)
+        out *= self.std
+        return out
 
 
 def wind_series(models: tuple[WindModel, ...], t_s: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray:

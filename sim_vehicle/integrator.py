@@ -14,7 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from controllers._jit import njit
+from controllers._jit import njit, njit_inline
 
 #: Stage times as fractions of h, and the third-order weights.
 C2, C3 = 0.5, 0.75
@@ -23,14 +23,14 @@ B1, B2, B3 = 2.0 / 9.0, 3.0 / 9.0, 4.0 / 9.0
 REAL_STABILITY_LIMIT = 2.5127
 
 
-@njit
+@njit_inline
 def stage_point(y: np.ndarray, k: np.ndarray, a: float, h: float, n: int, out: np.ndarray) -> None:
     """out[:n] = y[:n] + a·h·k[:n] (a stage point; a = C2 or C3)."""
     for i in range(n):
         out[i] = y[i] + a * h * k[i]
 
 
-@njit
+@njit_inline
 def combine(y: np.ndarray, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, h: float, n: int) -> None:
     """y[:n] += h·(B1 k1 + B2 k2 + B3 k3), in place."""
     for i in range(n):

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers._jit import njit, njit_parallel, prange
+from controllers._jit import njit, njit_inline, njit_parallel, prange
 from controllers.law import control
 from controllers.params import D_SIZE
 from sim_vehicle.dynamics import actuate, ground_contact, plant_deriv
@@ -35,22 +35,19 @@ L_DIAG = 27  # D_SIZE: σ, e, ė, L, desired attitude
 L_WIND = L_DIAG + D_SIZE  # 3: wind velocity
 L_SIZE = L_WIND + 3
 
-# ---- workspace rows ----
-_K1, _K2, _K3, _YT, _XM, _U, _WDOT, _DIAG, _UACT, _WSQ = range(10)
-_WS_ROWS, _WS_COLS = 10, 32
-
-
 @njit
-def make_workspace() -> np.ndarray:
-    """Scratch memory for one vehicle, shape (10, 32)."""
-    return np.zeros((_WS_ROWS, _WS_COLS))
+def make_workspace() -> tuple[np.ndarray, ...]:
+    """Scratch arrays for one vehicle: k1, k2, k3, y_stage (18 each), x_meas (12), u (4), w_dot (6),
+    diag (D_SIZE), u_act (4), w_sq (4). Separate 1-D arrays, because views into one 2-D block would
+    cost a reference-count update each time the hot loop takes them."""
+    return (np.zeros(18), np.zeros(18), np.zeros(18), np.zeros(18), np.zeros(12), np.zeros(4), np.zeros(6),
+            np.zeros(D_SIZE), np.zeros(4), np.zeros(4))
 
 
-@njit
+@njit_inline
 def plant_step(x: np.ndarray, u_act: np.ndarray, omega_r: float, wind: np.ndarray, f_ext: np.ndarray,
-               q: np.ndarray, h: float, ws: np.ndarray) -> None:
-    """One ODE3 step of the plant alone with inputs held (in place on x, shape (12,))."""
-    k1, k2, k3, yt = ws[_K1], ws[_K2], ws[_K3], ws[_YT]
+               q: np.ndarray, h: float, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, yt: np.ndarray) -> None:
+    """One ODE3 step of the plant alone with inputs held (in place on x[:12])."""
     plant_deriv(x, u_act, omega_r, wind, f_ext, q, k1)
     stage_point(x, k1, C2, h, 12, yt)
     plant_deriv(yt, u_act, omega_r, wind, f_ext, q, k2)
@@ -60,55 +57,69 @@ def plant_step(x: np.ndarray, u_act: np.ndarray, omega_r: float, wind: np.ndarra
     ground_contact(x, q)
 
 
-@njit
+@njit_inline
 def step_sampled(t: float, x: np.ndarray, w: np.ndarray, noise: np.ndarray, ref: np.ndarray, wind: np.ndarray,
-                 f_ext: np.ndarray, p: np.ndarray, q: np.ndarray, h: float, n_sub: int, ws: np.ndarray) -> None:
+                 f_ext: np.ndarray, p: np.ndarray, q: np.ndarray, h: float, n_sub: int,
+                 ws: tuple[np.ndarray, ...]) -> None:
     """Sampled control: measure, control once, hold the input over n_sub plant sub-steps, ``w += h·ẇ``.
 
-    Leaves the controller output, delivered input and diagnostics of time t in the workspace rows.
+    Leaves the controller output (ws[5]), its ẇ (ws[6]), diagnostics (ws[7]) and the delivered input
+    (ws[8]) of time t in the workspace.
     """
-    xm, u, wdot, diag, u_act, w_sq = ws[_XM], ws[_U], ws[_WDOT], ws[_DIAG], ws[_UACT], ws[_WSQ]
+    k1, k2, k3, yt, xm, u, wdot, diag, u_act, w_sq = ws
     for i in range(12):
         xm[i] = x[i] + noise[i]
     control(t, xm, w, ref, p, u, wdot, diag)
     omega_r = actuate(u, q, u_act, w_sq)
     hs = h / n_sub
     for _ in range(n_sub):
-        plant_step(x, u_act, omega_r, wind, f_ext, q, hs, ws)
+        plant_step(x, u_act, omega_r, wind, f_ext, q, hs, k1, k2, k3, yt)
     for i in range(6):
         w[i] += h * wdot[i]
 
 
 @njit
 def _cl_deriv(t: float, y: np.ndarray, ref: np.ndarray, noise: np.ndarray, wind: np.ndarray, f_ext: np.ndarray,
-              p: np.ndarray, q: np.ndarray, dy: np.ndarray, ws: np.ndarray) -> None:
+              p: np.ndarray, q: np.ndarray, dy: np.ndarray, ws: tuple[np.ndarray, ...], w: np.ndarray) -> None:
     """Closed-loop right-hand side over y = [x (12), w (6)]: the controller runs at this stage."""
-    xm, u, diag, u_act, w_sq = ws[_XM], ws[_U], ws[_DIAG], ws[_UACT], ws[_WSQ]
+    xm, u, wdot, diag, u_act, w_sq = ws[4], ws[5], ws[6], ws[7], ws[8], ws[9]
     for i in range(12):
         xm[i] = y[i] + noise[i]
-    control(t, xm, y[12:18], ref, p, u, dy[12:18], diag)
+    for i in range(6):
+        w[i] = y[12 + i]
+    control(t, xm, w, ref, p, u, wdot, diag)
     omega_r = actuate(u, q, u_act, w_sq)
-    plant_deriv(y[:12], u_act, omega_r, wind, f_ext, q, dy[:12])
+    plant_deriv(y, u_act, omega_r, wind, f_ext, q, dy)
+    for i in range(6):
+        dy[12 + i] = wdot[i]
 
 
 @njit
 def step_continuous(t: float, y: np.ndarray, noise: np.ndarray, ref3: np.ndarray, wind: np.ndarray,
-                    f_ext: np.ndarray, p: np.ndarray, q: np.ndarray, h: float, ws: np.ndarray,
-                    log_u: np.ndarray, log_uact: np.ndarray, log_diag: np.ndarray) -> None:
+                    f_ext: np.ndarray, p: np.ndarray, q: np.ndarray, h: float, ws: tuple[np.ndarray, ...],
+                    w_tmp: np.ndarray, log_row: np.ndarray) -> None:
     """One ODE3 step of the closed loop with the controller in every stage. ref3: (3, REF_SIZE) at the
-    stage times t, t + h/2, t + 3h/4. The first stage's controller output is copied to the log rows."""
-    k1, k2, k3, yt = ws[_K1], ws[_K2], ws[_K3], ws[_YT]
+    stage times t, t + h/2, t + 3h/4. The first stage's controller output goes into the log row."""
+    k1, k2, k3, yt = ws[0], ws[1], ws[2], ws[3]
     n = 18
-    _cl_deriv(t, y, ref3[0], noise, wind, f_ext, p, q, k1, ws)
-    log_u[:] = ws[_U, :4]
-    log_uact[:] = ws[_UACT, :4]
-    log_diag[:] = ws[_DIAG, :D_SIZE]
+    _cl_deriv(t, y, ref3[0], noise, wind, f_ext, p, q, k1, ws, w_tmp)
+    _log_outputs(log_row, ws)
     stage_point(y, k1, C2, h, n, yt)
-    _cl_deriv(t + C2 * h, yt, ref3[1], noise, wind, f_ext, p, q, k2, ws)
+    _cl_deriv(t + C2 * h, yt, ref3[1], noise, wind, f_ext, p, q, k2, ws, w_tmp)
     stage_point(y, k2, C3, h, n, yt)
-    _cl_deriv(t + C3 * h, yt, ref3[2], noise, wind, f_ext, p, q, k3, ws)
+    _cl_deriv(t + C3 * h, yt, ref3[2], noise, wind, f_ext, p, q, k3, ws, w_tmp)
     combine(y, k1, k2, k3, h, n)
     ground_contact(y, q)
+
+
+@njit_inline
+def _log_outputs(row: np.ndarray, ws: tuple[np.ndarray, ...]) -> None:
+    u, diag, u_act = ws[5], ws[7], ws[8]
+    for i in range(4):
+        row[L_U + i] = u[i]
+        row[L_UACT + i] = u_act[i]
+    for i in range(D_SIZE):
+        row[L_DIAG + i] = diag[i]
 
 
 @njit
@@ -121,47 +132,55 @@ def run(mode: int, x: np.ndarray, w: np.ndarray, t0: float, h: float, n_sub: int
     """
     ws = make_workspace()
     y = np.empty(18)
+    w_tmp = np.empty(6)
     n_steps = ref.shape[0]
     for s in range(n_steps):
         t = t0 + s * h
         row = log[s]
         row[L_T] = t
-        row[L_X : L_X + 12] = x
-        row[L_W : L_W + 6] = w
-        row[L_WIND : L_WIND + 3] = wind[s]
+        for i in range(12):
+            row[L_X + i] = x[i]
+        for i in range(6):
+            row[L_W + i] = w[i]
+        for i in range(3):
+            row[L_WIND + i] = wind[s, i]
         if mode == MODE_CONTINUOUS:
-            y[:12] = x
-            y[12:] = w
-            step_continuous(t, y, noise[s], ref[s], wind[s], f_ext[s], p, q, h, ws,
-                            row[L_U : L_U + 4], row[L_UACT : L_UACT + 4], row[L_DIAG : L_DIAG + D_SIZE])
-            x[:] = y[:12]
-            w[:] = y[12:]
+            for i in range(12):
+                y[i] = x[i]
+            for i in range(6):
+                y[12 + i] = w[i]
+            step_continuous(t, y, noise[s], ref[s], wind[s], f_ext[s], p, q, h, ws, w_tmp, row)
+            for i in range(12):
+                x[i] = y[i]
+            for i in range(6):
+                w[i] = y[12 + i]
         else:
             step_sampled(t, x, w, noise[s], ref[s, 0], wind[s], f_ext[s], p, q, h, n_sub, ws)
-            row[L_U : L_U + 4] = ws[_U, :4]
-            row[L_UACT : L_UACT + 4] = ws[_UACT, :4]
-            row[L_DIAG : L_DIAG + D_SIZE] = ws[_DIAG, :D_SIZE]
+            _log_outputs(row, ws)
 
 
 @njit_parallel
-def run_batch(x: np.ndarray, w: np.ndarray, t0: float, h: float, n_sub: int, ref: np.ndarray,
-              noise: np.ndarray, wind: np.ndarray, p: np.ndarray, q: np.ndarray, pos_log: np.ndarray,
-              u_log: np.ndarray) -> None:
-    """Step N independent vehicles (sampled mode) for S periods, in parallel over vehicles, in place.
+def run_batch(x: np.ndarray, w: np.ndarray, h: float, n_sub: int, ref: np.ndarray, noise: np.ndarray,
+              wind: np.ndarray, p: np.ndarray, q: np.ndarray, pos_log: np.ndarray, u_log: np.ndarray,
+              s0: int) -> None:
+    """Step N independent vehicles (sampled mode) in parallel over vehicles, in place, for the
+    ``noise.shape[1]`` periods that start at period index s0 (time s0·h).
 
-    Shapes: x (N, 12), w (N, 6), ref (S, 3, REF_SIZE) shared, noise (N, S, 12), wind (N, S, 3),
-    p (N, P_SIZE), q (Q_SIZE,), pos_log (N, S, 3) true positions at t0 + k·h, u_log (N, S, 4) controller
-    outputs. Each vehicle runs exactly the ``step_sampled`` of the single runner.
+    Shapes: x (N, 12), w (N, 6), ref (S, 3, REF_SIZE) shared, noise (N, chunk, 12) for this chunk,
+    wind (N, S, 3), p (N, P_SIZE), q (Q_SIZE,), pos_log (N, S, 3) true positions at k·h, u_log (N, S, 4)
+    controller outputs. Each vehicle runs exactly the ``step_sampled`` of the single runner.
     """
-    n_veh, n_steps = x.shape[0], ref.shape[0]
+    n_veh, n_steps = x.shape[0], noise.shape[1]
     zero3 = np.zeros(3)
     for v in prange(n_veh):
         ws = make_workspace()
-        xv, wv = x[v], w[v]
-        for s in range(n_steps):
+        u_out = ws[5]
+        xv, wv, pv = x[v], w[v], p[v]
+        for j in range(n_steps):
+            s = s0 + j
             pos_log[v, s, 0] = xv[0]
             pos_log[v, s, 1] = xv[1]
             pos_log[v, s, 2] = xv[2]
-            step_sampled(t0 + s * h, xv, wv, noise[v, s], ref[s, 0], wind[v, s], zero3, p[v], q, h, n_sub, ws)
+            step_sampled(s * h, xv, wv, noise[v, j], ref[s, 0], wind[v, s], zero3, pv, q, h, n_sub, ws)
             for i in range(4):
-                u_log[v, s, i] = ws[_U, i]
+                u_log[v, s, i] = u_out[i]

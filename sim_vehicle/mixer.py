@@ -10,10 +10,10 @@ import math
 
 import numpy as np
 
-from controllers._jit import njit
+from controllers._jit import njit, njit_inline
 
 
-@njit
+@njit_inline
 def mix(w_sq: np.ndarray, b: float, k: float, u_out: np.ndarray) -> None:
     """U from squared rotor speeds ω² (rad²/s², shape (4,))."""
     u_out[0] = b * (w_sq[0] + w_sq[1] + w_sq[2] + w_sq[3])
@@ -22,7 +22,7 @@ def mix(w_sq: np.ndarray, b: float, k: float, u_out: np.ndarray) -> None:
     u_out[3] = k * (-w_sq[0] + w_sq[1] - w_sq[2] + w_sq[3])
 
 
-@njit
+@njit_inline
 def unmix(u: np.ndarray, b: float, k: float, w_sq_out: np.ndarray) -> None:
     """Squared rotor speeds ω² (may be negative: the caller clamps) from U (shape (4,))."""
     t, r, p, y = u[0] / (4.0 * b), u[1] / (4.0 * b), u[2] / (4.0 * b), u[3] / (4.0 * k)
@@ -32,12 +32,12 @@ def unmix(u: np.ndarray, b: float, k: float, w_sq_out: np.ndarray) -> None:
     w_sq_out[3] = t + r - p + y
 
 
-@njit
+@njit_inline
 def _root(v: float) -> float:
     return math.sqrt(v) if v > 0.0 else 0.0
 
 
-@njit
+@njit_inline
 def overall_rotor_speed(w_sq: np.ndarray) -> float:
     """Ω = −ω1 + ω2 − ω3 + ω4 (rad/s) from clamped squared speeds."""
     return -_root(w_sq[0]) + _root(w_sq[1]) - _root(w_sq[2]) + _root(w_sq[3])

@@ -2,15 +2,31 @@
 
 Each call below takes the same argument types as the real callers, so the on-disk cache that numba
 writes beside the sources is what later runs load instead of compiling.
+
+Old cache files are deleted first: numba checks only the timestamp of a function's own file, so a
+kernel whose inlined helper (in another file) changed would otherwise load stale machine code.
 """
 
 from __future__ import annotations
 
 import time
+from pathlib import Path
+
+
+def clear_cache() -> int:
+    """Delete numba's cache files of our packages; returns how many."""
+    n = 0
+    for pkg in ("controllers", "sim_vehicle"):
+        root = Path(__file__).resolve().parents[1] / pkg
+        for path in list(root.rglob("*.nbi")) + list(root.rglob("*.nbc")):
+            path.unlink(missing_ok=True)
+            n += 1
+    return n
 
 
 def main() -> None:
     t0 = time.perf_counter()
+    clear_cache()
     import numpy as np
 
     from controllers.interface import hold_reference

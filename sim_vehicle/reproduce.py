@@ -86,7 +86,7 @@ def _window(tr: Trajectory, h_s: float, t0: float, t1: float) -> tuple[float, fl
     end = float(round(tr.t_s[-1] / h_s) + 1) * h_s
     if t0 < end - h_s / 2:
         return t0, min(t1, end)
-    return 0.6 * end, end
+    return min(0.6 * end, float(tr.t_s[-1])), end
 
 
 def sim2_metrics(scenario: Scenario, tr: Trajectory) -> dict[str, Any]:

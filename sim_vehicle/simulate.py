@@ -7,6 +7,8 @@ batch vehicle with seed s draws exactly what a single run with seed s draws.
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -140,12 +142,19 @@ def simulate_batch(scenario: Scenario, params: ControlParams | list[ControlParam
     w = np.zeros((n_veh, 6))
     pos = np.zeros((n_veh, n, 3))
     u = np.zeros((n_veh, n, 4))
-    for start in range(0, n, chunk_steps):
-        stop = min(n, start + chunk_steps)
-        if scenario.noise is not None:
-            noise = np.stack([scenario.noise.sample(stop - start, r[0]) for r in rngs])
-        else:
-            noise = np.zeros((n_veh, stop - start, 12))
-        run_batch(x, w, start * scenario.h_s, scenario.h_s, scenario.n_sub, ref[start:stop], noise,
-                  np.ascontiguousarray(wind[:, start:stop]), p, q, pos[:, start:stop], u[:, start:stop])
+    noise = np.zeros((n_veh, min(chunk_steps, n), 12))
+    sensor = scenario.noise
+    n_threads = max(1, min(os.cpu_count() or 1, n_veh))
+
+    def draw(buf: np.ndarray, first: int) -> None:  # the same draws as a single run's, into the buffer
+        for v in range(first, n_veh, n_threads):
+            sensor.sample_into(buf[v], rngs[v][0])  # type: ignore[union-attr]
+
+    with ThreadPoolExecutor(n_threads) as pool:  # numpy's generators release the GIL while filling
+        for start in range(0, n, chunk_steps):
+            m = min(n, start + chunk_steps) - start
+            buf = noise if m == noise.shape[1] else np.zeros((n_veh, m, 12))
+            if sensor is not None:
+                list(pool.map(lambda k, b=buf: draw(b, k), range(n_threads)))
+            run_batch(x, w, scenario.h_s, scenario.n_sub, ref, buf, wind, p, q, pos, u, start)
     return BatchResult(t_s=t, pos_enu_m=pos, u=u)

@@ -94,9 +94,9 @@ def test_ground_holds_a_vehicle_without_enough_thrust() -> None:
     ws = make_workspace()
     u = np.array([0.3, 0.0, 0.0, 0.0])
     for _ in range(10):
-        plant_step(x, u, 0.0, np.zeros(3), np.zeros(3), q, 0.002, ws)
+        plant_step(x, u, 0.0, np.zeros(3), np.zeros(3), q, 0.002, *ws[:4])
     assert x[2] == 0.0 and x[8] == 0.0 and x[6] == 0.0
-    plant_step(x, np.array([1.0, 0.0, 0.0, 0.0]), 0.0, np.zeros(3), np.zeros(3), q, 0.01, ws)
+    plant_step(x, np.array([1.0, 0.0, 0.0, 0.0]), 0.0, np.zeros(3), np.zeros(3), q, 0.01, *ws[:4])
     assert x[2] > 0.0 and x[8] > 0.0  # more thrust than weight lifts off
 
 
@@ -134,7 +134,7 @@ def test_kernel_plant_step_is_third_order() -> None:
         x = np.zeros(12)
         ws = make_workspace()
         for _ in range(int(round(t_end / h))):
-            plant_step(x, np.array([u1, 0.0, 0.0, 0.0]), 0.0, np.zeros(3), np.zeros(3), q, h, ws)
+            plant_step(x, np.array([u1, 0.0, 0.0, 0.0]), 0.0, np.zeros(3), np.zeros(3), q, h, *ws[:4])
         errs.append(abs(x[2] - z_exact))
     orders = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
     np.testing.assert_allclose(orders, 3.0, atol=0.15)
