@@ -34,8 +34,11 @@ compile: $(VENV)/.compiled
 run: $(VENV)/.compiled
 	$(VENV)/bin/sim-vehicle reproduce sim1
 
+# pytest exit code 5 means "no tests collected": nothing was checked, so it fails like any other.
 test: $(VENV)/.compiled
-	$(PY) -m pytest $(PYTEST_ARGS)
+	@$(PY) -m pytest $(PYTEST_ARGS); rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests (exit 5): failing" >&2; fi; \
+	exit $$rc
 
 bench: $(VENV)/.installed-bench $(VENV)/.compiled
 	$(PY) bench/sim_speed.py
