@@ -1,0 +1,95 @@
+"""Frames and units at the MAVLink edge: ENU/FLU (inside) <-> NED/FRD (on the wire), local <-> geodetic.
+
+Inside the simulator and controllers: world ENU (x east, y north, z up), body FLU, ZYX Euler angles
+with yaw counter-clockwise from east. On the wire: NED, FRD, yaw clockwise from north. With
+R_NED = T·R_ENU·F (T swaps x/y and flips z, F = diag(1, −1, −1) turns FLU into FRD), the ZYX angles
+map as (φ, θ, ψ)_NED = (φ, −θ, π/2 − ψ); the tests check this against the rotation matrices.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pymap3d
+
+#: Default home (DESIGN.md): 37.2939 N, 126.9754 E, 60 m above the WGS-84 ellipsoid (AMSL in MAVLink terms).
+DEFAULT_HOME = (37.2939, 126.9754, 60.0)
+
+
+def enu_to_ned(v_enu: np.ndarray) -> np.ndarray:
+    """(e, n, u) -> (n, e, d); works on shape (3,) or (..., 3)."""
+    v = np.asarray(v_enu, dtype=float)
+    return np.stack([v[..., 1], v[..., 0], -v[..., 2]], axis=-1)
+
+
+def ned_to_enu(v_ned: np.ndarray) -> np.ndarray:
+    """(n, e, d) -> (e, n, u); its own inverse's inverse."""
+    v = np.asarray(v_ned, dtype=float)
+    return np.stack([v[..., 1], v[..., 0], -v[..., 2]], axis=-1)
+
+
+def flu_to_frd(v_flu: np.ndarray) -> np.ndarray:
+    """Body vectors (forward, left, up) -> (forward, right, down); also body rates (p, q, r)."""
+    v = np.asarray(v_flu, dtype=float)
+    return np.stack([v[..., 0], -v[..., 1], -v[..., 2]], axis=-1)
+
+
+frd_to_flu = flu_to_frd  # the map is its own inverse
+
+
+def wrap_pi(a: float) -> float:
+    """Angle into (−π, π]."""
+    b = math.remainder(a, 2.0 * math.pi)
+    return math.pi if b == -math.pi else b
+
+
+def yaw_enu_to_ned(yaw_enu_rad: float) -> float:
+    """Yaw counter-clockwise from east -> yaw clockwise from north, in (−π, π]."""
+    return wrap_pi(math.pi / 2.0 - yaw_enu_rad)
+
+
+yaw_ned_to_enu = yaw_enu_to_ned  # the map is its own inverse
+
+
+def euler_enu_to_ned(roll_rad: float, pitch_rad: float, yaw_enu_rad: float) -> tuple[float, float, float]:
+    """ZYX Euler angles of body FLU in ENU -> of body FRD in NED: (φ, −θ, π/2 − ψ)."""
+    return roll_rad, -pitch_rad, yaw_enu_to_ned(yaw_enu_rad)
+
+
+def euler_ned_to_enu(roll_rad: float, pitch_rad: float, yaw_ned_rad: float) -> tuple[float, float, float]:
+    """Inverse of :func:`euler_enu_to_ned`."""
+    return roll_rad, -pitch_rad, yaw_ned_to_enu(yaw_ned_rad)
+
+
+def rotation_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """R = Rz(yaw)·Ry(pitch)·Rx(roll), body -> world, shape (3, 3)."""
+    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """(w, x, y, z) of the ZYX rotation, as MAVLink's ATTITUDE_QUATERNION carries it (FRD in NED)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy)
+
+
+def enu_to_geodetic(pos_enu_m: np.ndarray, home: tuple[float, float, float] = DEFAULT_HOME) -> tuple[float, float, float]:
+    """Local ENU metres around home -> (lat deg, lon deg, alt m)."""
+    e, n, u = (float(v) for v in pos_enu_m)
+    lat, lon, alt = pymap3d.enu2geodetic(e, n, u, *home)
+    return float(lat), float(lon), float(alt)
+
+
+def geodetic_to_enu(lat_deg: float, lon_deg: float, alt_m: float,
+                    home: tuple[float, float, float] = DEFAULT_HOME) -> np.ndarray:
+    """(lat, lon, alt) -> local ENU metres around home, shape (3,)."""
+    e, n, u = pymap3d.geodetic2enu(lat_deg, lon_deg, alt_m, *home)
+    return np.array([float(e), float(n), float(u)])
