@@ -52,8 +52,55 @@ def _seed(text: str) -> int:
     return v
 
 
+def _speed(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"speed must be a number (0 = as fast as possible), got {text!r}") from None
+    if not (math.isfinite(v) and v >= 0.0):
+        raise argparse.ArgumentTypeError(f"speed must be >= 0 (0 = as fast as possible), got {text}")
+    return v
+
+
+def _home(text: str) -> tuple[float, float, float]:
+    try:
+        lat, lon, alt = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"home must be LAT,LON,ALT in degrees and metres, got {text!r}") from None
+    if not (all(math.isfinite(v) for v in (lat, lon, alt)) and -90 <= lat <= 90 and -180 <= lon <= 180):
+        raise argparse.ArgumentTypeError(f"home out of range: {text}")
+    return lat, lon, alt
+
+
+def _url(text: str) -> str:
+    from link.errors import TransportError
+    from link.transport import parse_url
+
+    try:
+        parse_url(text)
+    except TransportError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def _one_law(text: str) -> str:
+    if text not in LAW_NAMES:
+        raise argparse.ArgumentTypeError(f"unknown law {text!r}; choose from {', '.join(LAW_NAMES)}")
+    return text
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="sim-vehicle", description="Simulated Parrot-Mambo quadrotor with the paper's controllers.")
+    p = _Parser(prog="sim-vehicle", description="Simulated Parrot-Mambo quadrotor with the paper's controllers. "
+                "Without a sub-command: the MAVLink 2 vehicle (PX4 profile, sysid 1, compid 1).")
+    p.add_argument("--law", type=_one_law, default="astrl", help="control law at start (default astrl)")
+    p.add_argument("--preset", choices=PRESET_NAMES, default="default", help="gain set (default: default)")
+    p.add_argument("--out", type=_url, action="append", default=None, metavar="URL",
+                   help="output link, repeatable; replaces udpout://127.0.0.1:14550 and udpout://127.0.0.1:14540")
+    p.add_argument("--speed", type=_speed, default=1.0, help="simulation speed, x real time (0 = as fast as possible)")
+    p.add_argument("--seed", type=_seed, default=0, help="random seed for noise and wind (default 0)")
+    p.add_argument("--home", type=_home, default=None, metavar="LAT,LON,ALT",
+                   help="home position (default 37.2939,126.9754,60)")
+    p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
     r = sub.add_parser("reproduce", help="re-run the paper's Simulation I, II or Experiment I in pure simulation")
     r.add_argument("scenario", choices=("sim1", "sim2", "exp1"))
@@ -101,6 +148,21 @@ def _reproduce(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
     return 0
 
 
+def _vehicle(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from link.frames import DEFAULT_HOME
+    from sim_vehicle.vehicle import Vehicle, VehicleConfig
+    from sim_vehicle.vehicle_io import DEFAULT_OUTPUTS, VehicleRunner
+
+    if args.verbose:
+        logging.getLogger().setLevel(logging.INFO)
+    vehicle = Vehicle(VehicleConfig(law=args.law, preset=args.preset, seed=args.seed, home=args.home or DEFAULT_HOME))
+    runner = VehicleRunner(vehicle, tuple(args.out) if args.out else DEFAULT_OUTPUTS, args.speed)
+    asyncio.run(runner.run())
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     parser = build_parser()
@@ -108,9 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "reproduce":
             return _reproduce(args, parser)
-        print("sim-vehicle: the MAVLink vehicle is not part of this build yet; use 'sim-vehicle reproduce'",
-              file=sys.stderr)
-        return EXIT_USAGE
+        return _vehicle(args)
     except (ControllerError, SimVehicleError) as exc:
         print(f"sim-vehicle: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

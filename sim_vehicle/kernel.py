@@ -22,6 +22,8 @@ from controllers.law import control
 from controllers.params import D_SIZE
 from sim_vehicle.dynamics import actuate, ground_contact, plant_deriv
 from sim_vehicle.integrator import C2, C3, combine, stage_point
+from sim_vehicle.mixer import mix, overall_rotor_speed
+from sim_vehicle.params import Q_B, Q_GYRO, Q_K, Q_ROTOR_LIMITS, Q_WMAX, Q_WMIN
 
 MODE_CONTINUOUS, MODE_SAMPLED = 0, 1
 
@@ -184,3 +186,32 @@ def run_batch(x: np.ndarray, w: np.ndarray, h: float, n_sub: int, ref: np.ndarra
             step_sampled(s * h, xv, wv, noise[v, j], ref[s, 0], wind[v, s], zero3, pv, q, h, n_sub, ws)
             for i in range(4):
                 u_log[v, s, i] = u_out[i]
+
+
+@njit
+def plant_period(x: np.ndarray, w_sq_cmd: np.ndarray, wind: np.ndarray, q: np.ndarray, h: float, n_sub: int,
+                 ws: tuple[np.ndarray, ...]) -> None:
+    """The plant alone for one control period (the vehicle's seam): rotor commands in, state advanced.
+
+    ``w_sq_cmd`` are the commanded squared rotor speeds (rad²/s², shape (4,)) that the autopilot sends;
+    the plant clamps them to its rotor limits (a stopped motor, all four at 0, stays at 0), mixes them
+    into U and takes n_sub ODE3 sub-steps of h/n_sub. The delivered U is left in ws[8], ω² in ws[9].
+    """
+    k1, k2, k3, yt, u_act, w_sq = ws[0], ws[1], ws[2], ws[3], ws[8], ws[9]
+    stopped = w_sq_cmd[0] <= 0.0 and w_sq_cmd[1] <= 0.0 and w_sq_cmd[2] <= 0.0 and w_sq_cmd[3] <= 0.0
+    lo, hi = q[Q_WMIN] * q[Q_WMIN], q[Q_WMAX] * q[Q_WMAX]
+    for i in range(4):
+        v = w_sq_cmd[i]
+        if stopped:
+            v = 0.0
+        elif q[Q_ROTOR_LIMITS] > 0.5:
+            v = lo if v < lo else (hi if v > hi else v)
+        elif v < 0.0:
+            v = 0.0
+        w_sq[i] = v
+    mix(w_sq, q[Q_B], q[Q_K], u_act)
+    omega_r = overall_rotor_speed(w_sq) if q[Q_GYRO] > 0.5 else 0.0
+    zero3 = np.zeros(3)
+    hs = h / n_sub
+    for _ in range(n_sub):
+        plant_step(x, u_act, omega_r, wind, zero3, q, hs, k1, k2, k3, yt)

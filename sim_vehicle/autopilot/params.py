@@ -1,0 +1,93 @@
+"""The vehicle's parameters: PX4 names where PX4 has one, ArduPilot's SIM_WIND_*, and the gains.
+
+Gain names (≤ 16 chars): ``CSMC_C_<ch>``, ``CSMC_K_<ch>``, ``STA_C_<ch>``, ``STA_K1_<ch>``, ``STA_K2_<ch>``
+(TSTA and ASTRL share them, as in the paper), ``ASTRL_ALPHA``, ``ASTRL_BETA``, ``PID_KP_<ch>``,
+``PID_KI_<ch>``, ``PID_KD_<ch>`` with <ch> one of X, Y, Z, ROLL, PTCH, YAW. Their defaults are the
+``default`` preset (or the preset given on the command line).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from controllers.params import LAW_NAMES, ControlParams
+from link.params import INT32, REAL32, ParamSpec
+
+CHANNELS = ("X", "Y", "Z", "ROLL", "PTCH", "YAW")
+_GAIN_FIELDS = {  # param prefix -> (law-set, ControlParams field)
+    "CSMC_C": ("csmc", "c"),
+    "CSMC_K": ("csmc", "k"),
+    "STA_C": ("sta", "c"),
+    "STA_K1": ("sta", "k1"),
+    "STA_K2": ("sta", "k2"),
+    "PID_KP": ("pid", "pid_kp"),
+    "PID_KI": ("pid", "pid_ki"),
+    "PID_KD": ("pid", "pid_kd"),
+}
+_POSITIVE = 1e-9  # gains and slopes must be > 0; PID gains may be 0
+
+
+def base_specs() -> list[ParamSpec]:
+    """Everything but the gains."""
+    return [
+        ParamSpec("MIS_TAKEOFF_ALT", 2.5, REAL32, 0.3, 100.0, "takeoff height above home, m"),
+        ParamSpec("RTL_RETURN_ALT", 10.0, REAL32, 0.5, 150.0, "return altitude above home, m"),
+        ParamSpec("CTL_LAW", 2, INT32, 0, 3, "control law: 0 CSMC, 1 TSTA, 2 ASTRL, 3 PID"),
+        ParamSpec("SIM_WIND_SPD", 0.0, REAL32, 0.0, 30.0, "steady wind speed, m/s"),
+        ParamSpec("SIM_WIND_DIR", 0.0, REAL32, 0.0, 360.0, "steady wind from, deg clockwise from north"),
+        ParamSpec("SIM_WIND_TURB", 0.0, REAL32, 0.0, 10.0, "turbulence std dev per axis, m/s"),
+        ParamSpec("COM_DL_LOSS_T", 10.0, REAL32, 1.0, 300.0, "GCS heartbeat loss before hold, s (wall)"),
+        ParamSpec("COM_DLL_LAND_T", 10.0, REAL32, 0.0, 300.0, "time in hold after GCS loss before landing, s"),
+        ParamSpec("COM_OF_LOSS_T", 1.0, REAL32, 0.1, 60.0, "offboard set-point loss before hold, s (wall)"),
+        ParamSpec("COM_DISARM_LAND", 2.0, REAL32, -1.0, 20.0, "auto-disarm after landing, s (<0 off)"),
+        ParamSpec("MPC_XY_CRUISE", 2.0, REAL32, 0.1, 10.0, "horizontal cruise speed, m/s"),
+        ParamSpec("MPC_Z_VEL_MAX_UP", 1.0, REAL32, 0.1, 5.0, "climb speed, m/s"),
+        ParamSpec("MPC_Z_VEL_MAX_DN", 0.7, REAL32, 0.1, 5.0, "descent speed, m/s"),
+        ParamSpec("MPC_LAND_SPEED", 0.5, REAL32, 0.1, 3.0, "landing speed, m/s"),
+        ParamSpec("NAV_ACC_RAD", 0.3, REAL32, 0.05, 10.0, "default waypoint acceptance radius, m"),
+        ParamSpec("BAT_LOW_THR", 0.15, REAL32, 0.0, 0.5, "battery low threshold (fraction); arming refused below"),
+        ParamSpec("SYS_AUTOSTART", 4001, INT32, 0, 9_999_999, "airframe id (PX4's generic quadrotor)"),
+    ]
+
+
+def gain_specs(tunings: dict[str, ControlParams]) -> list[ParamSpec]:
+    """Gain parameters with defaults from the per-law tunings ("csmc", "tsta"/"astrl", "pid")."""
+    specs: list[ParamSpec] = []
+    for prefix, (which, fld) in _GAIN_FIELDS.items():
+        src = tunings["astrl" if which == "sta" else which]
+        lo = 0.0 if which == "pid" else _POSITIVE
+        for ch, value in zip(CHANNELS, getattr(src, fld), strict=True):
+            specs.append(ParamSpec(f"{prefix}_{ch}", float(value), REAL32, lo, 1e4, f"{fld} of {which}, {ch}"))
+    specs.append(ParamSpec("ASTRL_ALPHA", tunings["astrl"].alpha, REAL32, 1e-6, 1.0 - 1e-6, "ASTRL alpha in (0, 1)"))
+    specs.append(ParamSpec("ASTRL_BETA", tunings["astrl"].beta, REAL32, 1e-6, 100.0, "ASTRL beta > 0"))
+    return specs
+
+
+def apply_gain(tunings: dict[str, ControlParams], name: str, value: float) -> dict[str, ControlParams] | None:
+    """New tunings with one gain parameter changed, or None if ``name`` is not a gain.
+
+    Raises ``controllers.ControllerParamError`` when the result is not a valid gain set.
+    """
+    if name in ("ASTRL_ALPHA", "ASTRL_BETA"):
+        fld = "alpha" if name == "ASTRL_ALPHA" else "beta"
+        return tunings | {law: replace(tunings[law], **{fld: value}) for law in ("tsta", "astrl")}
+    for prefix, (which, fld) in _GAIN_FIELDS.items():
+        if name.startswith(prefix + "_") and name[len(prefix) + 1:] in CHANNELS:
+            i = CHANNELS.index(name[len(prefix) + 1:])
+            laws = ("tsta", "astrl") if which == "sta" else (which,)
+            out = dict(tunings)
+            for law in laws:
+                vals = list(getattr(out[law], fld))
+                vals[i] = value
+                out[law] = replace(out[law], **{fld: tuple(vals)})
+            return out
+    return None
+
+
+def law_name(ctl_law: float) -> str:
+    """CTL_LAW value -> law name."""
+    i = int(ctl_law)
+    if not (0 <= i < len(LAW_NAMES)) or not math.isfinite(ctl_law):
+        raise ValueError(f"CTL_LAW must be 0..3, got {ctl_law}")
+    return LAW_NAMES[i]

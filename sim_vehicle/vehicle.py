@@ -1,0 +1,299 @@
+"""The software vehicle: plant + autopilot + MAVLink services, without I/O.
+
+``Vehicle.tick(wall_s)`` advances one 10 ms control period and returns the encoded frames to send;
+``Vehicle.receive(data, wall_s)`` takes one received datagram (or stream chunk) and returns the encoded
+replies. ``sim_vehicle.vehicle_io`` runs it on asyncio transports and paces it.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers import ControllerParamError
+from controllers.params import ControlParams
+from controllers.presets import preset
+from link.codec import Codec, Frame
+from link.command import CommandRequest, CommandServer
+from link.dialect import MAVLinkMessage, mav
+from link.frames import DEFAULT_HOME, geodetic_to_enu, ned_to_enu, yaw_ned_to_enu
+from link.ftp import FtpResponder
+from link.heartbeat import PeerTracker
+from link.mission import MissionServer, MissionSetCurrent, MissionUploaded
+from link.params import ParamChanged, ParamServer
+from link.service import Output, addressed_to_us
+from sim_vehicle.airframes import MAMBO
+from sim_vehicle.autopilot.autopilot import Autopilot
+from sim_vehicle.autopilot.modes import Mode, mode_from_px4
+from sim_vehicle.autopilot.params import apply_gain, base_specs, gain_specs, law_name
+from sim_vehicle.autopilot.telemetry import Telemetry
+from sim_vehicle.environment import SensorNoise
+from sim_vehicle.errors import SimParamError
+from sim_vehicle.params import Plant
+from sim_vehicle.plant import Gust, PlantSim
+
+log = logging.getLogger(__name__)
+
+SYSID, COMPID = 1, mav.MAV_COMP_ID_AUTOPILOT1
+H_S, N_SUB = 0.01, 5
+FORCE = 21196.0
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    law: str = "astrl"
+    preset: str = "default"
+    seed: int = 0
+    home: tuple[float, float, float] = DEFAULT_HOME
+
+
+def _finite(*vals: float) -> bool:
+    return all(math.isfinite(v) for v in vals)
+
+
+class Vehicle:
+    """One simulated PX4-profile quadrotor (sysid 1, compid 1)."""
+
+    def __init__(self, config: VehicleConfig) -> None:
+        self.config = config
+        tunings = {law: preset(config.preset, law) for law in ("csmc", "tsta", "astrl", "pid")}
+        self.codec = Codec(sysid=SYSID, compid=COMPID)
+        self.params = ParamServer(base_specs() + gain_specs(tunings), sysid=SYSID, compid=COMPID)
+        self.params.set("CTL_LAW", float(("csmc", "tsta", "astrl", "pid").index(config.law)))
+        rng = np.random.default_rng(config.seed)
+        self.plant = PlantSim(plant=Plant(wind_model="linear+quadratic", drag=tunings[config.law].model.drag),
+                              rng=rng, noise=SensorNoise(), h_s=H_S, n_sub=N_SUB)
+        self.autopilot = Autopilot(tunings=tunings, law=config.law, home=config.home, param=self.params.get,
+                                   b=MAMBO.b, k=MAMBO.k, h_s=H_S)
+        self.telemetry = Telemetry(self.autopilot, self.plant, u1_max_n=4 * MAMBO.b * MAMBO.omega_max**2,
+                                   omega_max_rad_s=MAMBO.omega_max)
+        self.commands = CommandServer(sysid=SYSID, compid=COMPID)
+        self.missions = MissionServer(sysid=SYSID, compid=COMPID)
+        self.ftp = FtpResponder(sysid=SYSID, compid=COMPID)
+        self.peers = PeerTracker(own_sysid=SYSID, own_compid=COMPID)
+        self.gcs_heartbeat_wall_s: float | None = None
+        self.autopilot.x_meas = self.plant.measure()
+
+    @property
+    def t_s(self) -> float:
+        return self.plant.t_s
+
+    # ------------------------------------------------------------------ time
+    def tick(self, wall_s: float) -> list[bytes]:
+        """One control period of simulation time."""
+        x_meas = self.plant.measure()
+        w_sq = self.autopilot.step(self.plant.t_s, x_meas, wall_s, self.gcs_heartbeat_wall_s)
+        self.plant.step(w_sq)
+        out = self.telemetry.due(self.plant.t_s)
+        out.extend(self.autopilot.messages)  # type: ignore[arg-type]
+        self.autopilot.messages.clear()
+        for st in self.autopilot.statustexts:
+            out.append(mav.MAVLink_statustext_message(st.severity, st.text.encode(), 0, 0))
+        self.autopilot.statustexts.clear()
+        svc = Output()
+        for s in (self.missions, self.params, self.commands):
+            if hasattr(s, "poll"):
+                svc.extend(s.poll(self.plant.t_s))
+        out.extend(svc.messages)
+        return [self.codec.encode(m) for m in out]
+
+    # ------------------------------------------------------------------ input
+    def receive(self, data: bytes, wall_s: float, *, datagram: bool = True, address: object | None = None) -> list[bytes]:
+        frames = self.codec.decode_datagram(data) if datagram else self.codec.decode(data)
+        out: list[MAVLinkMessage] = []
+        for frame in frames:
+            try:
+                out.extend(self.handle_frame(frame, wall_s, address))
+            except Exception:  # a bug must not take the vehicle down; it is logged and counted
+                log.exception("error while handling %s", frame.name)
+                self.codec.stats.bad += 1
+        return [self.codec.encode(m) for m in out]
+
+    def handle_frame(self, frame: Frame, wall_s: float, address: object | None = None) -> list[MAVLinkMessage]:
+        now = self.plant.t_s
+        self.peers.handle(frame, now, address)
+        name = frame.name
+        msg = frame.msg
+        if name == "HEARTBEAT" and msg.type == mav.MAV_TYPE_GCS:
+            self.gcs_heartbeat_wall_s = wall_s
+        out = Output()
+        if name in ("COMMAND_LONG", "COMMAND_INT"):
+            res = self.commands.handle(frame, now)
+            out.extend(res)
+            for ev in res.events:
+                if isinstance(ev, CommandRequest):
+                    out.extend(self._command(ev, now, wall_s))
+        elif name.startswith("MISSION_"):
+            res = self.missions.handle(frame, now)
+            out.extend(res)
+            for ev in res.events:
+                if isinstance(ev, MissionUploaded) and ev.mission_type == mav.MAV_MISSION_TYPE_MISSION:
+                    self.autopilot.set_mission(ev.items)
+                elif isinstance(ev, MissionSetCurrent):
+                    self.autopilot.set_current(ev.seq)
+        elif name.startswith("PARAM_"):
+            res = self.params.handle(frame, now)
+            out.extend(res)
+            for ev in res.events:
+                if isinstance(ev, ParamChanged):
+                    out.extend(self._param_changed(ev))
+        elif name == "FILE_TRANSFER_PROTOCOL":
+            out.extend(self.ftp.handle(frame, now))
+        elif name == "SET_POSITION_TARGET_LOCAL_NED":
+            self._offboard(msg, wall_s)
+        elif name == "PING" and msg.target_system == 0:
+            out.messages.append(mav.MAVLink_ping_message(msg.time_usec, msg.seq, frame.src_system, frame.src_component))
+        # REQUEST_DATA_STREAM is ignored, as PX4 does (MAVProxy sends it every 15 s)
+        out.extend(self._drain())
+        return out.messages
+
+    def _drain(self) -> Output:
+        out = Output()
+        out.messages.extend(self.autopilot.messages)  # type: ignore[arg-type]
+        self.autopilot.messages.clear()
+        for st in self.autopilot.statustexts:
+            out.messages.append(mav.MAVLink_statustext_message(st.severity, st.text.encode(), 0, 0))
+        self.autopilot.statustexts.clear()
+        return out
+
+    # ------------------------------------------------------------------ parameters
+    def _param_changed(self, ev: ParamChanged) -> Output:
+        out = Output()
+        ap = self.autopilot
+        if ev.name == "CTL_LAW":
+            ap.set_law(law_name(ev.new))
+        elif ev.name in ("SIM_WIND_SPD", "SIM_WIND_DIR"):
+            self.plant.set_steady_wind(self.params.get("SIM_WIND_SPD"), self.params.get("SIM_WIND_DIR"))
+        elif ev.name == "SIM_WIND_TURB":
+            self.plant.turbulence_m_s = self.params.get("SIM_WIND_TURB")
+        else:
+            try:
+                tunings = apply_gain(ap.tunings, ev.name, ev.new)
+            except ControllerParamError as exc:
+                ap.say(f"{ev.name} rejected: {exc}"[:50], mav.MAV_SEVERITY_WARNING)
+                out.extend(self.params.set(ev.name, ev.old))
+                return out
+            if tunings is not None:
+                ap.set_tunings(tunings)
+        return out
+
+    # ------------------------------------------------------------------ offboard
+    def _offboard(self, msg: MAVLinkMessage, wall_s: float) -> None:
+        if not addressed_to_us(msg.target_system, msg.target_component, SYSID, COMPID):
+            return
+        if msg.coordinate_frame not in (mav.MAV_FRAME_LOCAL_NED,):
+            return
+        mask = int(msg.type_mask)
+        pos = vel = None
+        if not mask & 0b111:
+            p = np.array([msg.x, msg.y, msg.z], dtype=float)
+            if not np.all(np.isfinite(p)):
+                return
+            pos = ned_to_enu(p)
+        if not mask & 0b111000:
+            v = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
+            if not np.all(np.isfinite(v)):
+                return
+            vel = ned_to_enu(v)
+        if pos is None and vel is None:
+            return
+        yaw = None
+        if not mask & 0x400 and math.isfinite(msg.yaw):
+            yaw = yaw_ned_to_enu(float(msg.yaw))
+        self.autopilot.offboard_setpoint(pos, vel, yaw, wall_s)
+
+    # ------------------------------------------------------------------ commands
+    def _command(self, req: CommandRequest, now: float, wall_s: float) -> Output:
+        result, extra = self.execute(req, wall_s)
+        out = self.commands.ack(req, result, now)
+        out.messages.extend(extra)
+        return out
+
+    def execute(self, req: CommandRequest, wall_s: float) -> tuple[int, list[MAVLinkMessage]]:
+        """Run one command; returns (MAV_RESULT, messages to send after the ACK)."""
+        ap, c, p = self.autopilot, req.command, req.params
+        if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+            if not _finite(p[0]) or p[0] not in (0.0, 1.0):
+                return mav.MAV_RESULT_DENIED, []
+            return ap.arm(p[0] == 1.0, force=p[1] == FORCE), []
+        if c == mav.MAV_CMD_NAV_TAKEOFF:
+            return ap.start_takeoff(p[6]), []
+        if c == mav.MAV_CMD_NAV_LAND:
+            return ap.set_mode(Mode.LAND), []
+        if c == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return ap.set_mode(Mode.RTL), []
+        if c == mav.MAV_CMD_DO_SET_MODE:
+            if not _finite(p[0], p[1]) or not int(p[0]) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                return mav.MAV_RESULT_DENIED, []
+            mode = mode_from_px4(int(p[1]), int(p[2]) if _finite(p[2]) else 0)
+            if mode is None:
+                ap.say(f"Mode {int(p[1])}/{int(p[2]) if _finite(p[2]) else 0} not supported", mav.MAV_SEVERITY_WARNING)
+                return mav.MAV_RESULT_DENIED, []
+            return ap.set_mode(mode), []
+        if c == mav.MAV_CMD_MISSION_START:
+            if not ap.mission:
+                return mav.MAV_RESULT_DENIED, []
+            first = int(p[0]) if _finite(p[0]) and 0 <= p[0] < len(ap.mission) else 0
+            ap.mission_seq, ap.mission_state = first, mav.MISSION_STATE_NOT_STARTED
+            return ap.set_mode(Mode.MISSION), []
+        if c == mav.MAV_CMD_DO_REPOSITION:
+            return self._reposition(p), []
+        if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
+            if not _finite(p[0], p[1]):
+                return mav.MAV_RESULT_DENIED, []
+            ok = self.telemetry.set_interval(int(p[0]), p[1])
+            return (mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_UNSUPPORTED), []
+        if c == mav.MAV_CMD_REQUEST_MESSAGE:
+            if not _finite(p[0]) or int(p[0]) not in self.telemetry.builders:
+                return mav.MAV_RESULT_UNSUPPORTED, []
+            return mav.MAV_RESULT_ACCEPTED, self.telemetry.builders[int(p[0])]()
+        if c == mav.MAV_CMD_USER_1:
+            return self._gust(p), []
+        return mav.MAV_RESULT_UNSUPPORTED, []
+
+    def _reposition(self, p: tuple[float, ...]) -> int:
+        ap = self.autopilot
+        lat, lon, alt = p[4], p[5], p[6]
+        target = ap.sp.pos.copy()
+        if _finite(lat, lon):
+            e, n, _ = geodetic_to_enu(lat, lon, ap.home[2], ap.home)
+            target[0], target[1] = e, n
+        elif not (math.isnan(lat) and math.isnan(lon)):
+            return mav.MAV_RESULT_DENIED
+        if _finite(alt):
+            target[2] = alt - ap.home[2]
+        elif not math.isnan(alt):
+            return mav.MAV_RESULT_DENIED
+        yaw = None
+        if _finite(p[3]):
+            yaw = yaw_ned_to_enu(math.radians(p[3]))
+        elif not math.isnan(p[3]):
+            return mav.MAV_RESULT_DENIED
+        return ap.reposition(target, yaw)
+
+    def _gust(self, p: tuple[float, ...]) -> int:
+        """MAV_CMD_USER_1: p1 min m/s, p2 max m/s, p3 from deg, p4 duration s (0/NaN = until cleared),
+        p5 vertical m/s (NaN = 0). p1 = p2 = 0 clears."""
+        lo, hi, frm = p[0], p[1], p[2]
+        dur = 0.0 if math.isnan(p[3]) else p[3]
+        vert = 0.0 if math.isnan(p[4]) else p[4]
+        if lo == 0.0 and hi == 0.0:
+            self.plant.set_gust(None)
+            self.autopilot.say("Gust cleared")
+            return mav.MAV_RESULT_ACCEPTED
+        try:
+            gust = Gust(speed_min_m_s=lo, speed_max_m_s=hi, from_deg=frm, duration_s=dur, vertical_m_s=vert,
+                        start_s=self.plant.t_s)
+        except SimParamError as exc:
+            self.autopilot.say(f"Gust denied: {exc}"[:50], mav.MAV_SEVERITY_WARNING)
+            return mav.MAV_RESULT_DENIED
+        self.plant.set_gust(gust)
+        self.autopilot.say(f"Gust {lo:.1f}-{hi:.1f} m/s from {gust.from_deg:.0f} deg")
+        return mav.MAV_RESULT_ACCEPTED
+
+
+def tunings_for(preset_name: str) -> dict[str, ControlParams]:
+    return {law: preset(preset_name, law) for law in ("csmc", "tsta", "astrl", "pid")}

@@ -1,0 +1,89 @@
+"""Run a ``Vehicle`` on asyncio transports: outputs by URL, pacing by ``--speed``, clean shutdown.
+
+The simulation advances in 10 ms control periods. At ``speed`` X > 0 the loop keeps simulation time at
+X × wall time (catching up in bursts when late, never running ahead); at X = 0 it runs as fast as it
+can, yielding to the event loop between periods so that incoming datagrams are served.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import signal
+import time
+
+from link.transport import Transport, open_transport
+from sim_vehicle.vehicle import H_S, Vehicle
+
+log = logging.getLogger(__name__)
+
+DEFAULT_OUTPUTS = ("udpout://127.0.0.1:14550", "udpout://127.0.0.1:14540")
+BURST = 50  # at most this many control periods between two yields to the event loop
+
+
+class VehicleRunner:
+    """Owns the transports and the simulation loop of one vehicle."""
+
+    def __init__(self, vehicle: Vehicle, outputs: tuple[str, ...] = DEFAULT_OUTPUTS, speed: float = 1.0) -> None:
+        self.vehicle = vehicle
+        self.outputs = outputs
+        self.speed = speed
+        self.transports: list[Transport] = []
+        self._stop = asyncio.Event()
+
+    def _send_all(self, frames: list[bytes]) -> None:
+        for t in self.transports:
+            for f in frames:
+                t.send(f)
+
+    async def _reader(self, transport: Transport) -> None:
+        while not self._stop.is_set():
+            try:
+                data, addr = await transport.recv()
+            except Exception:  # closed
+                return
+            replies = self.vehicle.receive(data, time.monotonic(), datagram=transport.datagram, address=addr)
+            for f in replies:
+                transport.send(f)  # answer on the link the request came from ...
+            for other in self.transports:  # ... and let the other links see it too (PX4 forwards)
+                if other is not transport:
+                    for f in replies:
+                        other.send(f)
+
+    async def _sim(self) -> None:
+        wall0 = time.monotonic()
+        sim0 = self.vehicle.t_s
+        while not self._stop.is_set():
+            for _ in range(BURST):
+                if self.speed > 0:
+                    target = sim0 + (time.monotonic() - wall0) * self.speed
+                    if self.vehicle.t_s + H_S > target + 1e-9:
+                        break
+                self._send_all(self.vehicle.tick(time.monotonic()))
+            if self.speed > 0:
+                ahead = self.vehicle.t_s - (sim0 + (time.monotonic() - wall0) * self.speed)
+                await asyncio.sleep(max(0.0, ahead / self.speed) if ahead > 0 else 0.0005)
+            else:
+                await asyncio.sleep(0)
+
+    async def run(self) -> None:
+        for url in self.outputs:
+            self.transports.append(await open_transport(url))
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                loop.add_signal_handler(sig, self._stop.set)
+            except (NotImplementedError, RuntimeError):  # pragma: no cover - not on the main thread
+                pass
+        log.info("sim-vehicle up: outputs %s, speed %s", ", ".join(self.outputs), self.speed)
+        tasks = [asyncio.create_task(self._reader(t)) for t in self.transports]
+        tasks.append(asyncio.create_task(self._sim()))
+        await self._stop.wait()
+        for t in tasks:
+            t.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+        for tr in self.transports:
+            await tr.close()
+
+    def stop(self) -> None:
+        self._stop.set()
