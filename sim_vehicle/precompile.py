@@ -24,6 +24,25 @@ def clear_cache() -> int:
     return n
 
 
+def _fly_vehicle() -> None:
+    """The vehicle's own entry points (plant period, control law and mixer called from Python)."""
+    import math
+
+    from link.command import CommandRequest
+    from link.dialect import mav
+    from sim_vehicle.vehicle import Vehicle, VehicleConfig
+
+    v = Vehicle(VehicleConfig())
+    nan = (math.nan,) * 7
+    for cmd, params in ((mav.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,) + (0.0,) * 6), (mav.MAV_CMD_NAV_TAKEOFF, nan)):
+        v.execute(CommandRequest(command=cmd, params=params, src_system=255, src_component=190, confirmation=0), 0.0)
+    for _ in range(20):
+        v.tick(0.0)
+    for law in ("csmc", "tsta", "pid"):
+        v.autopilot.set_law(law)
+        v.tick(0.0)
+
+
 def main() -> None:
     t0 = time.perf_counter()
     clear_cache()
@@ -40,6 +59,7 @@ def main() -> None:
     simulate(sim2(), preset("paper-sim2", "astrl"), duration_s=0.05)
     simulate(exp1(), preset("default", "astrl"), duration_s=0.05)
     simulate_batch(exp1(), preset("default", "astrl"), [0, 1], duration_s=0.05, chunk_steps=3)
+    _fly_vehicle()
     print(f"numba kernels compiled and cached in {time.perf_counter() - t0:.1f} s")
 
 
