@@ -48,3 +48,31 @@ def rotor_speeds(u: np.ndarray, b: float, k: float) -> np.ndarray:
     w_sq = np.zeros(4)
     unmix(np.asarray(u, dtype=float), b, k, w_sq)
     return np.sqrt(np.maximum(w_sq, 0.0))
+
+
+@njit
+def limit_yaw(u: np.ndarray, b: float, k: float, w_sq_min: float, w_sq_max: float) -> float:
+    """Yaw gives way first: clip U4 (in place) so that no rotor leaves [ω²_min, ω²_max] because of it.
+
+    With U1..U3 fixed, each ω²_i is affine in U4 (slope ∓1/(4k)); the feasible U4 is the intersection of
+    the four intervals. When U1..U3 alone already saturate a rotor, U4 is set to 0. PX4's mixer also
+    sacrifices yaw first; without this a large yaw demand (a heading change) saturates the rotors and
+    takes thrust and roll/pitch authority with it. Returns the U4 used.
+    """
+    t, r, p = u[0] / (4.0 * b), u[1] / (4.0 * b), u[2] / (4.0 * b)
+    base = (t + r + p, t - r + p, t - r - p, t + r - p)
+    slope = (-1.0 / (4.0 * k), 1.0 / (4.0 * k), -1.0 / (4.0 * k), 1.0 / (4.0 * k))
+    lo, hi = -1e300, 1e300
+    for i in range(4):
+        a, c = (w_sq_min - base[i]) / slope[i], (w_sq_max - base[i]) / slope[i]
+        if a > c:
+            a, c = c, a
+        lo = a if a > lo else lo
+        hi = c if c < hi else hi
+    if lo > hi:
+        u[3] = 0.0
+    elif u[3] < lo:
+        u[3] = lo
+    elif u[3] > hi:
+        u[3] = hi
+    return u[3]

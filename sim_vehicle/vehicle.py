@@ -67,7 +67,8 @@ class Vehicle:
         self.plant = PlantSim(plant=Plant(wind_model="linear+quadratic", drag=tunings[config.law].model.drag),
                               rng=rng, noise=SensorNoise(), h_s=H_S, n_sub=N_SUB)
         self.autopilot = Autopilot(tunings=tunings, law=config.law, home=config.home, param=self.params.get,
-                                   b=MAMBO.b, k=MAMBO.k, h_s=H_S)
+                                   b=MAMBO.b, k=MAMBO.k, omega_min=MAMBO.omega_min, omega_max=MAMBO.omega_max,
+                                   h_s=H_S)
         self.telemetry = Telemetry(self.autopilot, self.plant, u1_max_n=4 * MAMBO.b * MAMBO.omega_max**2,
                                    omega_max_rad_s=MAMBO.omega_max)
         self.commands = CommandServer(sysid=SYSID, compid=COMPID)

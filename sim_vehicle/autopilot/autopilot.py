@@ -51,22 +51,26 @@ class Autopilot(MissionMixin, FlightMixin):
         home: (lat deg, lon deg, alt m AMSL).
         param: read access to the parameter table by name.
         b, k: the airframe's rotor coefficients (for the inverse mixer).
+        omega_min, omega_max: rotor speed limits (rad/s), for yaw desaturation.
         h_s: control period.
     """
 
     def __init__(self, *, tunings: dict[str, ControlParams], law: str, home: tuple[float, float, float],
-                 param: Callable[[str], float], b: float, k: float, h_s: float = 0.01) -> None:
+                 param: Callable[[str], float], b: float, k: float, omega_min: float, omega_max: float,
+                 h_s: float = 0.01) -> None:
         self.tunings = dict(tunings)
         self.law = law
         self.p = self.tunings[law].vector()
         self.home = home
         self.param = param
         self.b, self.k, self.h = b, k, h_s
+        self.w_sq_min, self.w_sq_max = omega_min**2, omega_max**2
         self.armed = False
         self.mode = Mode.LOITER
         self.landed_state = LANDED_ON_GROUND
         self.sp = Setpoint(np.zeros(3))
-        self.yaw_ref = 0.0
+        self.yaw_ref = 0.0  # heading fed to the controller (ENU rad), slewed toward yaw_target
+        self.yaw_target = 0.0
         self.w = np.zeros(6)
         self.w_dot = np.zeros(6)
         self.u = np.zeros(4)
@@ -213,7 +217,7 @@ class Autopilot(MissionMixin, FlightMixin):
                 return mav.MAV_RESULT_DENIED
             self.armed = True
             self.armed_since = self.t_s
-            self.yaw_ref = float(self.x_meas[5])
+            self.yaw_ref = self.yaw_target = float(self.x_meas[5])
             self.w[:] = 0.0
             self.sp.reset(np.array([self.pos[0], self.pos[1], max(0.0, self.pos[2])]))
             self.say("Armed")
@@ -269,7 +273,7 @@ class Autopilot(MissionMixin, FlightMixin):
         self.offboard_target = None if pos_enu is None else np.array(pos_enu, dtype=float)
         self.offboard_vel = None if vel_enu is None else np.array(vel_enu, dtype=float)
         if yaw_enu is not None and self.mode == Mode.OFFBOARD:
-            self.yaw_ref = yaw_enu
+            self.yaw_target = yaw_enu
         self.offboard_last_wall = wall_s
 
     def _offboard_fresh(self, wall_s: float | None = None) -> bool:
@@ -285,7 +289,7 @@ class Autopilot(MissionMixin, FlightMixin):
         self._enter(Mode.LOITER)
         self.sp.target = np.array(pos_enu, dtype=float)
         if yaw_enu is not None:
-            self.yaw_ref = yaw_enu
+            self.yaw_target = yaw_enu
         return mav.MAV_RESULT_ACCEPTED
 
     # ------------------------------------------------------------------ mission

@@ -7,11 +7,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from controllers.interface import REF_ACC, REF_POS, REF_VEL, REF_YAW
+from controllers.interface import REF_ACC, REF_POS, REF_VEL, REF_YAW, REF_YAW_RATE
+from controllers.smc import wrap_pi
 from controllers.law import control
 from link.dialect import mav
 from sim_vehicle.autopilot.modes import LANDED_IN_AIR, LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF, Mode
-from sim_vehicle.mixer import unmix
+from sim_vehicle.mixer import limit_yaw, unmix
 
 if TYPE_CHECKING:
     from sim_vehicle.autopilot.autopilot import Autopilot
@@ -20,6 +21,7 @@ TOUCHDOWN_Z_M = 0.08
 TOUCHDOWN_VZ_M_S = 0.2
 TOUCHDOWN_HOLD_S = 0.5
 BATTERY_ENDURANCE_S = 600.0  # a Mambo flies about 8-10 minutes
+YAW_RATE_MAX = math.radians(45.0)  # heading set-point slew, rad/s (PX4's MPC_YAWRAUTO_MAX)
 
 
 class FlightMixin:
@@ -55,9 +57,13 @@ class FlightMixin:
         ref[REF_POS : REF_POS + 3] = self.sp.pos
         ref[REF_VEL : REF_VEL + 3] = self.sp.vel
         ref[REF_ACC : REF_ACC + 3] = self.sp.acc
+        step = float(np.clip(wrap_pi(self.yaw_target - self.yaw_ref), -YAW_RATE_MAX * self.h, YAW_RATE_MAX * self.h))
+        self.yaw_ref = wrap_pi(self.yaw_ref + step)
         ref[REF_YAW] = self.yaw_ref
+        ref[REF_YAW_RATE] = step / self.h
         control(self.t_s, self.x_meas, self.w, ref, self.p, self.u, self.w_dot, self.diag)
         self.w += self.h * self.w_dot
+        limit_yaw(self.u, self.b, self.k, self.w_sq_min, self.w_sq_max)
         unmix(self.u, self.b, self.k, self.w_sq)
         np.maximum(self.w_sq, IDLE_FLOOR, out=self.w_sq)
 
@@ -156,5 +162,3 @@ class FlightMixin:
 
 
 IDLE_FLOOR = 1.0  # rad²/s²: any positive command spins each rotor at the plant's minimum speed
-
-__all__ = ["FlightMixin", "IDLE_FLOOR", "math"]

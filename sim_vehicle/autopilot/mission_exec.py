@@ -84,7 +84,7 @@ class MissionMixin:
                 self.landed_state = mav.MAV_LANDED_STATE_TAKEOFF
             self.sp.target = target
             if cmd == NAV_WAYPOINT and math.isfinite(item.param4):
-                self.yaw_ref = math.radians(90.0 - item.param4)  # NED heading (deg) -> ENU yaw
+                self.yaw_target = math.radians(90.0 - item.param4)  # NED heading (deg) -> ENU yaw
             self._item_phase = 1
             return
         if self._item_phase == 1:
