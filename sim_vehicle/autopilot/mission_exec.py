@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from controllers.smc import wrap_pi
 from link.dialect import mav
 
 if TYPE_CHECKING:
@@ -19,6 +20,7 @@ NAV_LAND = mav.MAV_CMD_NAV_LAND
 NAV_LOITER_TIME = mav.MAV_CMD_NAV_LOITER_TIME
 NAV_RTL = mav.MAV_CMD_NAV_RETURN_TO_LAUNCH
 DO_CHANGE_SPEED = mav.MAV_CMD_DO_CHANGE_SPEED
+YAW_ACCEPT_RAD = math.radians(12.0)  # PX4's MIS_YAW_ERR
 SUPPORTED_ITEMS = (NAV_WAYPOINT, NAV_TAKEOFF, NAV_LAND, NAV_LOITER_TIME, NAV_RTL, DO_CHANGE_SPEED)
 
 
@@ -91,6 +93,8 @@ class MissionMixin:
             radius = item.param2 if (cmd == NAV_WAYPOINT and math.isfinite(item.param2) and item.param2 > 0) \
                 else self.param("NAV_ACC_RAD")
             close = float(np.linalg.norm(self.pos - self.sp.target)) <= max(radius, 0.05)
+            if cmd == NAV_WAYPOINT and math.isfinite(item.param4):  # PX4: the heading must be reached too
+                close = close and abs(wrap_pi(float(self.x_meas[5]) - self.yaw_target)) <= YAW_ACCEPT_RAD
             if close and self.sp.arrived(tol_m=max(radius, 0.05)):
                 if self.landed_state == mav.MAV_LANDED_STATE_TAKEOFF:
                     self.landed_state = mav.MAV_LANDED_STATE_IN_AIR

@@ -262,7 +262,7 @@ def test_mavproxy_mission_with_heading(vehicle_process: Any, tmp_path: Path) -> 
     """A mission whose waypoints ask for heading 0 (north) while the vehicle points east (90 deg).
 
     Expected (as PX4 does): turn to north and fly the three waypoints at 3 m, "Mission finished", hold
-    there facing north. Only the mission flight is marked xfail, and only when it goes wrong.
+    there facing north. (This once crashed the vehicle: the heading went to the controller as a step.)
     """
     vp = vehicle_process()
     mp = MavProxy(vp.port, tmp_path / "mavproxy")
@@ -286,11 +286,7 @@ def test_mavproxy_mission_with_heading(vehicle_process: Any, tmp_path: Path) -> 
 
     alts, finished = mission_altitudes(mp.tlog)
     low, high = (min(alts), max(alts)) if alts else (math.nan, math.nan)
-    ok = (finished_console and finished and abs(low - WP_ALT_M) < 0.5 and abs(high - WP_ALT_M) < 0.5
-          and math.hypot(north, east - SPACING_M) < 0.5 and heading_error_deg(hdg, 0.0) < 10.0)
-    if not ok:
-        pytest.xfail(f"vehicle bug: a waypoint yaw (param4=0, north) 90 deg from the current heading (east) "
-                     f"makes the vehicle lose altitude control: relative altitude {low:.1f}..{high:.1f} m "
-                     f"in the mission (waypoints at {WP_ALT_M:g} m), mission finished: {finished}, ended at "
-                     f"N {north:.1f} m E {east:.1f} m alt {alt:.2f} m hdg {hdg:.0f} deg "
-                     f"(item 3: N 0 E {SPACING_M:g} m, hdg 0)")
+    assert finished_console and finished, "mission did not finish"
+    assert abs(low - WP_ALT_M) < 0.5 and abs(high - WP_ALT_M) < 0.5, (low, high)
+    assert math.hypot(north, east - SPACING_M) < 0.5, (north, east)
+    assert heading_error_deg(hdg, 0.0) < 12.0, hdg
