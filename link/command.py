@@ -2,9 +2,11 @@
 
 ``CommandServer`` (the vehicle side) turns each new command addressed to us into a ``CommandRequest``
 event; the application executes it and answers with ``ack``. Every command gets exactly one
-COMMAND_ACK (MAVLINK_CLIENTS.md §3C.11): a client's retry — same source, command and params within
+COMMAND_ACK (MAVLINK_CLIENTS.md §3C.11): a client's retry — a COMMAND_LONG with confirmation > 0 (or
+a COMMAND_INT, which has no confirmation field) with the same source, command and params within
 ``dedupe_window_s`` of the first copy — never reaches the application again; it gets the ACK already
-sent, or nothing while the application has not answered yet. Params are floats that may be NaN
+sent, or nothing while the application has not answered yet. A COMMAND_LONG with confirmation 0 is a
+first transmission and always a new command. Params are floats that may be NaN
 (§3C.12); this module never converts them to ``int``.
 
 ``CommandClient`` (the GCS side) sends a command, resends it with ``confirmation + 1`` after
@@ -177,7 +179,10 @@ class CommandServer:
         req = parse(frame)
         key = (req.src_system, req.src_component, req.command)
         entry = self._entries.get(key)
-        if (entry is not None and now_s - entry.first_s <= self.dedupe_window_s
+        # COMMAND_LONG says which copy it is: confirmation 0 is a first transmission (a new command,
+        # even if identical to a recent one), 1..255 a retransmission. COMMAND_INT has no such field.
+        may_be_retry = req.is_int or req.confirmation > 0
+        if (may_be_retry and entry is not None and now_s - entry.first_s <= self.dedupe_window_s
                 and _same_command(entry.request, req)):
             if entry.ack is None:
                 log.debug("retry of pending command %d from %d/%d: ignored", req.command, *key[:2])

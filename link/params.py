@@ -10,7 +10,7 @@ Limitation: an integer whose bytes form a *signalling* NaN (INT32 −8388607..�
 Python float; ``encode_value`` raises ``ValueError`` for them.
 
 Server rejections (DESIGN.md, "Bad input"): NaN, ±inf, values outside [min, max] or the type's range,
-non-integers for integer types and integer/float type mismatches get PARAM_ERROR, then PARAM_VALUE with
+non-integers for integer types and any type other than the parameter's own get PARAM_ERROR, then PARAM_VALUE with
 the unchanged value.
 """
 
@@ -333,7 +333,7 @@ class ParamServer:
         index = self._index[name]
         spec = self._specs[index]
         wire, ptype = float(msg.param_value), int(msg.param_type)
-        if ptype not in SUPPORTED_TYPES or (ptype == REAL32) != (spec.type == REAL32):
+        if ptype != spec.type:  # PX4 refuses any type mismatch ("param types mismatch")
             return self._reject(frame, index, wire, f"type {ptype} does not match type {spec.type}",
                                 ERR_TYPE_MISMATCH)
         value, reason = _check(spec, decode_value(wire, ptype))

@@ -40,6 +40,11 @@ log = logging.getLogger(__name__)
 SYSID, COMPID = 1, mav.MAV_COMP_ID_AUTOPILOT1
 H_S, N_SUB = 0.01, 5
 FORCE = 21196.0
+INT32_MAX = 2**31 - 1
+KNOWN_COMMANDS = frozenset({
+    mav.MAV_CMD_COMPONENT_ARM_DISARM, mav.MAV_CMD_NAV_TAKEOFF, mav.MAV_CMD_NAV_LAND, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    mav.MAV_CMD_DO_SET_MODE, mav.MAV_CMD_MISSION_START, mav.MAV_CMD_DO_REPOSITION, mav.MAV_CMD_SET_MESSAGE_INTERVAL,
+    mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_USER_1})
 
 
 @dataclass(frozen=True)
@@ -216,6 +221,8 @@ class Vehicle:
     def execute(self, req: CommandRequest, wall_s: float) -> tuple[int, list[MAVLinkMessage]]:
         """Run one command; returns (MAV_RESULT, messages to send after the ACK)."""
         ap, c, p = self.autopilot, req.command, req.params
+        if any(math.isinf(v) for v in p):  # NaN may mean "default / current"; ±inf never means anything
+            return (mav.MAV_RESULT_DENIED if c in KNOWN_COMMANDS else mav.MAV_RESULT_UNSUPPORTED), []
         if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
             if not _finite(p[0]) or p[0] not in (0.0, 1.0):
                 return mav.MAV_RESULT_DENIED, []
@@ -241,7 +248,7 @@ class Vehicle:
             ap.mission_seq, ap.mission_state = first, mav.MISSION_STATE_NOT_STARTED
             return ap.set_mode(Mode.MISSION), []
         if c == mav.MAV_CMD_DO_REPOSITION:
-            return self._reposition(p), []
+            return self._reposition(req), []
         if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
             if not _finite(p[0], p[1]):
                 return mav.MAV_RESULT_DENIED, []
@@ -255,17 +262,27 @@ class Vehicle:
             return self._gust(p), []
         return mav.MAV_RESULT_UNSUPPORTED, []
 
-    def _reposition(self, p: tuple[float, ...]) -> int:
-        ap = self.autopilot
+    def _reposition(self, req: CommandRequest) -> int:
+        """DO_REPOSITION: COMMAND_LONG carries lat/lon in degrees and an AMSL altitude (PX4); COMMAND_INT
+        carries lat/lon in degE7 (INT32_MAX = keep) and an altitude in its frame's reference."""
+        ap, p = self.autopilot, req.params
         lat, lon, alt = p[4], p[5], p[6]
+        relative_alt = False
+        if req.is_int:
+            if req.frame not in (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                 mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+                return mav.MAV_RESULT_DENIED
+            keep = req.x == INT32_MAX or req.y == INT32_MAX
+            lat, lon = (math.nan, math.nan) if keep else (req.x * 1e-7, req.y * 1e-7)
+            relative_alt = req.frame in (mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
         target = ap.sp.pos.copy()
-        if _finite(lat, lon):
+        if _finite(lat, lon) and abs(lat) <= 90.0 and abs(lon) <= 180.0:
             e, n, _ = geodetic_to_enu(lat, lon, ap.home[2], ap.home)
             target[0], target[1] = e, n
         elif not (math.isnan(lat) and math.isnan(lon)):
             return mav.MAV_RESULT_DENIED
         if _finite(alt):
-            target[2] = alt - ap.home[2]
+            target[2] = alt if relative_alt else alt - ap.home[2]
         elif not math.isnan(alt):
             return mav.MAV_RESULT_DENIED
         yaw = None

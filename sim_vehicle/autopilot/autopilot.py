@@ -76,6 +76,7 @@ class Autopilot(MissionMixin, FlightMixin):
         self.u = np.zeros(4)
         self.diag = np.zeros(D_SIZE)
         self.ref = np.zeros(REF_SIZE)
+        self.u_avg = np.zeros(4)  # outputs low-passed over AVG_TAU_S (handover from CSMC)
         self.w_sq = np.zeros(4)
         self.x_meas = np.zeros(12)
         self.t_s = 0.0
@@ -257,7 +258,12 @@ class Autopilot(MissionMixin, FlightMixin):
             return
         new_p = self.tunings[law].vector()
         if self.armed and self.in_air:
-            self.w = handover_integrators(self.t_s, self.x_meas, self.ref, new_p, self.u, self.diag)
+            # CSMC's output switches every period and its tilt command jumps by ±K·m/U1: only its averaged
+            # thrust is handed over; the other integrators start at rest, as in a hover without wind
+            thrust_only = self.law == "csmc"
+            u_prev = self.u_avg if thrust_only else self.u
+            self.w = handover_integrators(self.t_s, self.x_meas, self.ref, new_p, u_prev, self.diag,
+                                          thrust_only=thrust_only)
         else:
             self.w[:] = 0.0
         self.law, self.p = law, new_p

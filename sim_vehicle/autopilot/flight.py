@@ -21,6 +21,7 @@ TOUCHDOWN_Z_M = 0.08
 TOUCHDOWN_VZ_M_S = 0.2
 TOUCHDOWN_HOLD_S = 0.5
 BATTERY_ENDURANCE_S = 600.0  # a Mambo flies about 8-10 minutes
+AVG_TAU_S = 0.2  # time constant of the output averages used when handing over from CSMC
 YAW_RATE_MAX = math.radians(45.0)  # heading set-point slew, rad/s (PX4's MPC_YAWRAUTO_MAX)
 
 
@@ -63,6 +64,7 @@ class FlightMixin:
         ref[REF_YAW_RATE] = step / self.h
         control(self.t_s, self.x_meas, self.w, ref, self.p, self.u, self.w_dot, self.diag)
         self.w += self.h * self.w_dot
+        self.u_avg += (self.h / AVG_TAU_S) * (self.u - self.u_avg)
         limit_yaw(self.u, self.b, self.k, self.w_sq_min, self.w_sq_max)
         unmix(self.u, self.b, self.k, self.w_sq)
         np.maximum(self.w_sq, IDLE_FLOOR, out=self.w_sq)

@@ -3,7 +3,9 @@
 Every law is affine in its integrators w on the channels that matter here: U1 depends on w_z, U2..U4 on
 w_φ, w_θ, w_ψ, and the desired tilt (φ_d, θ_d) on (w_x, w_y). So two evaluations per channel (w = 0 and
 w = unit) give the sensitivity, and one division gives the w that reproduces the last output. For CSMC,
-which has no integrators, the switch keeps w = 0 and its first output jumps by at most its gain K.
+which has no integrators, the switch keeps w = 0 and its first output jumps by at most its gain K. From
+CSMC, whose output switches every period, only its averaged thrust is handed over (the other integrators
+start at 0): matching its instantaneous tilt command, which jumps by ±K·m/U1, would wind the new law up.
 A PID's clamped integrator is handled the same way and then clamped to its limit.
 """
 
@@ -21,22 +23,35 @@ def _eval(t_s: float, x: np.ndarray, w: np.ndarray, ref: np.ndarray, p: np.ndarr
     return u, d
 
 
+def _solve_inputs(t_s: float, x: np.ndarray, w: np.ndarray, ref: np.ndarray, p: np.ndarray, u_want: np.ndarray,
+                  pairs: tuple[tuple[int, int], ...]) -> None:
+    """For each (integrator channel, input index): set w[channel] so the input equals u_want (in place)."""
+    for channel, inp in pairs:
+        w[channel] = 0.0
+        u0, _ = _eval(t_s, x, w, ref, p)
+        e = w.copy()
+        e[channel] = 1.0
+        u1, _ = _eval(t_s, x, e, ref, p)
+        sens = u1[inp] - u0[inp]
+        if abs(sens) > 1e-12:
+            w[channel] = (u_want[inp] - u0[inp]) / sens
+
+
 def handover_integrators(t_s: float, x_meas: np.ndarray, ref: np.ndarray, p_new: np.ndarray, u_prev: np.ndarray,
-                         diag_prev: np.ndarray) -> np.ndarray:
-    """Integrators (6,) for the law packed in ``p_new`` that continue ``u_prev`` and the previous tilt."""
+                         diag_prev: np.ndarray, *, thrust_only: bool = False) -> np.ndarray:
+    """Integrators (6,) for the law packed in ``p_new`` that continue ``u_prev`` and the previous tilt
+    (with ``thrust_only``, only U1; the other integrators start at 0).
+
+    The channels are solved in the order the law computes them, so each solution holds: thrust U1 from
+    w_z; then the desired tilt (φ_d, θ_d), which depends on U1, from (w_x, w_y); then U2..U4, which depend
+    on the tilt, from (w_φ, w_θ, w_ψ).
+    """
     w = np.zeros(6)
     if int(p_new[P_LAW]) == LAW_CSMC:
         return w
-    u0, d0 = _eval(t_s, x_meas, w, ref, p_new)
-    # inputs: U1 <- w_z, U2 <- w_phi, U3 <- w_theta, U4 <- w_psi
-    for channel, inp in ((2, 0), (3, 1), (4, 2), (5, 3)):
-        e = np.zeros(6)
-        e[channel] = 1.0
-        u1, _ = _eval(t_s, x_meas, e, ref, p_new)
-        sens = u1[inp] - u0[inp]
-        if abs(sens) > 1e-12:
-            w[channel] = (u_prev[inp] - u0[inp]) / sens
-    # desired tilt (phi_d, theta_d) <- (w_x, w_y): a 2x2 linear map, at the thrust just matched
+    _solve_inputs(t_s, x_meas, w, ref, p_new, u_prev, ((2, 0),))
+    if thrust_only:
+        return _finish(w, p_new)
     _, d0 = _eval(t_s, x_meas, w, ref, p_new)
     jac = np.zeros((2, 2))
     for j, channel in enumerate((0, 1)):
@@ -47,6 +62,11 @@ def handover_integrators(t_s: float, x_meas: np.ndarray, ref: np.ndarray, p_new:
     want = diag_prev[D_ATT : D_ATT + 2] - d0[D_ATT : D_ATT + 2]
     if abs(np.linalg.det(jac)) > 1e-12:
         w[0:2] = np.linalg.solve(jac, want)
+    _solve_inputs(t_s, x_meas, w, ref, p_new, u_prev, ((3, 1), (4, 2), (5, 3)))
+    return _finish(w, p_new)
+
+
+def _finish(w: np.ndarray, p_new: np.ndarray) -> np.ndarray:
     if int(p_new[P_LAW]) == LAW_PID:
         lim = p_new[P_PID_ILIM : P_PID_ILIM + 6]
         w = np.clip(w, -lim, lim)

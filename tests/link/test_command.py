@@ -309,12 +309,22 @@ def test_server_same_command_after_the_window_is_a_new_command() -> None:
     server = CommandServer(sysid=1, compid=1, dedupe_window_s=3.0)
     (req,) = server.handle(frame_of(command_long(ARM)), 0.0).events
     server.ack(req, ACCEPTED, 0.0)
-    out = server.handle(frame_of(command_long(ARM)), 3.0)  # 3.0 s after the first: still a retry
+    out = server.handle(frame_of(command_long(ARM, confirmation=1)), 3.0)  # 3.0 s after the first: a retry
     assert (len(out.messages), out.events) == (1, [])
-    out = server.handle(frame_of(command_long(ARM)), 3.01)
+    out = server.handle(frame_of(command_long(ARM, confirmation=2)), 3.01)
     assert out.messages == []
     assert out.events == [CommandRequest(command=ARM, params=ARM_PARAMS, src_system=255, src_component=190,
-                                         confirmation=0)]
+                                         confirmation=2)]
+
+
+def test_server_confirmation_zero_is_always_a_new_command() -> None:
+    """A client that sends the same command again with confirmation 0 means it (MAVLink: 0 = first
+    transmission): e.g. a second REQUEST_MESSAGE must send the message again."""
+    server = CommandServer(sysid=1, compid=1, dedupe_window_s=3.0)
+    (req,) = server.handle(frame_of(command_long(ARM)), 0.0).events
+    server.ack(req, ACCEPTED, 0.0)
+    out = server.handle(frame_of(command_long(ARM)), 0.5)
+    assert out.messages == [] and len(out.events) == 1 and out.events[0].confirmation == 0
 
 
 def test_server_pending_command_copy_after_the_window_is_a_new_command() -> None:

@@ -282,7 +282,9 @@ def test_c_cast_float_for_an_int_param_is_rejected() -> None:
 
 
 @pytest.mark.parametrize(("name", "ptype"), [("CTL_LAW", REAL32), ("MIS_TAKEOFF_ALT", INT32),
-                                             ("MIS_TAKEOFF_ALT", mav.MAV_PARAM_TYPE_REAL64)])
+                                             ("MIS_TAKEOFF_ALT", mav.MAV_PARAM_TYPE_REAL64),
+                                             ("CTL_LAW", mav.MAV_PARAM_TYPE_UINT8),  # another integer width too
+                                             ("CTL_LAW", mav.MAV_PARAM_TYPE_INT16)])
 def test_type_mismatch_is_rejected(name: str, ptype: int) -> None:
     server = ParamServer(SPECS, sysid=1, compid=1)
     out = server.handle(_frame(mav.MAVLink_param_set_message(1, 1, name.encode(), 3.0, ptype)), 0.0)
