@@ -1,8 +1,9 @@
 """Run a ``Vehicle`` on asyncio transports: outputs by URL, pacing by ``--speed``, clean shutdown.
 
 The simulation advances in 10 ms control periods. At ``speed`` X > 0 the loop keeps simulation time at
-X × wall time (catching up in bursts when late, never running ahead); at X = 0 it runs as fast as it
-can, yielding to the event loop between periods so that incoming datagrams are served.
+X × wall time (catching up when late, never running ahead); at X = 0 it runs as fast as it can. Either
+way it yields to the event loop at least every ``SLICE_S`` of wall time, so that a command waits for at
+most about one slice before the vehicle reads it.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from sim_vehicle.vehicle import H_S, Vehicle
 log = logging.getLogger(__name__)
 
 DEFAULT_OUTPUTS = ("udpout://127.0.0.1:14550", "udpout://127.0.0.1:14540")
-BURST = 50  # at most this many control periods between two yields to the event loop
+SLICE_S = 0.0005  # wall time the simulation runs between two yields to the event loop (commands wait at most ~this)
 
 
 class VehicleRunner:
@@ -54,7 +55,8 @@ class VehicleRunner:
         wall0 = time.monotonic()
         sim0 = self.vehicle.t_s
         while not self._stop.is_set():
-            for _ in range(BURST):
+            slice_end = time.monotonic() + SLICE_S
+            while time.monotonic() < slice_end:
                 if self.speed > 0:
                     target = sim0 + (time.monotonic() - wall0) * self.speed
                     if self.vehicle.t_s + H_S > target + 1e-9:
