@@ -42,6 +42,8 @@ test: $(VENV)/.compiled
 
 bench: $(VENV)/.installed-bench $(VENV)/.compiled
 	$(PY) bench/sim_speed.py
+	$(PY) bench/vehicle_loop.py
+	$(PY) bench/command_rtt.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info
