@@ -148,17 +148,19 @@ def start_mission(mp: MavProxy) -> None:
 
 
 def mission_altitudes(tlog: Path) -> tuple[list[float], bool]:
-    """Relative altitudes (m) in the tlog from STATUSTEXT "Mode AUTO.MISSION" to "Mission finished" (or the
-    end of the log), and whether "Mission finished" was seen."""
+    """Relative altitudes (m) in the tlog from the mission's start to its end (or the end of the log), and
+    whether the end was seen. Start: STATUSTEXT "Mode AUTO.MISSION" or MISSION_CURRENT mission_state ACTIVE;
+    end: "Mission finished" or mission_state COMPLETE. MISSION_CURRENT repeats at 1 Hz, so one datagram lost
+    by a busy MAVProxy cannot hide either."""
     alts: list[float] = []
     inside = False
-    for line in mavlogdump(tlog, "GLOBAL_POSITION_INT,STATUSTEXT").splitlines():
+    for line in mavlogdump(tlog, "GLOBAL_POSITION_INT,STATUSTEXT,MISSION_CURRENT").splitlines():
         if "srcSystem=1 " not in line:
             continue
-        if "STATUSTEXT" in line:
-            if "text : Mode AUTO.MISSION," in line:
+        if "STATUSTEXT" in line or "MISSION_CURRENT" in line:
+            if "text : Mode AUTO.MISSION," in line or "mission_state : 3," in line:
                 inside = True
-            elif "text : Mission finished," in line and inside:
+            elif ("text : Mission finished," in line or "mission_state : 5," in line) and inside:
                 return alts, True
         elif inside:
             alts.append(int(re.search(r"relative_alt : (-?\d+)", line)[1]) / 1000.0)
@@ -284,9 +286,13 @@ def test_mavproxy_mission_with_heading(vehicle_process: Any, tmp_path: Path) -> 
         mp.close()
         vp.stop()
 
-    alts, finished = mission_altitudes(mp.tlog)
+    alts, _ = mission_altitudes(mp.tlog)
     low, high = (min(alts), max(alts)) if alts else (math.nan, math.nan)
-    assert finished_console and finished, "mission did not finish"
+    # MAVProxy's tlog may end a few hundred ms before its console (its last writes are not always flushed
+    # when it quits right after "Mission finished"), so the finish is taken from the console and the tlog
+    # supplies the altitude profile of the mission, which must be there.
+    assert finished_console, "MAVProxy did not print the vehicle's 'Mission finished'"
+    assert len(alts) >= 10, f"only {len(alts)} GLOBAL_POSITION_INT samples of the mission in the tlog"
     assert abs(low - WP_ALT_M) < 0.5 and abs(high - WP_ALT_M) < 0.5, (low, high)
     assert math.hypot(north, east - SPACING_M) < 0.5, (north, east)
     assert heading_error_deg(hdg, 0.0) < 12.0, hdg
