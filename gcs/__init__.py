@@ -1,1 +1,5 @@
-"""Ground station (later issue): async client, MCAP recorder, analysis, Textual TUI."""
+"""Ground station: async client (``gcs.client``), MCAP recorder, analysis, Textual TUI."""
+
+from gcs.client import GcsError, Vehicle
+
+__all__ = ["GcsError", "Vehicle"]

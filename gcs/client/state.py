@@ -1,0 +1,196 @@
+"""The latest-state snapshot and the pure function that folds a received message into it.
+
+Frames: ``position_ned`` / ``velocity_ned`` as LOCAL_POSITION_NED sends them (m, m/s, north-east-down from
+the local origin); ``position_enu`` the same point east-north-up. Attitude is roll/pitch/yaw of body FRD in
+NED, degrees (yaw clockwise from north). Wind is WIND_COV's, NED m/s the air moves *toward*; its
+``from_deg`` is where it comes from, clockwise from north (METAR).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+
+from gcs.client.modes import px4_mode_name
+from link.dialect import MAVLinkMessage, mav
+
+#: STATUSTEXT entries kept in ``State.statustext``.
+MAX_STATUSTEXT = 200
+
+
+@dataclass(frozen=True)
+class Wind:
+    """WIND_COV: ``ned`` m/s toward (x north, y east, z down); horizontal ``speed_m_s``; ``from_deg``."""
+
+    ned: tuple[float, float, float]
+    speed_m_s: float
+    from_deg: float
+
+
+@dataclass(frozen=True)
+class Home:
+    """HOME_POSITION: latitude, longitude (deg) and altitude AMSL (m)."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+
+
+@dataclass(frozen=True)
+class Geodetic:
+    """GLOBAL_POSITION_INT: latitude, longitude (deg), altitude AMSL and above home (m)."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    relative_alt_m: float
+
+
+@dataclass(frozen=True)
+class MissionProgress:
+    """MISSION_CURRENT: current item ``seq``, ``total`` items, ``state`` (MISSION_STATE name or None)."""
+
+    seq: int
+    total: int
+    state: str | None
+
+
+@dataclass(frozen=True)
+class StatusText:
+    """One STATUSTEXT: ``severity`` (MAV_SEVERITY, 0 emergency .. 7 debug) and its text."""
+
+    severity: int
+    text: str
+
+
+@dataclass
+class State:
+    """What we last heard from the vehicle; None where nothing has been received yet."""
+
+    mode: str | None = None
+    armed: bool = False
+    landed_state: str | None = None
+    position_ned: tuple[float, float, float] | None = None
+    position_enu: tuple[float, float, float] | None = None
+    velocity_ned: tuple[float, float, float] | None = None
+    geodetic: Geodetic | None = None
+    home: Home | None = None
+    attitude_deg: tuple[float, float, float] | None = None
+    battery_fraction: float | None = None
+    wind: Wind | None = None
+    law: int | None = None
+    ctl: tuple[float, ...] | None = None
+    mission: MissionProgress | None = None
+    time_boot_ms: int | None = None
+    statustext: list[StatusText] = field(default_factory=list)
+
+    def snapshot(self) -> State:
+        """A copy that later messages do not change."""
+        s = copy.copy(self)
+        s.statustext = list(self.statustext)
+        return s
+
+
+def enum_name(enum: str, value: int) -> str | None:
+    """``enum_name("MAV_LANDED_STATE", 1)`` -> ``"ON_GROUND"`` (prefix stripped); None if unknown."""
+    entry = mav.enums.get(enum, {}).get(value)
+    if entry is None:
+        return None
+    name = str(entry.name)
+    return name[len(enum) + 1:] if name.startswith(enum + "_") else name
+
+
+def wind_from_ned(x: float, y: float, z: float) -> Wind:
+    """A Wind from NED m/s toward; ``from_deg`` in [0, 360), 0 when calm."""
+    speed = math.hypot(x, y)
+    from_deg = math.degrees(math.atan2(-y, -x)) % 360.0 if speed > 0 else 0.0
+    return Wind(ned=(x, y, z), speed_m_s=speed, from_deg=from_deg)
+
+
+def apply(state: State, msg: MAVLinkMessage) -> bool:
+    """Fold ``msg`` (from the vehicle) into ``state`` in place; True if it changed something we keep."""
+    kind = msg.get_type()
+    t = getattr(msg, "time_boot_ms", None)
+    if t is not None:
+        state.time_boot_ms = int(t)
+    handler = _HANDLERS.get(kind)
+    if handler is None:
+        return t is not None
+    handler(state, msg)
+    return True
+
+
+def _heartbeat(s: State, m: MAVLinkMessage) -> None:
+    s.armed = bool(m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+    if m.base_mode & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        s.mode = px4_mode_name(int(m.custom_mode))
+
+
+def _local_position(s: State, m: MAVLinkMessage) -> None:
+    s.position_ned = (float(m.x), float(m.y), float(m.z))
+    s.position_enu = (float(m.y), float(m.x), -float(m.z))
+    s.velocity_ned = (float(m.vx), float(m.vy), float(m.vz))
+
+
+def _global_position(s: State, m: MAVLinkMessage) -> None:
+    s.geodetic = Geodetic(m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0, m.relative_alt / 1000.0)
+
+
+def _home(s: State, m: MAVLinkMessage) -> None:
+    s.home = Home(m.latitude / 1e7, m.longitude / 1e7, m.altitude / 1000.0)
+
+
+def _attitude(s: State, m: MAVLinkMessage) -> None:
+    s.attitude_deg = (math.degrees(m.roll), math.degrees(m.pitch), math.degrees(m.yaw))
+
+
+def _battery(s: State, m: MAVLinkMessage) -> None:
+    if int(m.battery_remaining) >= 0:
+        s.battery_fraction = int(m.battery_remaining) / 100.0
+
+
+def _extended(s: State, m: MAVLinkMessage) -> None:
+    s.landed_state = enum_name("MAV_LANDED_STATE", int(m.landed_state))
+
+
+def _wind(s: State, m: MAVLinkMessage) -> None:
+    s.wind = wind_from_ned(float(m.wind_x), float(m.wind_y), float(m.wind_z))
+
+
+def _debug_array(s: State, m: MAVLinkMessage) -> None:
+    name = m.name.decode(errors="replace") if isinstance(m.name, bytes) else str(m.name)
+    if name.rstrip("\x00") != "CTL":
+        return
+    data = tuple(float(v) for v in m.data)
+    s.ctl = data
+    if len(data) > 37 and math.isfinite(data[37]):
+        s.law = int(round(data[37]))
+
+
+def _mission_current(s: State, m: MAVLinkMessage) -> None:
+    total = int(getattr(m, "total", 0))
+    state = enum_name("MISSION_STATE", int(getattr(m, "mission_state", 0)))
+    s.mission = MissionProgress(int(m.seq), total, state)
+
+
+def _statustext(s: State, m: MAVLinkMessage) -> None:
+    text = m.text.decode(errors="replace") if isinstance(m.text, bytes) else str(m.text)
+    s.statustext.append(StatusText(int(m.severity), text.rstrip("\x00")))
+    del s.statustext[:-MAX_STATUSTEXT]
+
+
+_HANDLERS = {
+    "HEARTBEAT": _heartbeat,
+    "LOCAL_POSITION_NED": _local_position,
+    "GLOBAL_POSITION_INT": _global_position,
+    "HOME_POSITION": _home,
+    "ATTITUDE": _attitude,
+    "SYS_STATUS": _battery,
+    "BATTERY_STATUS": _battery,
+    "EXTENDED_SYS_STATE": _extended,
+    "WIND_COV": _wind,
+    "DEBUG_FLOAT_ARRAY": _debug_array,
+    "MISSION_CURRENT": _mission_current,
+    "STATUSTEXT": _statustext,
+}
