@@ -12,8 +12,10 @@ import asyncio
 import contextlib
 import logging
 import math
+import time
 from collections.abc import AsyncIterator, Callable, Sequence
 from types import TracebackType
+from typing import Any, Protocol
 
 from gcs.client.errors import (
     CommandDenied,
@@ -77,6 +79,15 @@ _RESULT_ERRORS: dict[int, type[CommandDenied | CommandFailed | CommandUnsupporte
 }
 
 
+class RecorderLike(Protocol):
+    """What the client needs of ``gcs.recorder.Recorder`` (kept as a protocol: the client does not import it)."""
+
+    def record_rx(self, frame: Frame, log_time_ns: int, publish_time_ns: int | None = None) -> None: ...
+    def record_tx(self, msg: MAVLinkMessage, raw: bytes, log_time_ns: int) -> None: ...
+    def event(self, kind: str, data: dict[str, Any], log_time_ns: int) -> None: ...
+    def maybe_flush(self, log_time_ns: int) -> None: ...
+
+
 def _result_name(result: int) -> str:
     entry = mav.enums["MAV_RESULT"].get(result)
     return str(entry.name) if entry is not None else str(result)
@@ -91,8 +102,9 @@ def _is_autopilot_heartbeat(frame: Frame) -> bool:
 class Vehicle:
     """A connected vehicle: ``await Vehicle.connect(url)``, then ``await close()`` (or ``async with``)."""
 
-    def __init__(self, transport: Transport) -> None:
+    def __init__(self, transport: Transport, recorder: RecorderLike | None = None) -> None:
         self._transport = transport
+        self._recorder = recorder
         self._loop = asyncio.get_running_loop()
         self._codec = Codec(sysid=GCS_SYSID, compid=GCS_COMPID)
         self._peers = PeerTracker(own_sysid=GCS_SYSID, own_compid=GCS_COMPID)
@@ -117,15 +129,20 @@ class Vehicle:
     # ------------------------------------------------------------------ lifecycle
 
     @classmethod
-    async def connect(cls, url: str = "udpin://0.0.0.0:14550", *, timeout_s: float = 10.0) -> Vehicle:
+    async def connect(cls, url: str = "udpin://0.0.0.0:14550", *, timeout_s: float = 10.0,
+                      recorder: RecorderLike | None = None) -> Vehicle:
         """Open ``url`` and wait for an autopilot HEARTBEAT (compid 1, not a GCS).
+
+        With ``recorder`` (a ``gcs.recorder.Recorder``), every frame received and sent is recorded, and
+        every command, its result, gusts and law switches go to ``/gcs/events``; the caller owns and
+        closes the recorder.
 
         Raises:
             ConnectTimeout: none within ``timeout_s`` (s, wall).
             link.errors.TransportError: the URL is malformed or cannot be opened.
         """
         transport = await open_transport(url)
-        v = cls(transport)
+        v = cls(transport, recorder)
         v._tasks = [asyncio.create_task(v._receive_loop(), name="gcs-rx"),
                     asyncio.create_task(v._timer_loop(), name="gcs-timer")]
         try:
@@ -303,6 +320,8 @@ class Vehicle:
                                      command=MAV_CMD_GUST)
         await self.command(MAV_CMD_GUST, min_m_s, max_m_s, from_deg, duration_s, vertical_m_s, math.nan,
                            math.nan, component=self._wind_compid)
+        self.record_event("gust", {"min_m_s": min_m_s, "max_m_s": max_m_s, "from_deg": from_deg,
+                                   "duration_s": duration_s, "vertical_m_s": vertical_m_s})
 
     async def clear_gust(self) -> None:
         """End the gust (p1 = p2 = 0)."""
@@ -315,6 +334,11 @@ class Vehicle:
             raise ValueError(f"unknown control law {name!r} (expected one of {', '.join(LAWS)})")
         await self.set_param("CTL_LAW", LAWS[key])
         self._state.law = LAWS[key]
+        self.record_event("law", {"law": key, "ctl_law": LAWS[key]})
+
+    def set_objective(self, e_m: float, n_m: float, u_m: float) -> None:
+        """Record the objective point (ENU m) that the hover score measures against (``/gcs/events``)."""
+        self.record_event("objective", {"enu_m": [float(e_m), float(n_m), float(u_m)]})
 
     async def command(self, command: int, *params: float, use_int: bool = False, frame: int = 0,
                       component: int | None = None) -> CommandResult:
@@ -344,10 +368,14 @@ class Vehicle:
             try:
                 result = await asyncio.wait_for(asyncio.shield(fut), COMMAND_BOUND_S + 1.0)
             except TimeoutError:
+                self.record_event("command", {"command": command, "params": p, "component": compid,
+                                              "result": "TIMEOUT"})
                 raise CommandTimeout(f"no COMMAND_ACK for command {command}", command=command) from None
         finally:
             self._cmd_waiters.pop(key, None)
             self._cmd_sent_s.pop(key, None)
+        self.record_event("command", {"command": command, "params": p, "component": compid,
+                                      "result": _result_name(result.result)})
         if result.result == mav.MAV_RESULT_ACCEPTED:
             return result
         err = _RESULT_ERRORS.get(result.result, CommandFailed)
@@ -513,9 +541,17 @@ class Vehicle:
             elif isinstance(ev, ParamTimeout) and ev.operation == op:
                 fut.set_result(ev)
 
+    def record_event(self, kind: str, data: dict[str, object]) -> None:
+        """Write an entry to ``/gcs/events`` when recording (e.g. kind "objective" with enu_m)."""
+        if self._recorder is not None:
+            self._recorder.event(kind, data, time.time_ns())
+
     def _send(self, out: Output) -> None:
         for msg in out.messages:
-            self._transport.send(self._codec.encode(msg))
+            raw = self._codec.encode(msg)
+            self._transport.send(raw)
+            if self._recorder is not None:
+                self._recorder.record_tx(msg, raw, time.time_ns())
             if msg.get_type() in ("COMMAND_LONG", "COMMAND_INT"):
                 key = (int(msg.target_component), int(msg.command))
                 if key in self._cmd_sent_s and int(getattr(msg, "confirmation", 0)) > 0:
@@ -551,6 +587,8 @@ class Vehicle:
             decode = self._codec.decode_datagram if self._transport.datagram else self._codec.decode
             changed = False
             for frame in decode(data):
+                if self._recorder is not None:
+                    self._recorder.record_rx(frame, time.time_ns())
                 try:
                     changed |= self._on_frame(frame, addr, now)
                 except Exception:  # one bad message must not stop the link
@@ -600,6 +638,8 @@ class Vehicle:
                     self._dispatch(out.events, now)
                 except Exception:
                     log.exception("error polling %s", type(svc).__name__)
+            if self._recorder is not None:
+                self._recorder.maybe_flush(time.time_ns())
             if self._health.check(now):
                 log.warning("link to system %d lost (no heartbeat for %.1f s)", self.sysid, now - (
                     self._health.last_heartbeat_s or now))
