@@ -64,7 +64,7 @@ class VehicleRunner:
                 self._send_all(self.vehicle.tick(time.monotonic()))
             if self.speed > 0:
                 ahead = self.vehicle.t_s - (sim0 + (time.monotonic() - wall0) * self.speed)
-                await asyncio.sleep(max(0.0, ahead / self.speed) if ahead > 0 else 0.0005)
+                await asyncio.sleep(ahead / self.speed if ahead > 0 else 0.0)  # behind: only yield
             else:
                 await asyncio.sleep(0)
 
