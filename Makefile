@@ -1,4 +1,5 @@
-# make run   - set up .venv (if needed) and reproduce Simulation I (the ground station replaces this later)
+# make run   - set up .venv (if needed) and open the ground-station TUI flying a simulated vehicle,
+#              recording to flights/<UTC time>.mcap
 # make test  - set up .venv (if needed) and run the whole test suite
 # make bench - set up .venv with the bench extra and run the benchmarks
 # Re-running is quick: each step is a stamp file that is only rebuilt when its inputs change.
@@ -32,7 +33,8 @@ $(VENV)/.compiled: $(VENV)/.installed $(SRC)
 compile: $(VENV)/.compiled
 
 run: $(VENV)/.compiled
-	$(VENV)/bin/sim-vehicle reproduce sim1
+	@mkdir -p flights
+	$(VENV)/bin/gcs tui --sim --record flights/$$(date -u +%Y%m%dT%H%M%SZ).mcap
 
 # pytest exit code 5 means "no tests collected": nothing was checked, so it fails like any other.
 test: $(VENV)/.compiled

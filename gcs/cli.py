@@ -1,13 +1,67 @@
-"""Command line of ``gcs``. The ground station is the subject of a later issue."""
+"""Command line of ``gcs``: ``gcs tui [--connect URL] [--sim] [--record PATH]``.
+
+Bad arguments print one line to stderr and exit 2.
+"""
 
 from __future__ import annotations
 
+import argparse
 import sys
+from pathlib import Path
+from typing import NoReturn
+
+from link.errors import TransportError
+from link.transport import parse_url
+
+DEFAULT_URL = "udpin://0.0.0.0:14550"
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage block), exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="gcs", description="Ground station for the simulated ASTRL vehicle.")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    tui = sub.add_parser("tui", help="the Textual flight screen")
+    tui.add_argument("--connect", metavar="URL", default=None,
+                     help=f"MAVLink URL to listen on or connect to (default {DEFAULT_URL})")
+    tui.add_argument("--sim", action="store_true",
+                     help="start a sim-vehicle subprocess and connect to it (stopped on exit)")
+    tui.add_argument("--record", metavar="PATH", type=Path, default=None, help="record the session to MCAP")
+    tui.add_argument("--sim-speed", type=float, default=1.0, help=argparse.SUPPRESS)
+    return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    print("gcs: the ground station is not part of this build yet", file=sys.stderr)
-    return 2
+    parser = _parser()
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    if args.command is None:
+        parser.error("missing command (expected: tui)")
+    if args.sim and args.connect is not None:
+        parser.error("--sim and --connect exclude each other")
+    url = DEFAULT_URL if args.connect is None else args.connect
+    try:
+        parse_url(url)
+    except TransportError as exc:
+        parser.error(str(exc))
+    if args.record is not None and not args.record.parent.is_dir():
+        parser.error(f"--record: directory {args.record.parent} does not exist")
+    if not args.sim_speed > 0:
+        parser.error("--sim-speed must be > 0")
+
+    from gcs.tui import GcsApp
+
+    app = GcsApp(url=url, sim=args.sim, record=args.record, sim_speed=args.sim_speed)
+    try:
+        app.run()
+    finally:
+        if app.sim is not None:
+            app.sim.stop()
+    return int(app.return_code or 0)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,63 @@
+"""Pure text of the status panel: ``status_lines(state, link)`` (no widgets, testable alone)."""
+
+from __future__ import annotations
+
+from gcs.client import LAWS, LinkHealth, State
+
+#: CTL_LAW value -> name.
+LAW_NAMES: dict[int, str] = {v: k for k, v in LAWS.items()}
+#: The order the ``c`` key cycles through.
+LAW_CYCLE: tuple[str, ...] = ("csmc", "tsta", "astrl", "pid")
+
+
+def next_law(law: int | None) -> str:
+    """The law after ``law`` (a CTL_LAW value) in ``LAW_CYCLE``; ``"csmc"`` when unknown."""
+    name = LAW_NAMES.get(law) if law is not None else None
+    if name not in LAW_CYCLE:
+        return LAW_CYCLE[0]
+    return LAW_CYCLE[(LAW_CYCLE.index(name) + 1) % len(LAW_CYCLE)]
+
+
+def altitude_m(state: State) -> float | None:
+    """Height above home, m: GLOBAL_POSITION_INT's relative altitude, else the local ENU up."""
+    if state.geodetic is not None:
+        return state.geodetic.relative_alt_m
+    if state.position_enu is not None:
+        return state.position_enu[2]
+    return None
+
+
+def _f(value: float | None, fmt: str) -> str:
+    if value is None:
+        return "--"
+    text = format(value, fmt)
+    return text[1:] if text.startswith("-") and not text.strip("-0.") else text  # no "-0.0"
+
+
+def _triple(values: tuple[float, float, float] | None, labels: str, fmt: str) -> str:
+    if values is None:
+        return " ".join(f"{c} --" for c in labels)
+    return " ".join(f"{c} {_f(v, fmt)}" for c, v in zip(labels, values, strict=True))
+
+
+def status_lines(state: State, link: LinkHealth) -> list[str]:
+    """The status panel, one string per line, each at most 78 characters."""
+    t_s = None if state.time_boot_ms is None else state.time_boot_ms / 1000.0
+    law = "--" if state.law is None else LAW_NAMES.get(state.law, str(state.law))
+    armed = "ARMED" if state.armed else "disarmed"
+    battery = None if state.battery_fraction is None else 100.0 * state.battery_fraction
+    wind = "Wind --" if state.wind is None else (
+        f"Wind {state.wind.speed_m_s:.1f} m/s from {state.wind.from_deg:03.0f}°")
+    if link.lost:
+        health = "LOST"
+    else:
+        health = "ok"
+    hb = "--" if link.since_heartbeat_s is None else f"{link.since_heartbeat_s:.1f} s"
+    return [
+        f"Mode {state.mode or '--'}  {armed}  {state.landed_state or '--'}  t {_f(t_s, '.1f')} s  Law {law}",
+        f"Pos {_triple(state.position_enu, 'ENU', '.2f')} m   Alt {_f(altitude_m(state), '.1f')} m",
+        f"Vel {_triple(state.velocity_ned, 'NED', '.1f')} m/s   "
+        f"Att {_triple(state.attitude_deg, 'RPY', '.0f')}°",
+        f"Battery {_f(battery, '.0f')} %   {wind}",
+        f"Link {health}  loss {100.0 * link.loss_fraction:.1f} %  heartbeat {hb} ago",
+    ]
