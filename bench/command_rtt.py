@@ -48,6 +48,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from _proc import stop_process  # bench/ is sys.path[0] when a benchmark runs
+
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -126,13 +128,7 @@ def peer(argv: list[str]) -> Iterator[subprocess.Popen[bytes]]:
     try:
         yield proc
     finally:
-        if proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=5)
+        stop_process(proc)
         if proc.returncode not in (0, -15):
             log.seek(0)
             print(

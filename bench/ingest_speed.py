@@ -36,6 +36,8 @@ import sys
 import tempfile
 import time
 from dataclasses import dataclass
+
+from _proc import stop_process  # bench/ is sys.path[0] when a benchmark runs
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -73,13 +75,7 @@ def start_vehicle(port: int, speed: float) -> tuple[subprocess.Popen[bytes], obj
 
 
 def stop_vehicle(proc: subprocess.Popen[bytes]) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=5)
+    stop_process(proc)
 
 
 def vehicle_output(log: object) -> str:

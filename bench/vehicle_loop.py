@@ -45,6 +45,8 @@ from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from _proc import stop_process  # bench/ is sys.path[0] when a benchmark runs
+
 os.environ["MAVLINK20"] = "1"  # before pymavlink's mavutil is imported (it picks the wire version then)
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -102,13 +104,7 @@ def vehicle(port: int, speed: float) -> Iterator[VehicleProcess]:
     try:
         yield VehicleProcess(proc, log)
     finally:
-        if proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=5)
+        stop_process(proc)
         log.close()
 
 

@@ -9,6 +9,7 @@ Example::
 
 from __future__ import annotations
 
+from gcs.client.actions import LAWS
 from gcs.client.errors import (
                                CommandDenied,
                                CommandError,
@@ -22,7 +23,7 @@ from gcs.client.errors import (
 )
 from gcs.client.health import LinkHealth
 from gcs.client.state import Geodetic, Home, MissionProgress, State, StatusText, Wind
-from gcs.client.vehicle import LAWS, Vehicle
+from gcs.client.vehicle import Vehicle
 from link.mission import MissionItem
 
 __all__ = ["LAWS", "CommandDenied", "CommandError", "CommandFailed", "CommandTimeout", "CommandUnsupported",

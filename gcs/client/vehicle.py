@@ -17,6 +17,7 @@ from collections.abc import AsyncIterator
 from types import TracebackType
 from typing import Any, Protocol
 
+from gcs.client.actions import ActionsMixin
 from gcs.client.errors import (
     CommandDenied,
     CommandFailed,
@@ -28,7 +29,6 @@ from gcs.client.errors import (
 from gcs.client.health import HealthMonitor, LinkHealth
 from gcs.client.state import State, apply
 from gcs.client.store import ParamMissionMixin
-from link import frames
 from link.codec import Codec, Frame
 from link.command import CommandClient, CommandProgress, CommandResult
 from link.command import CommandTimeout as _CmdTimeout
@@ -57,11 +57,6 @@ POLL_PERIOD_S = 0.05
 HEARTBEAT_PERIOD_S = 1.0
 #: s, the overall bound on one command (CommandClient resends 3 times after 0.5 s each).
 COMMAND_BOUND_S = 3.0
-#: s, the overall bound on a parameter read/set and a mission operation.
-#: MAV_CMD_USER_1: the vehicle's wind gust (README).
-MAV_CMD_GUST = 31010
-#: CTL_LAW values.
-LAWS: dict[str, int] = {"csmc": 0, "tsta": 1, "astrl": 2, "pid": 3}
 #: Raw-message queue depth per ``messages()`` subscriber (oldest dropped).
 MESSAGE_QUEUE = 256
 
@@ -95,7 +90,7 @@ def _is_autopilot_heartbeat(frame: Frame) -> bool:
             and int(m.autopilot) != mav.MAV_AUTOPILOT_INVALID and int(m.type) != mav.MAV_TYPE_GCS)
 
 
-class Vehicle(ParamMissionMixin):
+class Vehicle(ActionsMixin, ParamMissionMixin):
     """A connected vehicle: ``await Vehicle.connect(url)``, then ``await close()`` (or ``async with``)."""
 
     def __init__(self, transport: Transport, recorder: RecorderLike | None = None) -> None:
@@ -232,109 +227,6 @@ class Vehicle(ParamMissionMixin):
                 yield item  # type: ignore[misc]
         finally:
             self._message_queues[name].remove(q)
-
-    # ------------------------------------------------------------------ commands
-
-    async def arm(self) -> None:
-        """COMPONENT_ARM_DISARM 1. Raises CommandDenied when the arming checks fail."""
-        await self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-
-    async def disarm(self) -> None:
-        """COMPONENT_ARM_DISARM 0 (refused in the air)."""
-        await self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0)
-
-    async def takeoff(self, alt_m: float | None = None) -> None:
-        """NAV_TAKEOFF to ``alt_m`` m above home; None: the vehicle's MIS_TAKEOFF_ALT (param7 NaN).
-
-        Returns when the command is accepted, not when the height is reached.
-        """
-        alt = math.nan
-        if alt_m is not None:
-            home = self._state.home
-            alt = home.alt_m + alt_m if home is not None else float(alt_m)  # AMSL, as PX4; else height
-        await self.command(mav.MAV_CMD_NAV_TAKEOFF, math.nan, math.nan, math.nan, math.nan, math.nan,
-                           math.nan, alt)
-
-    async def land(self) -> None:
-        """NAV_LAND here."""
-        await self.command(mav.MAV_CMD_NAV_LAND, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan,
-                           math.nan)
-
-    async def rtl(self) -> None:
-        """NAV_RETURN_TO_LAUNCH."""
-        await self.command(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH)
-
-    async def hold(self) -> None:
-        """DO_SET_MODE to AUTO.LOITER (1, 4, 3)."""
-        await self.set_mode(4, 3)
-
-    async def set_mode(self, main_mode: int, sub_mode: int = 0) -> None:
-        """DO_SET_MODE with PX4 main/sub mode (custom mode flag set)."""
-        await self.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main_mode,
-                           sub_mode)
-
-    async def goto(self, e_m: float, n_m: float, u_m: float, *, yaw_deg: float | None = None) -> None:
-        """DO_REPOSITION to the local ENU point (m from home) as COMMAND_INT, GLOBAL_RELATIVE_ALT_INT.
-
-        Raises:
-            CommandFailed: no HOME_POSITION received yet (the ENU origin is unknown).
-        """
-        home = self._state.home
-        if home is None:
-            raise CommandFailed("goto needs the vehicle's HOME_POSITION, none received yet",
-                                command=mav.MAV_CMD_DO_REPOSITION)
-        lat, lon, _ = frames.enu_to_geodetic([e_m, n_m, 0.0], (home.lat_deg, home.lon_deg, home.alt_m))
-        yaw = math.nan if yaw_deg is None else float(yaw_deg)
-        await self.command(mav.MAV_CMD_DO_REPOSITION, -1.0, mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0.0, yaw,
-                           round(lat * 1e7), round(lon * 1e7), float(u_m), use_int=True,
-                           frame=mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
-
-    async def start_mission(self) -> None:
-        """MISSION_START 0, 0: fly the whole mission from its first item."""
-        await self.command(mav.MAV_CMD_MISSION_START, 0, 0)
-
-    async def set_message_rate(self, msg_id: int, hz: float) -> None:
-        """SET_MESSAGE_INTERVAL: ``hz`` > 0 a rate, 0 the default, < 0 off."""
-        interval = -1.0 if hz < 0 else 0.0 if hz == 0 else 1e6 / hz
-        await self.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval)
-
-    async def gust(self, min_m_s: float, max_m_s: float, from_deg: float, duration_s: float = 0.0,
-                   vertical_m_s: float = 0.0) -> None:
-        """The vehicle's wind gust (MAV_CMD_USER_1 31010), sent to the component that streams WIND_COV.
-
-        Args:
-            min_m_s, max_m_s: horizontal speed range, m/s (redrawn every 0.1 s of vehicle time).
-            from_deg: where the wind comes from, deg clockwise from north (225: blows toward NE).
-            duration_s: s of vehicle time, 0 until cleared.
-            vertical_m_s: vertical wind, m/s, up +.
-
-        Raises:
-            CommandUnsupported: no component streams WIND_COV (nothing is sent), or the vehicle says so.
-        """
-        if self._wind_compid is None:
-            raise CommandUnsupported("no component streams WIND_COV: the vehicle has no gust command",
-                                     command=MAV_CMD_GUST)
-        await self.command(MAV_CMD_GUST, min_m_s, max_m_s, from_deg, duration_s, vertical_m_s, math.nan,
-                           math.nan, component=self._wind_compid)
-        self.record_event("gust", {"min_m_s": min_m_s, "max_m_s": max_m_s, "from_deg": from_deg,
-                                   "duration_s": duration_s, "vertical_m_s": vertical_m_s})
-
-    async def clear_gust(self) -> None:
-        """End the gust (p1 = p2 = 0)."""
-        await self.gust(0.0, 0.0, 0.0)
-
-    async def set_law(self, name: str) -> None:
-        """Set CTL_LAW: ``"csmc"``, ``"tsta"``, ``"astrl"`` or ``"pid"``. Raises ValueError otherwise."""
-        key = name.lower()
-        if key not in LAWS:
-            raise ValueError(f"unknown control law {name!r} (expected one of {', '.join(LAWS)})")
-        await self.set_param("CTL_LAW", LAWS[key])
-        self._state.law = LAWS[key]
-        self.record_event("law", {"law": key, "ctl_law": LAWS[key]})
-
-    def set_objective(self, e_m: float, n_m: float, u_m: float) -> None:
-        """Record the objective point (ENU m) that the hover score measures against (``/gcs/events``)."""
-        self.record_event("objective", {"enu_m": [float(e_m), float(n_m), float(u_m)]})
 
     async def command(self, command: int, *params: float, use_int: bool = False, frame: int = 0,
                       component: int | None = None) -> CommandResult:
