@@ -1,11 +1,16 @@
-"""Command line of ``gcs``: ``gcs tui [--connect URL] [--sim] [--record PATH]``.
+"""Command line of ``gcs``: ``gcs tui [--connect URL] [--sim] [--record PATH]`` and the subcommands of
+``SUBCOMMANDS``.
 
+Each module in ``SUBCOMMANDS`` has ``register(sub)``: it adds its parser to the subparsers ``sub`` (built
+with one-line errors) and sets ``func=run`` where ``run(args) -> int`` is the exit status. Modules keep
+their heavy imports inside ``run`` so that ``gcs --help`` stays fast.
 Bad arguments print one line to stderr and exit 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from pathlib import Path
 from typing import NoReturn
@@ -14,6 +19,13 @@ from link.errors import TransportError
 from link.transport import parse_url
 
 DEFAULT_URL = "udpin://0.0.0.0:14550"
+
+#: Modules that each register one subcommand (see the module docstring).
+SUBCOMMANDS: tuple[str, ...] = (
+    # "gcs.analysis.cli",  # gcs analyse
+    # "gcs.convert",  # gcs convert
+    # "gcs.experiment",  # gcs experiment
+)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -33,6 +45,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="start a sim-vehicle subprocess and connect to it (stopped on exit)")
     tui.add_argument("--record", metavar="PATH", type=Path, default=None, help="record the session to MCAP")
     tui.add_argument("--sim-speed", type=float, default=1.0, help=argparse.SUPPRESS)
+    tui.set_defaults(func=_run_tui, parser=tui)
+    for name in SUBCOMMANDS:
+        importlib.import_module(name).register(sub)
     return p
 
 
@@ -40,7 +55,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if args.command is None:
-        parser.error("missing command (expected: tui)")
+        parser.error("missing command (expected: tui, analyse, convert or experiment)")
+    return int(args.func(args))
+
+
+def _run_tui(args: argparse.Namespace) -> int:
+    parser = args.parser
     if args.sim and args.connect is not None:
         parser.error("--sim and --connect exclude each other")
     url = DEFAULT_URL if args.connect is None else args.connect

@@ -136,7 +136,7 @@ def test_cli_bad_arguments_exit_2_with_one_line(argv: list[str]) -> None:
     r = subprocess.run([str(GCS), *argv], capture_output=True, text=True, timeout=30)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("gcs: error:"), r.stderr
+    assert len(lines) == 1 and re.match(r"gcs( tui)?: error: ", lines[0]), r.stderr
     assert r.stdout == ""
 
 
