@@ -20,7 +20,7 @@ from link.mission import (
     MissionTimeout,
     MissionUploadDone,
 )
-from link.params import REAL32, ParamClient, ParamSetDone, ParamTimeout, ParamValue
+from link.params import REAL32, ParamClient, ParamListDone, ParamSetDone, ParamTimeout, ParamValue
 from link.params import ParamError as _ParamErrorEvent
 from link.service import Output
 
@@ -67,6 +67,21 @@ class ParamMissionMixin:
         if isinstance(ev, ParamSetDone) and ev.ok:
             return
         raise ParamError(f"set {name!r} = {value!r}: {self._param_reason(ev)}")
+
+    async def get_all_params(self) -> dict[str, float]:
+        """Every parameter of the vehicle (PARAM_REQUEST_LIST, missing indices re-read), name -> value.
+
+        Raises ParamError if the list does not complete.
+        """
+        params = self._require_params()
+        ev = await self._param_wait("", "list", params.request_list(self._loop.time()))
+        if isinstance(ev, ParamListDone):
+            return dict(ev.values)
+        raise ParamError(f"parameter list: {self._param_reason(ev)}")
+
+    def param_type(self, name: str) -> int | None:
+        """MAV_PARAM_TYPE of a parameter we have heard of, else None."""
+        return None if self._params is None else self._params.types.get(name)
 
     # ------------------------------------------------------------------ missions
 
@@ -155,6 +170,8 @@ class ParamMissionMixin:
             if op == "read" and isinstance(ev, (ParamValue, _ParamErrorEvent)):
                 fut.set_result(ev)
             elif op == "set" and isinstance(ev, ParamSetDone):
+                fut.set_result(ev)
+            elif op == "list" and isinstance(ev, ParamListDone):
                 fut.set_result(ev)
             elif isinstance(ev, ParamTimeout) and ev.operation == op:
                 fut.set_result(ev)

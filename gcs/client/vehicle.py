@@ -42,7 +42,7 @@ from link.mission import (
     MissionTimeout,
     MissionUploadDone,
 )
-from link.params import ParamClient, ParamSetDone, ParamTimeout, ParamValue
+from link.params import ParamClient, ParamListDone, ParamSetDone, ParamTimeout, ParamValue
 from link.params import ParamError as _ParamErrorEvent
 from link.service import Output
 from link.transport import Transport, open_transport
@@ -171,6 +171,16 @@ class Vehicle(ActionsMixin, ParamMissionMixin):
             if not fut.done():
                 fut.set_exception(GcsError("vehicle connection closed"))
 
+    @property
+    def recorder(self) -> RecorderLike | None:
+        """The recorder in use (None: not recording). Assign to start or stop recording mid-session;
+        the caller closes the one it replaces."""
+        return self._recorder
+
+    @recorder.setter
+    def recorder(self, recorder: RecorderLike | None) -> None:
+        self._recorder = recorder
+
     async def __aenter__(self) -> Vehicle:
         return self
 
@@ -285,7 +295,7 @@ class Vehicle(ActionsMixin, ParamMissionMixin):
                 self._on_command_event(ev, now_s)
             elif isinstance(ev, CommandProgress):
                 log.debug("command %d in progress: %d%%", ev.command, ev.progress)
-            elif isinstance(ev, (ParamValue, ParamSetDone, _ParamErrorEvent, ParamTimeout)):
+            elif isinstance(ev, (ParamValue, ParamSetDone, ParamListDone, _ParamErrorEvent, ParamTimeout)):
                 self._on_param_event(ev)
             elif isinstance(ev, (MissionUploadDone, MissionDownloadDone, MissionClearDone, MissionTimeout)):
                 if self._mission_waiter is not None and not self._mission_waiter.done():

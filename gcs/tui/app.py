@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 
-from textual.app import App
+from textual.app import App, SystemCommand
 from textual.binding import Binding
+from textual.screen import Screen
 
+from gcs.client import Vehicle
 from gcs.tui.flight import FlightScreen
 from gcs.tui.sim import SimVehicle, sim_log_path
 
@@ -16,19 +19,20 @@ DEFAULT_URL = "udpin://0.0.0.0:14550"
 class GcsApp(App[None]):
     """``GcsApp(url=..., sim=False, record=None, sim_speed=1.0)``.
 
+    With ``vehicle`` (already connected, e.g. by a script), the app uses it and leaves it open.
     With ``sim``, a ``sim-vehicle`` process is started on mount (``url`` is then ignored) and stopped on
     unmount (and at interpreter exit, should the app die first).
     """
 
     TITLE = "gcs"
     SUB_TITLE = "flight"
-    ENABLE_COMMAND_PALETTE = False  # its footer entry would crowd the command keys out of 80 columns
     BINDINGS = [Binding("ctrl+q", "quit", "Quit", priority=True)]
 
     def __init__(self, *, url: str = DEFAULT_URL, sim: bool = False, record: Path | None = None,
-                 sim_speed: float = 1.0) -> None:
+                 sim_speed: float = 1.0, vehicle: Vehicle | None = None) -> None:
         super().__init__()
         self.url = url
+        self.vehicle = vehicle
         self.record = record
         self.sim: SimVehicle | None = None
         if sim:
@@ -44,7 +48,18 @@ class GcsApp(App[None]):
                 return
             url = self.sim.url
             self.sub_title = f"sim ×{self.sim.speed:g} (log {self.sim.log_path})"
-        self.push_screen(FlightScreen(url=url, record=self.record))
+        self.push_screen(FlightScreen(url=url, record=self.record, vehicle=self.vehicle))
+
+    def get_system_commands(self, screen: Screen[object]) -> Iterable[SystemCommand]:
+        """The command palette (ctrl+p): every key binding of the current screen, then Textual's own."""
+        for binding in screen.BINDINGS:
+            if isinstance(binding, Binding) and binding.description:
+                action = getattr(screen, f"action_{binding.action.split('(')[0]}", None)
+                if action is not None and "(" not in binding.action:
+                    key = binding.key_display or binding.key
+                    yield SystemCommand(binding.description, f"{binding.action.replace('_', ' ')} (key {key})",
+                                        action)
+        yield from super().get_system_commands(screen)
 
     def on_unmount(self) -> None:
         if self.sim is not None:

@@ -1,31 +1,41 @@
-"""The flight screen: status panel, event log, and the command keys.
+"""The flight screen: status panel, track plot, live hover score, event log, and the command keys.
 
 The link is an async worker (``connect_link``) that connects, then holds the ``Vehicle`` open until the
-screen goes away. The panel is refreshed from ``vehicle.state`` by a 10 Hz timer, never per message.
-Every command key starts its own worker that writes the vehicle's answer (or the error) to the event log.
+screen goes away; a second worker feeds every LOCAL_POSITION_NED and WIND_COV into the track and the live
+hover score. Widgets are refreshed from the latest state by a 10 Hz timer, never per message. Every
+command key starts its own worker that writes the vehicle's answer (or the error) to the event log.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
+import math
 from collections.abc import Awaitable, Callable
 from pathlib import Path
 
 from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
-from textual.widgets import Footer, Header, Log, Static
+from textual.widgets import Footer, Header, Log, Sparkline, Static
 
 from gcs.client import ConnectTimeout, GcsError, StatusText, Vehicle
-from gcs.tui.status import LAW_NAMES, next_law, status_lines
+from gcs.tui.forms import Field, FormScreen
+from gcs.tui.models import parse_number, parse_triple
+from gcs.tui.session import Session
+from gcs.tui.status import LAW_NAMES, hover_lines, next_law, status_lines
+from gcs.tui.track import TrackPlot, TrackView
 from link.errors import TransportError
 
 log = logging.getLogger(__name__)
 
 #: Hz of the status refresh.
 REFRESH_HZ = 10.0
+#: Hz of the track plot's redraw (a plotext build costs a few ms).
+PLOT_HZ = 5.0
 #: s to wait for the first HEARTBEAT per attempt.
 CONNECT_TIMEOUT_S = 10.0
 #: Experiment I gust preset: min, max (m/s), from (deg), duration (s).
@@ -34,18 +44,41 @@ GUST_PRESET = (3.0, 5.0, 225.0, 25.0)
 SEVERITY = ("EMERG", "ALERT", "CRIT", "ERROR", "WARN", "NOTICE", "INFO", "DEBUG")
 
 
-class FlightScreen(Screen[None]):
-    """Live status of one vehicle, its messages, and the flight commands."""
+def _gust_fields(lo: float, hi: float, from_deg: float, dur: float) -> dict[str, str]:
+    return {"min": f"{lo:g}", "max": f"{hi:g}", "from": f"{from_deg:g}", "duration": f"{dur:g}"}
 
+
+def parse_gust(texts: dict[str, str]) -> tuple[float, float, float, float]:
+    """Gust form -> (min, max m/s, from deg, duration s); ValueError with a one-line reason."""
+    lo, hi = parse_number(texts["min"], "min speed"), parse_number(texts["max"], "max speed")
+    from_deg, dur = parse_number(texts["from"], "direction"), parse_number(texts["duration"], "duration")
+    if not 0 <= lo <= hi <= 30:
+        raise ValueError(f"speeds must satisfy 0 <= min <= max <= 30 m/s, got {lo:g} and {hi:g}")
+    if not 0 <= from_deg <= 360:
+        raise ValueError(f"direction must be in [0, 360] degrees, got {from_deg:g}")
+    if dur < 0:
+        raise ValueError(f"duration must be >= 0 s (0: until stopped), got {dur:g}")
+    return lo, hi, from_deg, dur
+
+
+class FlightScreen(Screen[None]):
+    """Live status of one vehicle, its track and hover score, its messages, and the flight commands."""
+
+    #: Footer order: at 80 columns the footer ends after "s Rec"; ``?`` (first) lists every key.
     BINDINGS = [
+        Binding("question_mark", "help", "Help", key_display="?"),
         Binding("a", "arm", "Arm"),
-        Binding("d", "disarm", "Disarm"),
         Binding("t", "takeoff", "Takeoff"),
         Binding("l", "land", "Land"),
         Binding("r", "rtl", "RTL"),
         Binding("h", "hold", "Hold"),
         Binding("g", "gust", "Gust"),
+        Binding("o", "objective", "Obj"),
+        Binding("m", "mission", "Plan"),
+        Binding("p", "params", "Param"),
         Binding("c", "cycle_law", "Law"),
+        Binding("s", "record", "Rec"),
+        Binding("d", "disarm", "Disarm"),
     ]
 
     DEFAULT_CSS = """
@@ -54,30 +87,72 @@ class FlightScreen(Screen[None]):
         border: round $primary;
         padding: 0 1;
     }
+    FlightScreen #middle {
+        height: 2fr;
+        min-height: 8;
+    }
+    FlightScreen #track {
+        border: round $primary;
+    }
+    FlightScreen #side {
+        width: 30;
+        border: round $primary;
+    }
+    FlightScreen #hover {
+        height: 1fr;
+    }
+    FlightScreen #spark {
+        height: 2;
+    }
     FlightScreen #events {
         height: 1fr;
+        min-height: 4;
         border: round $secondary;
+        overflow-x: hidden;
+        overflow-y: auto;
     }
     """
 
-    def __init__(self, *, url: str, record: Path | None = None) -> None:
+    def __init__(self, *, url: str, record: Path | None = None, session: Session | None = None,
+                 vehicle: Vehicle | None = None) -> None:
         super().__init__()
         self.url = url
+        self._given_vehicle = vehicle
+        self.session = session if session is not None else Session(record)
         self.record = record
-        self.vehicle: Vehicle | None = None
         self._last_statustext: StatusText | None = None
+        self._drawn_scores = -1
+
+    @property
+    def vehicle(self) -> Vehicle | None:
+        return self.session.vehicle
 
     def compose(self) -> ComposeResult:
         yield Header()
         yield Static(f"connecting… to {self.url}", id="status", markup=False)
+        with Horizontal(id="middle"):
+            yield TrackPlot(id="track")
+            with Vertical(id="side"):
+                yield Static("", id="hover", markup=False)
+                yield Sparkline([], id="spark")
         yield Log(id="events", max_lines=500)
-        yield Footer()
+        yield Footer(compact=True, show_command_palette=False)
 
     def on_mount(self) -> None:
         self.query_one("#status", Static).border_title = "Vehicle"
+        self.query_one("#track", TrackPlot).border_title = "Track 30 s"
+        self.query_one("#side", Vertical).border_title = "Hover score"
         self.query_one("#events", Log).border_title = "Events"
         self.set_interval(1.0 / REFRESH_HZ, self.refresh_status)
+        self.set_interval(1.0 / PLOT_HZ, self.refresh_plot)
+        if self.record is not None:
+            self._start_recording()
         self.connect_link()
+
+    def on_unmount(self) -> None:
+        path = self.session.stop_recording()
+        if path is not None:
+            log.info("recording closed: %s", path)
 
     # ------------------------------------------------------------------ link
 
@@ -87,42 +162,80 @@ class FlightScreen(Screen[None]):
 
     @work(exclusive=True, group="link")
     async def connect_link(self) -> None:
-        """Connect (retrying on timeouts), then keep the vehicle (and the recording) open until cancelled."""
-        recorder = None
-        vehicle: Vehicle | None = None
+        """Connect (retrying on timeouts) unless given a vehicle, then feed the models until cancelled."""
+        vehicle: Vehicle | None = self._given_vehicle
         try:
-            if self.record is not None:
-                from gcs.recorder import Recorder
-
-                recorder = Recorder(self.record)
-                self.event(f"recording to {self.record}")
-            self.event(f"connecting to {self.url}…")
+            if vehicle is None:
+                self.event(f"connecting to {self.url}…")
             while vehicle is None:
                 try:
-                    vehicle = await Vehicle.connect(self.url, timeout_s=CONNECT_TIMEOUT_S, recorder=recorder)
+                    vehicle = await Vehicle.connect(self.url, timeout_s=CONNECT_TIMEOUT_S,
+                                                   recorder=self.session.recorder)
                 except ConnectTimeout as exc:
                     self.event(f"{exc}; retrying")
-            self.vehicle = vehicle
+            self.session.vehicle = vehicle
+            self.session.attach_recorder()
             self.event(f"connected to system {vehicle.sysid}")
-            await asyncio.Event().wait()  # until the worker is cancelled
+            await asyncio.gather(self._feed_positions(vehicle), self._feed_wind(vehicle))
         except (GcsError, TransportError, OSError) as exc:
             self.event(f"connection failed: {exc}")
             self.query_one("#status", Static).update(f"not connected: {exc}")
         finally:
-            self.vehicle = None
-            if vehicle is not None:
+            self.session.vehicle = None
+            if vehicle is not None and vehicle is not self._given_vehicle:
+                vehicle.recorder = None
                 await vehicle.close()
-            if recorder is not None:
-                recorder.close()
+
+    async def _feed_positions(self, v: Vehicle) -> None:
+        async for m in v.messages("LOCAL_POSITION_NED"):
+            t = m.time_boot_ms / 1000.0
+            e, n, u = float(m.y), float(m.x), -float(m.z)
+            self.session.track.add(t, e, n)
+            self.session.hover.add_position(t, e, n, u)
+
+    async def _feed_wind(self, v: Vehicle) -> None:
+        async for m in v.messages("WIND_COV"):
+            self.session.hover.add_wind(m.time_usec / 1e6, math.hypot(m.wind_x, m.wind_y))
 
     def refresh_status(self) -> None:
-        """The 10 Hz timer: redraw the panel and log new STATUSTEXT from the latest state."""
+        """The 10 Hz timer: redraw the panels from the latest state, log new STATUSTEXT."""
         v = self.vehicle
         if v is None:
             return
         state = v.state
         self.query_one("#status", Static).update("\n".join(status_lines(state, v.link)))
         self._log_statustext(state.statustext)
+        hover = self.session.hover
+        if hover.update() is not None:
+            self.session.record_score()
+        if hover.scores != self._drawn_scores:
+            self._drawn_scores = hover.scores
+            self.query_one("#spark", Sparkline).data = list(hover.history)
+        rec = self.session.record_path if self.session.recorder is not None else None
+        self.query_one("#hover", Static).update("\n".join(hover_lines(hover, rec)))
+
+    def refresh_plot(self) -> None:
+        """The 5 Hz timer: redraw the track plot."""
+        track = self.query_one("#track", TrackPlot)
+        track.show(self.track_view())
+        wind = self.vehicle.state.wind if self.vehicle is not None else None
+        track.border_subtitle = (None if wind is None or wind.speed_m_s < 0.05
+                                 else f"wind {wind.speed_m_s:.1f} m/s from {wind.from_deg:03.0f}°")
+
+    def track_view(self) -> TrackView:
+        """The plot's data from the models and the latest state."""
+        v, sess = self.vehicle, self.session
+        east, north = sess.track.east_north()
+        wind = None
+        current = None
+        if v is not None:
+            if v.state.wind is not None:
+                wn, we, _ = v.state.wind.ned
+                wind = (we, wn)
+            if v.state.mission is not None and v.state.mission.total > 0:
+                current = v.state.mission.seq
+        return TrackView(east, north, sess.objective_enu_m[:2],
+                         [(w.e_m, w.n_m) for w in sess.plan.waypoints], wind, current)
 
     def _log_statustext(self, entries: list[StatusText]) -> None:
         start = 0
@@ -139,7 +252,8 @@ class FlightScreen(Screen[None]):
 
     # ------------------------------------------------------------------ commands
 
-    def _command(self, what: str, call: Callable[[Vehicle], Awaitable[object]]) -> None:
+    def run_command(self, what: str, call: Callable[[Vehicle], Awaitable[object]]) -> None:
+        """Run ``call(vehicle)`` in a worker; log ``what…`` now and the answer when it comes."""
         v = self.vehicle
         if v is None:
             self.event(f"{what}: not connected")
@@ -159,30 +273,97 @@ class FlightScreen(Screen[None]):
             self.event(f"{what}: accepted")
 
     def action_arm(self) -> None:
-        self._command("arm", lambda v: v.arm())
+        self.run_command("arm", lambda v: v.arm())
 
     def action_disarm(self) -> None:
-        self._command("disarm", lambda v: v.disarm())
+        self.run_command("disarm", lambda v: v.disarm())
 
     def action_takeoff(self) -> None:
-        self._command("take off", lambda v: v.takeoff())
+        self.run_command("take off", lambda v: v.takeoff())
 
     def action_land(self) -> None:
-        self._command("land", lambda v: v.land())
+        self.run_command("land", lambda v: v.land())
 
     def action_rtl(self) -> None:
-        self._command("return to launch", lambda v: v.rtl())
+        self.run_command("return to launch", lambda v: v.rtl())
 
     def action_hold(self) -> None:
-        self._command("hold", lambda v: v.hold())
+        self.run_command("hold", lambda v: v.hold())
 
     def action_gust(self) -> None:
-        lo, hi, from_deg, dur = GUST_PRESET
-        self._command(f"gust {lo:g}–{hi:g} m/s from {from_deg:g}° for {dur:g} s",
-                      lambda v: v.gust(lo, hi, from_deg, dur))
+        """The gust form (min/max speed, direction, duration), with the Experiment I preset."""
+        form = FormScreen(
+            "Wind gust (MAV_CMD_USER_1)",
+            [Field("min", "min speed m/s", "3"), Field("max", "max speed m/s", "5"),
+             Field("from", "from deg (0 = N)", "225"), Field("duration", "duration s (0 = on)", "25")],
+            parse_gust, buttons=[("send", "Send"), ("stop", "Stop gust")],
+            presets={"Experiment I": _gust_fields(*GUST_PRESET)})
+        self.app.push_screen(form, self._on_gust_form)
+
+    def _on_gust_form(self, result: tuple[str, object] | None) -> None:
+        if result is None:
+            return
+        button, value = result
+        if button == "stop":
+            self.run_command("gust stop", lambda v: v.clear_gust())
+            return
+        lo, hi, from_deg, dur = value  # type: ignore[misc]
+        self.run_command(f"gust {lo:g}–{hi:g} m/s from {from_deg:g}° for {dur:g} s",
+                     lambda v: v.gust(lo, hi, from_deg, dur))
+
+    def action_objective(self) -> None:
+        """The objective form: set the point the hover score measures against, optionally fly there."""
+        e, n, u = self.session.objective_enu_m
+        form = FormScreen("Objective point (ENU m from home)", [Field("enu", "E, N, U m", f"{e:g}, {n:g}, {u:g}")],
+                          lambda texts: parse_triple(texts["enu"], "objective"),
+                          buttons=[("go", "Set & fly"), ("set", "Set only")])
+        self.app.push_screen(form, self._on_objective_form)
+
+    def _on_objective_form(self, result: tuple[str, object] | None) -> None:
+        if result is None:
+            return
+        button, enu = result
+        e, n, u = enu  # type: ignore[misc]
+        self.session.set_objective((e, n, u))
+        self.event(f"objective ({e:g}, {n:g}, {u:g}) m ENU; hover score restarted")
+        if button == "go":
+            self.run_command(f"go to ({e:g}, {n:g}, {u:g})", lambda v: v.goto(e, n, u))
+
+    def action_mission(self) -> None:
+        from gcs.tui.mission import MissionScreen
+
+        self.app.push_screen(MissionScreen(self.session))
+
+    def action_params(self) -> None:
+        from gcs.tui.params import ParamsScreen
+
+        self.app.push_screen(ParamsScreen(self.session))
 
     def action_cycle_law(self) -> None:
         v = self.vehicle
         law = next_law(v.state.law if v is not None else None)
         current = LAW_NAMES.get(v.state.law, "?") if v is not None and v.state.law is not None else "?"
-        self._command(f"control law {current} → {law}", lambda v: v.set_law(law))
+        self.run_command(f"control law {current} → {law}", lambda v: v.set_law(law))
+
+    def action_record(self) -> None:
+        """Start or stop recording (``--record`` path first, then numbered; else flights/<UTC>.mcap)."""
+        if self.session.recorder is not None:
+            self.event(f"recording stopped: {self.session.stop_recording()}")
+        else:
+            self._start_recording()
+
+    def _start_recording(self) -> None:
+        try:
+            path = self.session.start_recording()
+        except OSError as exc:
+            self.event(f"cannot record: {exc}")
+        else:
+            self.event(f"recording to {path}")
+
+    def action_help(self) -> None:
+        """Toggle Textual's key panel (every binding of the screen, with its description)."""
+        with contextlib.suppress(Exception):
+            if self.app.screen.query("HelpPanel"):
+                self.app.action_hide_help_panel()
+                return
+        self.app.action_show_help_panel()

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from gcs.client import LAWS, LinkHealth, State
+from gcs.tui.models import LiveHover
 
 #: CTL_LAW value -> name.
 LAW_NAMES: dict[int, str] = {v: k for k, v in LAWS.items()}
@@ -61,3 +64,20 @@ def status_lines(state: State, link: LinkHealth) -> list[str]:
         f"Battery {_f(battery, '.0f')} %   {wind}",
         f"Link {health}  loss {100.0 * link.loss_fraction:.1f} %  heartbeat {hb} ago",
     ]
+
+
+def hover_lines(hover: LiveHover, recording: Path | None) -> list[str]:
+    """The hover-score panel (at most 28 characters a line): the live score of ``hover`` and the recording."""
+    e, n, u = hover.objective_enu_m
+    lines = [f"obj {e:g}, {n:g}, {u:g} m"]
+    sc = hover.score
+    if sc is None:
+        lines += ["RMS -- m", "no samples yet" if hover.samples == 0 else "scoring…"]
+    else:
+        t_in = "--" if sc.time_to_within_0p1_s is None else f"{sc.time_to_within_0p1_s:.1f} s"
+        lines += [f"RMS {sc.rms_3d_m:.3f} m  max {sc.max_abs_m:.2f}",
+                  f"≤0.1 m {100 * sc.fraction_within_0p1:.0f} %  in {t_in}",
+                  f"steady {sc.steady_state_m:.3f} m",
+                  f"win {sc.window_s[0]:.1f}–{sc.window_s[1]:.1f} s"]
+    lines.append("REC " + recording.name if recording is not None else "not recording (s)")
+    return [line[:28] for line in lines]

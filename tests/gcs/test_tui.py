@@ -6,6 +6,7 @@ Every wait is bounded by a deadline; each test runs its own event loop with ``as
 from __future__ import annotations
 
 import asyncio
+import math
 import re
 import subprocess
 import sys
@@ -15,14 +16,18 @@ from pathlib import Path
 
 import pytest
 from textual.pilot import Pilot
-from textual.widgets import Log, Static
+from textual.widgets import DataTable, Input, Log, Static
 
 from gcs.client import LinkHealth, State
 from gcs.client.state import Geodetic
 from gcs.recorder import read_topics
 from gcs.tui import GcsApp
 from gcs.tui.flight import FlightScreen
+from gcs.tui.forms import FormScreen
+from gcs.tui.mission import MissionScreen
+from gcs.tui.params import ParamsScreen
 from gcs.tui.status import next_law, status_lines
+from gcs.tui.track import TrackPlot
 
 GCS = Path(sys.executable).parent / "gcs"
 
@@ -59,7 +64,12 @@ def _status_text(app: GcsApp) -> str:
 
 
 def _events(app: GcsApp) -> list[str]:
-    return list(app.screen.query_one("#events", Log).lines)
+    flight = next(s for s in app.screen_stack if isinstance(s, FlightScreen))
+    return _lines(flight, "#events")
+
+
+def _lines(screen: object, selector: str) -> list[str]:
+    return list(screen.query_one(selector, Log).lines)  # type: ignore[attr-defined]
 
 
 async def _until(pilot: Pilot[None], cond: Callable[[], bool], timeout_s: float, what: str) -> None:
@@ -75,7 +85,7 @@ def _alt_on_screen(app: GcsApp) -> float | None:
     return float(m.group(1)) if m else None
 
 
-@pytest.mark.timeout(90)
+@pytest.mark.timeout(150)
 def test_fly_the_sim_from_the_tui() -> None:
     app = GcsApp(sim=True, sim_speed=4.0)
 
@@ -113,11 +123,56 @@ def test_fly_the_sim_from_the_tui() -> None:
             assert v.state.armed
             assert not any("Traceback" in line for line in _events(app))
 
+            # a 3-waypoint mission from the mission screen: add (form, Enter) x3, upload, start
+            await pilot.press("m")
+            await _until(pilot, lambda: isinstance(app.screen, MissionScreen), 5.0, "mission screen")
+            mission = app.screen
+            for _ in range(3):
+                await pilot.press("n")
+                await _until(pilot, lambda: isinstance(app.screen, FormScreen), 5.0, "waypoint form")
+                await pilot.press("enter")
+                await _until(pilot, lambda: app.screen is mission, 5.0, "form closed")
+            assert [(w.e_m, w.n_m, w.u_m) for w in screen.session.plan.waypoints] == [
+                (0.0, 0.0, 2.5), (1.0, 0.0, 2.5), (2.0, 0.0, 2.5)]
+            assert mission.query_one("#waypoints", DataTable).row_count == 3
+            await pilot.press("u")
+            await _until(pilot, lambda: "upload: done — 3 items" in _lines(mission, "#messages"), 15.0, "upload")
+            await pilot.press("S")
+            await _until(pilot, lambda: v.state.mission is not None and v.state.mission.state == "COMPLETE",
+                         40.0, "mission complete")
+            assert v.state.position_enu is not None
+            assert math.dist(v.state.position_enu, (2.0, 0.0, 2.5)) < 0.3
+            await _until(pilot, lambda: "item 3/3 COMPLETE" in str(mission.query_one("#progress", Static).render()),
+                         5.0, "progress shown")
+            await pilot.press("escape")
+            await _until(pilot, lambda: app.screen is screen, 5.0, "back to flight")
+
+            # the objective (1, 1, 1), flown to, then the Experiment I gust from the form's preset
+            await pilot.press("o")
+            await _until(pilot, lambda: isinstance(app.screen, FormScreen), 5.0, "objective form")
+            await pilot.press("enter")  # "Set & fly" with the default 1, 1, 1
+            await _until(pilot, lambda: math.dist(v.state.position_enu or (0, 0, 0), (1, 1, 1)) < 0.15,
+                         30.0, "at the objective")
             await pilot.press("g")
-            await _until(pilot, lambda: any(line.startswith("gust ") and line.endswith(": accepted")
-                                            for line in _events(app)), 10.0, "gust accepted")
+            await _until(pilot, lambda: isinstance(app.screen, FormScreen), 5.0, "gust form")
+            gust_form = app.screen
+            gust_form.query_one("#field-min", Input).value = "1"
+            await pilot.click("#preset-0")  # Experiment I: 3-5 m/s from 225 deg for 25 s
+            assert gust_form.query_one("#field-min", Input).value == "3"
+            await pilot.click("#button-send")
+            await _until(pilot, lambda: any(line.startswith("gust 3–5 m/s from 225° for 25 s")
+                                            and line.endswith(": accepted") for line in _events(app)),
+                         10.0, "gust accepted")
             await _until(pilot, lambda: v.state.wind is not None and v.state.wind.speed_m_s > 2.5, 10.0,
                          "wind from the gust")
+            await _until(pilot, lambda: screen.session.hover.score is not None
+                         and screen.session.hover.score.window_s[1] - screen.session.hover.score.window_s[0] > 3,
+                         20.0, "hover score over the gust")
+            sc = screen.session.hover.score
+            assert sc is not None and sc.objective_enu_m == [1.0, 1.0, 1.0] and sc.rms_3d_m < 0.3
+            hover_text = str(screen.query_one("#hover", Static).render())
+            assert f"RMS {sc.rms_3d_m:.3f} m" in hover_text or "RMS 0." in hover_text
+            assert "wind" in (screen.query_one("#track", TrackPlot).border_subtitle or "")
 
             await pilot.press("ctrl+q")
         assert app.sim is not None and app.sim.proc is not None
@@ -167,3 +222,86 @@ def test_record_a_sim_session(tmp_path: Path) -> None:
     assert {"kind": "command", "data": {"command": 400, "params": [1, None, None, None, None, None, None],
                                         "component": 1, "result": "MAV_RESULT_ACCEPTED"}} in events
     assert len(topics["/mavlink/HEARTBEAT"]) > 0
+
+
+@pytest.mark.timeout(90)
+def test_params_screen_and_record_toggle(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)  # `s` without --record writes flights/<UTC>.mcap here
+    app = GcsApp(sim=True, sim_speed=4.0)
+
+    async def main() -> None:
+        async with app.run_test(size=(80, 24)) as pilot:
+            screen = app.screen
+            assert isinstance(screen, FlightScreen)
+            await _until(pilot, lambda: screen.vehicle is not None and "Mode " in _status_text(app), 20.0,
+                         "connected")
+            v = screen.vehicle
+            assert v is not None
+
+            await pilot.press("s")
+            await _until(pilot, lambda: any(line.startswith("recording to flights/") for line in _events(app)),
+                         5.0, "recording started")
+            first = screen.session.record_path
+            assert first is not None and first.parent == Path("flights")
+
+            await pilot.press("p")
+            await _until(pilot, lambda: isinstance(app.screen, ParamsScreen), 5.0, "params screen")
+            params = app.screen
+            message = lambda: str(params.query_one("#message", Static).render())  # noqa: E731
+            await _until(pilot, lambda: message().endswith(" parameters"), 20.0, "parameter list")
+            table = params.query_one("#params", DataTable)
+            total = table.row_count
+            assert total == len(params.values) > 20 and "CTL_LAW" in params.values
+
+            params.query_one("#search", Input).value = "takeoff"
+            await _until(pilot, lambda: table.row_count == 1, 5.0, "search narrowed to one row")
+            assert table.get_row_at(0)[0] == "MIS_TAKEOFF_ALT"
+
+            async def edit(text: str) -> FormScreen:
+                table.focus()
+                await pilot.press("enter")
+                await _until(pilot, lambda: isinstance(app.screen, FormScreen), 5.0, "value form")
+                form = app.screen
+                assert isinstance(form, FormScreen)
+                form.query_one("#field-value", Input).value = text
+                form.query_one("#field-value", Input).focus()
+                await pilot.press("enter")
+                return form
+
+            form = await edit("high")  # refused by the form: stays open with the reason
+            await pilot.pause(0.2)
+            assert app.screen is form and "not a number" in str(form.query_one("#error", Static).render())
+            await pilot.press("escape")
+            await _until(pilot, lambda: app.screen is params, 5.0, "form cancelled")
+
+            await edit("500")  # a number, but out of the vehicle's range [0.3, 100]: the vehicle refuses
+            await _until(pilot, lambda: message().startswith("FAILED"), 10.0, "refusal shown")
+            assert "MIS_TAKEOFF_ALT" in message()
+            assert await asyncio.wait_for(v.get_param("MIS_TAKEOFF_ALT"), 5.0) == pytest.approx(2.5)
+
+            await edit("3.5")
+            await _until(pilot, lambda: "confirmed" in message(), 10.0, "set confirmed")
+            assert await asyncio.wait_for(v.get_param("MIS_TAKEOFF_ALT"), 5.0) == pytest.approx(3.5)
+            assert table.get_row_at(0)[1] == "3.5"
+
+            await pilot.press("escape")
+            await _until(pilot, lambda: app.screen is screen, 5.0, "back to flight")
+            await pilot.press("s")
+            await _until(pilot, lambda: any(line == f"recording stopped: {first}" for line in _events(app)),
+                         5.0, "recording stopped")
+            await pilot.press("ctrl+q")
+
+    try:
+        asyncio.run(main())
+    finally:
+        if app.sim is not None:
+            app.sim.stop()
+    files = list((tmp_path / "flights").glob("*.mcap"))
+    assert len(files) == 1
+    topics = read_topics(files[0])
+    sets = [m for _, _, m in topics["/gcs/tx/PARAM_SET"]]
+    assert [(m["param_id"], m["param_value"]) for m in sets if m["param_id"] == "MIS_TAKEOFF_ALT"] == [
+        ("MIS_TAKEOFF_ALT", 500.0), ("MIS_TAKEOFF_ALT", 3.5)]
+    objective = [m for _, _, m in topics["/gcs/events"] if m["kind"] == "objective"]
+    assert objective == [{"kind": "objective", "data": {"enu_m": [1.0, 1.0, 1.0]}}]
+    assert len(topics.get("/gcs/hover_score", [])) > 0

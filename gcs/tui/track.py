@@ -1,0 +1,127 @@
+"""Top-down track plot (plotext braille canvas with axes): the last 30 s of track, the objective point,
+the mission's waypoints and the wind arrow. East right, north up, metres, equal scale on both axes.
+
+``TrackPlot.show(view)`` takes a :class:`TrackView` (plain data); ``plot_limits`` is the pure part.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from textual_plotext import PlotextPlot
+
+#: Smallest half-span of the axes, m.
+MIN_HALF_SPAN_M = 1.5
+
+
+@dataclass(frozen=True)
+class TrackView:
+    """What the plot shows: track (east, north lists, m), the vehicle now, objective, waypoints (E, N),
+    wind toward (east, north) m/s and the mission's current waypoint index."""
+
+    east_m: Sequence[float]
+    north_m: Sequence[float]
+    objective_en_m: tuple[float, float] | None = None
+    waypoints_en_m: Sequence[tuple[float, float]] = ()
+    wind_toward_en_m_s: tuple[float, float] | None = None
+    current_waypoint: int | None = None
+
+
+def nice_ticks(lo: float, hi: float, count: int = 4) -> list[float]:
+    """Round tick values (1, 2 or 5 × 10^k apart) inside [lo, hi]: about ``count``, at least two."""
+    if not hi > lo:
+        return [lo]
+    mag = 10.0 ** math.floor(math.log10((hi - lo) / max(count, 1)))
+    steps = [m * mag for m in (10.0, 5.0, 2.0, 1.0, 0.5, 0.2, 0.1)]
+    best: list[float] = []
+    for step in steps:  # the step whose tick count is nearest ``count``, coarser on ties, two at least
+        first = math.ceil(lo / step) * step
+        ticks = [round(first + i * step, 10) + 0.0 for i in range(int((hi - first) / step + 1e-9) + 1)]
+        if len(ticks) >= 2 and (not best or abs(len(ticks) - count) < abs(len(best) - count)):
+            best = ticks
+    return best or [lo, hi]
+
+
+def plot_limits(points: Sequence[tuple[float, float]], width_cells: int, height_cells: int) -> tuple[
+        tuple[float, float], tuple[float, float]]:
+    """x and y limits around ``points`` with the same metres per braille dot on both axes.
+
+    A braille cell is 2 dots wide and 4 tall and about twice as tall as wide, so a dot is square; the
+    plot area is about ``width_cells − 6`` by ``height_cells − 4`` cells (frame, ticks and axis labels).
+    """
+    xs = [p[0] for p in points] or [0.0]
+    ys = [p[1] for p in points] or [0.0]
+    cx, cy = (min(xs) + max(xs)) / 2, (min(ys) + max(ys)) / 2
+    half_x = max((max(xs) - min(xs)) / 2 * 1.15, MIN_HALF_SPAN_M)
+    half_y = max((max(ys) - min(ys)) / 2 * 1.15, MIN_HALF_SPAN_M)
+    dots_x = max(2 * (width_cells - 6), 2)
+    dots_y = max(4 * (height_cells - 4), 4)
+    per_dot = max(2 * half_x / dots_x, 2 * half_y / dots_y)
+    half_x, half_y = per_dot * dots_x / 2, per_dot * dots_y / 2
+    return (cx - half_x, cx + half_x), (cy - half_y, cy + half_y)
+
+
+class TrackPlot(PlotextPlot):
+    """The track panel; call :meth:`show` at the screen's refresh rate."""
+
+    DEFAULT_CSS = """
+    TrackPlot {
+        width: 1fr;
+        height: 1fr;
+    }
+    """
+
+    def show(self, view: TrackView) -> None:
+        plt = self.plt
+        plt.clear_data()
+        plt.clear_figure()
+        pts = list(zip(view.east_m, view.north_m, strict=True))
+        pts += list(view.waypoints_en_m)
+        if view.objective_en_m is not None:
+            pts.append(view.objective_en_m)
+        (x0, x1), (y0, y1) = plot_limits(pts, self.size.width, self.size.height)
+        plt.xlim(x0, x1)
+        plt.ylim(y0, y1)
+        xt = nice_ticks(x0, x1, max(2, self.size.width // 12))
+        yt = nice_ticks(y0, y1, max(2, self.size.height // 4))
+        plt.xticks(xt, [f"{v:g}" for v in xt])
+        plt.yticks(yt, [f"{v:g}" for v in yt])
+        plt.xlabel("E m")
+        plt.ylabel("N m")
+        if view.waypoints_en_m:
+            wx = [w[0] for w in view.waypoints_en_m]
+            wy = [w[1] for w in view.waypoints_en_m]
+            plt.plot(wx, wy, marker="dot", color="gray")
+            for i, (x, y) in enumerate(view.waypoints_en_m):
+                style = "bold" if i == view.current_waypoint else "default"
+                plt.text(str(i + 1), x, y, color="yellow", style=style)
+        dot = (x1 - x0) / max(2 * (self.size.width - 6), 2)  # m per braille dot
+        if view.east_m:
+            plt.plot(list(view.east_m), list(view.north_m), marker="braille", color="cyan")
+        if view.objective_en_m is not None:  # a braille cross over the track, under the vehicle
+            ox, oy = view.objective_en_m
+            plt.plot([ox - 3 * dot, ox + 3 * dot], [oy - 3 * dot, oy + 3 * dot], marker="braille", color="red")
+            plt.plot([ox - 3 * dot, ox + 3 * dot], [oy + 3 * dot, oy - 3 * dot], marker="braille", color="red")
+        if view.east_m:  # the vehicle: a braille diamond, drawn at dot resolution like the track
+            vx, vy = view.east_m[-1], view.north_m[-1]
+            ring = [(vx + dx * dot, vy + dy * dot) for dx, dy in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1),
+                                                                    (2, 0), (-2, 0), (0, 2), (0, -2))]
+            plt.scatter([r[0] for r in ring], [r[1] for r in ring], marker="braille", color="white")
+        if view.wind_toward_en_m_s is not None:
+            self._wind_arrow(view.wind_toward_en_m_s, (x0, x1), (y0, y1))
+        self.refresh()
+
+    def _wind_arrow(self, toward: tuple[float, float], xl: tuple[float, float], yl: tuple[float, float]) -> None:
+        """An arrow in the top-left quarter pointing where the wind blows (its speed is in the panel's
+        subtitle): a braille shaft from a ``o`` tail to a ``*`` head."""
+        speed = math.hypot(*toward)
+        if speed < 0.05:
+            return
+        length = 0.3 * min(xl[1] - xl[0], yl[1] - yl[0])
+        cx, cy = xl[0] + 0.2 * (xl[1] - xl[0]), yl[0] + 0.7 * (yl[1] - yl[0])
+        dx, dy = toward[0] / speed * length / 2, toward[1] / speed * length / 2
+        self.plt.plot([cx - dx, cx + dx], [cy - dy, cy + dy], marker="braille", color="green")
+        self.plt.scatter([cx - dx], [cy - dy], marker="o", color="green")
+        self.plt.scatter([cx + dx], [cy + dy], marker="*", color="green")
