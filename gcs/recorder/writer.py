@@ -180,6 +180,13 @@ class Recorder:
         self._write(self._mavlink_channel(TX_PREFIX, msg), log_time_ns, publish_time_ns, dumps(obj))
         self._write_raw("tx", raw, header, log_time_ns)
 
+    def record_raw(self, direction: str, raw: bytes, log_time_ns: int) -> None:
+        """Only ``/mavlink/raw``: a frame with no decoded message (a message id the dialect does not know,
+        e.g. from a converted tlog). ``direction`` is ``"rx"`` or ``"tx"``."""
+        if direction not in ("rx", "tx"):
+            raise RecorderError(f"direction must be 'rx' or 'tx', got {direction!r}")
+        self._write_raw(direction, raw, frame_header(raw), log_time_ns)
+
     def event(self, kind: str, data: dict[str, Any], log_time_ns: int) -> None:
         """A ground-station event on ``/gcs/events``: ``{"kind": kind, "data": data}``."""
         ch = self._channel(EVENTS_TOPIC, "gcs.Event", _EVENT_SCHEMA_BYTES)
