@@ -3,6 +3,8 @@ copy taken mid-flight) through a non-seeking stream read of the chunks that made
 
 ``read_topics(path)`` -> ``{topic: [(log_time_ns, publish_time_ns, obj), ...]}`` with each topic's
 messages sorted by log time; ``columns(messages, fields)`` -> numpy columns (pyulog's ``get_dataset``).
+``read_recording(path)`` -> ``(topics, recovered)`` also says whether the stream fallback was needed;
+``read_filtered(path, topics=...)`` decodes only the topics asked for and reports what was recovered.
 """
 
 from __future__ import annotations
@@ -10,14 +12,18 @@ from __future__ import annotations
 import base64
 import json
 import logging
-from collections.abc import Iterable, Sequence
+import os
+from collections.abc import Callable, Collection, Iterable, Sequence
+from dataclasses import dataclass
 from os import PathLike
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 from mcap.reader import make_reader
 from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 log = logging.getLogger(__name__)
 
@@ -125,3 +131,161 @@ def _float_column(values: list[Any]) -> np.ndarray:
     nan_row = [np.nan] * width
     return np.array([nan_row if v is None else [np.nan if x is None else x for x in v] for v in values],
                     dtype=float)
+
+
+# ---------------------------------------------------------------- filtered reads, with recovery status
+
+Wrap = Callable[[IO[bytes], int], IO[bytes]]
+
+
+@dataclass(frozen=True)
+class Recording:
+    """What :func:`read_filtered` got out of one file.
+
+    Attributes:
+        topics: ``{topic: [(log_time_ns, publish_time_ns, obj)]}`` of the requested topics, each sorted by
+            log time (stable).
+        recovered: True when the file had no usable index (truncated, killed recorder) and was read as a
+            stream of records up to the first damaged one.
+        messages: message records in the file (finished) or read before the damage (recovered), of every
+            topic, requested or not.
+        bytes_read: bytes of the file that were parsed (= ``file_bytes`` for a finished file).
+        file_bytes: size of the file.
+    """
+
+    topics: dict[str, TopicMessages]
+    recovered: bool
+    messages: int
+    bytes_read: int
+    file_bytes: int
+
+
+def _decode_batch(datas: list[bytes]) -> list[dict[str, Any]]:
+    """One ``json.loads`` for many JSON objects (each message's data is one object)."""
+    if not datas:
+        return []
+    return json.loads(b"[" + b",".join(datas) + b"]")
+
+
+def _assemble(raw: dict[str, tuple[list[int], list[int], list[bytes]]]) -> dict[str, TopicMessages]:
+    out: dict[str, TopicMessages] = {}
+    for topic, (logs, pubs, datas) in raw.items():
+        msgs = list(zip(logs, pubs, _decode_batch(datas), strict=True))
+        if any(logs[i] > logs[i + 1] for i in range(len(logs) - 1)):
+            msgs.sort(key=lambda m: m[0])
+        out[topic] = msgs
+    return out
+
+
+def _wanted(topic: str, topics: Collection[str] | Callable[[str], bool] | None) -> bool:
+    if topics is None:
+        return True
+    if callable(topics):
+        return bool(topics(topic))
+    return topic in topics
+
+
+def _read_indexed_filtered(f: IO[bytes], topics: Collection[str] | Callable[[str], bool] | None,
+                           ) -> tuple[dict[str, TopicMessages], int]:
+    reader = make_reader(f)
+    summary = reader.get_summary()
+    if summary is None or not summary.chunk_indexes:
+        raise RecordingReadError("no summary or chunk index")
+    names = [ch.topic for ch in summary.channels.values() if _wanted(ch.topic, topics)]
+    raw: dict[str, tuple[list[int], list[int], list[bytes]]] = {n: ([], [], []) for n in names}
+    if names:
+        for _schema, channel, message in reader.iter_messages(topics=names, log_time_order=False):
+            logs, pubs, datas = raw[channel.topic]
+            logs.append(message.log_time)
+            pubs.append(message.publish_time)
+            datas.append(message.data)
+    stats = summary.statistics
+    total = stats.message_count if stats is not None else sum(len(v[0]) for v in raw.values())
+    return _assemble({k: v for k, v in raw.items() if v[0]}), int(total)
+
+
+def _read_stream_filtered(f: IO[bytes], topics: Collection[str] | Callable[[str], bool] | None,
+                          name: str) -> tuple[dict[str, TopicMessages], int, bool]:
+    """Non-seeking read up to the first damaged record: (topics, messages seen, complete)."""
+    raw: dict[str, tuple[list[int], list[int], list[bytes]]] = {}
+    channels: dict[int, str | None] = {}
+    count, complete = 0, True
+    try:
+        for record in StreamReader(f, emit_chunks=False).records:
+            if isinstance(record, Message):
+                count += 1
+                topic = channels.get(record.channel_id)
+                if topic is not None:
+                    logs, pubs, datas = raw.setdefault(topic, ([], [], []))
+                    logs.append(record.log_time)
+                    pubs.append(record.publish_time)
+                    datas.append(record.data)
+            elif isinstance(record, Channel):
+                channels[record.id] = record.topic if _wanted(record.topic, topics) else None
+    except Exception as exc:  # truncated or damaged tail: keep what was read before it
+        log.info("recording %s ends early (%s: %s); kept the records before it", name, type(exc).__name__, exc)
+        complete = False
+        if not count and not channels:
+            raise RecordingReadError(f"{name}: no readable MCAP records") from exc
+    return _assemble(raw), count, complete
+
+
+def read_filtered(path: str | PathLike[str], *, topics: Collection[str] | Callable[[str], bool] | None = None,
+                  wrap: Wrap | None = None) -> Recording:
+    """Messages of the requested topics (all when ``topics`` is None; a collection of names or a predicate
+    on the topic name), through the index when the file has one, else as a stream (see :class:`Recording`).
+
+    Only the requested topics are JSON-decoded (one ``json.loads`` per topic), which is what makes a
+    filtered read fast. ``wrap(file, size)`` may wrap the opened file, e.g. in a progress bar reader.
+
+    Raises:
+        RecordingReadError: not an MCAP file (not even its first record is readable).
+        OSError: the file cannot be opened.
+    """
+    size = os.path.getsize(path)
+    with open(path, "rb") as f0:
+        if f0.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+            raise RecordingReadError(f"{path}: not an MCAP file (no MCAP magic at its start)")
+    with open(path, "rb") as f0:
+        f = wrap(f0, size) if wrap is not None else f0
+        try:
+            got, total = _read_indexed_filtered(f, topics)
+            return Recording(got, False, total, size, size)
+        except Exception as exc:
+            log.info("recording %s has no usable index (%s); reading it as a stream", path, exc)
+        f.seek(0)
+        pos = _Position(f)
+        got, count, complete = _read_stream_filtered(pos, topics, str(path))
+        return Recording(got, not complete, count, min(pos.good, size) if not complete else size, size)
+
+
+def read_recording(path: str | PathLike[str]) -> tuple[dict[str, TopicMessages], bool]:
+    """All topics of a recording and whether it had to be recovered (truncated file, stream fallback).
+    Same messages as :func:`read_topics`."""
+    rec = read_filtered(path)
+    return rec.topics, rec.recovered
+
+
+class _Position:
+    """A read-only file proxy that remembers how far reads got before the last short one (for recovery)."""
+
+    def __init__(self, f: IO[bytes]) -> None:
+        self._f = f
+        self.good = 0
+
+    def read(self, n: int = -1) -> bytes:
+        data = self._f.read(n)
+        if n < 0 or len(data) == n:
+            self.good = self._f.tell()
+        return data
+
+    def readinto(self, b: Any) -> int:
+        data = self.read(len(b))
+        b[:len(data)] = data
+        return len(data)
+
+    def tell(self) -> int:
+        return self._f.tell()
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return self._f.seek(offset, whence)
