@@ -34,8 +34,8 @@ log = logging.getLogger(__name__)
 
 #: Hz of the status refresh.
 REFRESH_HZ = 10.0
-#: Hz of the track plot's redraw (a plotext build costs a few ms).
-PLOT_HZ = 5.0
+#: Hz of the track plot's redraw (a plotext build of 300 points costs about 6 ms).
+PLOT_HZ = 10.0
 #: s to wait for the first HEARTBEAT per attempt.
 CONNECT_TIMEOUT_S = 10.0
 #: Experiment I gust preset: min, max (m/s), from (deg), duration (s).
@@ -215,7 +215,7 @@ class FlightScreen(Screen[None]):
         self.query_one("#hover", Static).update("\n".join(hover_lines(hover, rec)))
 
     def refresh_plot(self) -> None:
-        """The 5 Hz timer: redraw the track plot."""
+        """The plot timer (PLOT_HZ): redraw the track plot."""
         track = self.query_one("#track", TrackPlot)
         track.show(self.track_view())
         wind = self.vehicle.state.wind if self.vehicle is not None else None
