@@ -111,8 +111,10 @@ def _text_hover(h: HoverScore) -> list[str]:
     return [f"hover score (objective {_vec(h.objective_enu_m, '.2f')} m ENU, window "
             f"{h.window_s[0]:.2f}:{h.window_s[1]:.2f} s):",
             f"  rms_3d {h.rms_3d_m:.3f} m   rms [e n u] {_vec(h.rms_m)} m   mean|e| {_vec(h.mean_abs_m)} m",
-            f"  max {h.max_abs_m:.3f} m   steady state {h.steady_state_m:.3f} m   within 0.1 m after "
-            f"{_f(h.time_to_within_0p1_s, '.2f')} s   fraction within 0.1 m {h.fraction_within_0p1:.2f}"]
+            f"  max {h.max_abs_m:.3f} m   steady state {h.steady_state_m:.3f} m   "
+            + ("never stays within 0.1 m" if h.time_to_within_0p1_s is None
+               else f"within 0.1 m for good after {h.time_to_within_0p1_s:.2f} s")
+            + f"   fraction within 0.1 m {h.fraction_within_0p1:.2f}"]
 
 
 def _text_controller(c: ControllerReport | None) -> list[str]:
