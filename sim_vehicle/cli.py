@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import math
 import os
@@ -89,6 +90,14 @@ def _one_law(text: str) -> str:
     return text
 
 
+#: Modules that each register one more subcommand: ``register(sub)`` adds its parser to the subparsers
+#: ``sub`` and sets ``func=run`` (``run(args) -> int``, heavy imports inside).
+SUBCOMMANDS: tuple[str, ...] = (
+    # "sim_vehicle.hil.cli",  # sim-vehicle hil
+    # "sim_vehicle.hil.autopilot_cli",  # sim-vehicle autopilot
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="sim-vehicle", description="Simulated Parrot-Mambo quadrotor with the paper's controllers. "
                 "Without a sub-command: the MAVLink 2 vehicle (PX4 profile, sysid 1, compid 1).")
@@ -112,6 +121,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--duration", type=_duration, default=None, help="run length in s (default: the scenario's)")
     r.add_argument("--json", type=Path, default=None, metavar="PATH", help="write the figures as JSON here")
     r.add_argument("--plot", type=Path, default=None, metavar="DIR", help="write one PNG per figure into DIR")
+    for name in SUBCOMMANDS:
+        importlib.import_module(name).register(sub)
     return p
 
 
@@ -170,6 +181,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "reproduce":
             return _reproduce(args, parser)
+        if args.command is not None:
+            return int(args.func(args))
         return _vehicle(args)
     except (ControllerError, SimVehicleError) as exc:
         print(f"sim-vehicle: error: {exc}", file=sys.stderr)
