@@ -149,6 +149,10 @@ class FlightScreen(Screen[None]):
             self._start_recording()
         self.connect_link()
 
+    def on_screen_resume(self) -> None:
+        """Back from the mission or params screen: show the newest events (written while hidden)."""
+        self.query_one("#events", Log).scroll_end(animate=False)
+
     def on_unmount(self) -> None:
         path = self.session.stop_recording()
         if path is not None:
