@@ -93,7 +93,7 @@ def _one_law(text: str) -> str:
 #: Modules that each register one more subcommand: ``register(sub)`` adds its parser to the subparsers
 #: ``sub`` and sets ``func=run`` (``run(args) -> int``, heavy imports inside).
 SUBCOMMANDS: tuple[str, ...] = (
-    # "sim_vehicle.hil.cli",  # sim-vehicle hil
+    "sim_vehicle.hil.cli",  # sim-vehicle hil
     # "sim_vehicle.hil.autopilot_cli",  # sim-vehicle autopilot
 )
 

@@ -25,6 +25,7 @@ from sim_vehicle.params import (
     Q_JR,
     Q_K,
     Q_L,
+    Q_LP,
     Q_M,
     Q_QUAD,
     Q_R,
@@ -77,7 +78,7 @@ def plant_deriv(x: np.ndarray, u: np.ndarray, omega_r: float, wind: np.ndarray, 
         dx[9] = ddphi
         return
     ddth = (dphi * dpsi * (iz - ix) / iy + jr / iy * omega_r * dphi - q[Q_R + 1] / iy * rot_drag(dth, form)
-            + q[Q_L] / iy * u[2])
+            + q[Q_LP] / iy * u[2])
     ddpsi = dphi * dth * (ix - iy) / iz - q[Q_R + 2] / iz * rot_drag(dpsi, form) + u[3] / iz
     cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi)
     # air-relative velocity: linear rotor drag r·v_rel replaces Eq. 1's −r·v, plus optional bluff-body drag

@@ -2,6 +2,10 @@
 
 Rotors 1 and 3 turn counter-clockwise, 2 and 4 clockwise. b: thrust per ω² (N·s²), k: yaw torque per
 ω² (N·m·s²). Inputs U = (U1 N, U2 N, U3 N, U4 N·m); rotor speeds ω in rad/s.
+
+Where the rotors sit (read off the signs below, body FLU, quad-X): 1 rear-left (CCW seen from above),
+2 rear-right (CW), 3 front-right (CCW), 4 front-left (CW). U2 (roll about +x) is lifted by the left pair
+1, 4; U3 (pitch about +y, nose down) by the rear pair 1, 2; a CCW rotor's reaction torque is −k·ω² about +z.
 """
 
 from __future__ import annotations

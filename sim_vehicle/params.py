@@ -26,12 +26,17 @@ Q_GYRO = 19  # 1: gyroscopic term from the rotor speeds
 Q_QUAD = 20  # coefficient of the quadratic wind drag 1/2 rho Cd A (kg/m), 0 = off
 Q_GROUND = 21  # 1: ground contact at z = 0
 Q_ROLL_ONLY = 22  # 1: only the roll DOF moves (Simulation I)
-Q_SIZE = 23
+Q_LP = 23  # pitch moment arm, m (= Q_L unless the airframe's arms differ, as on the Iris)
+Q_SIZE = 24
 
 
 @dataclass(frozen=True, kw_only=True)
 class Airframe:
-    """Physical constants of one quadrotor. SI units (see ``sim_vehicle.airframes.mambo``)."""
+    """Physical constants of one quadrotor. SI units (see ``sim_vehicle.airframes.mambo``).
+
+    ``l`` is the roll moment arm (|y| of each rotor, m); ``l_pitch`` the pitch moment arm (|x| of each
+    rotor, m), None for a symmetric airframe (then ``l``). The rotors sit at (±l_pitch, ±l) in FLU.
+    """
 
     name: str
     m: float
@@ -48,6 +53,12 @@ class Airframe:
     omega_max: float
     rho_air: float
     cd_area: float
+    l_pitch: float | None = None
+
+    @property
+    def arm_pitch_m(self) -> float:
+        """Pitch moment arm, m: ``l_pitch``, or ``l`` for a symmetric airframe."""
+        return self.l if self.l_pitch is None else self.l_pitch
 
     @property
     def hover_thrust_n(self) -> float:
@@ -107,6 +118,7 @@ class Plant:
         q[Q_QUAD] = 0.5 * a.rho_air * a.cd_area if self.wind_model == "linear+quadratic" else 0.0
         q[Q_GROUND] = float(self.ground)
         q[Q_ROLL_ONLY] = float(self.roll_only)
+        q[Q_LP] = a.arm_pitch_m
         return q
 
     @property

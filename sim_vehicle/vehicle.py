@@ -31,9 +31,9 @@ from sim_vehicle.autopilot.modes import Mode, mode_from_px4
 from sim_vehicle.autopilot.params import apply_gain, base_specs, gain_specs, law_name
 from sim_vehicle.autopilot.telemetry import Telemetry
 from sim_vehicle.environment import SensorNoise
-from sim_vehicle.errors import SimParamError
 from sim_vehicle.params import Plant
-from sim_vehicle.plant import Gust, PlantSim
+from sim_vehicle.plant import PlantSim
+from sim_vehicle.wind_control import apply_gust_command, apply_wind_param
 
 log = logging.getLogger(__name__)
 
@@ -171,10 +171,8 @@ class Vehicle:
         ap = self.autopilot
         if ev.name == "CTL_LAW":
             ap.set_law(law_name(ev.new))
-        elif ev.name in ("SIM_WIND_SPD", "SIM_WIND_DIR"):
-            self.plant.set_steady_wind(self.params.get("SIM_WIND_SPD"), self.params.get("SIM_WIND_DIR"))
-        elif ev.name == "SIM_WIND_TURB":
-            self.plant.turbulence_m_s = self.params.get("SIM_WIND_TURB")
+        elif apply_wind_param(self.plant, ev.name, self.params.get):
+            pass
         else:
             try:
                 tunings = apply_gain(ap.tunings, ev.name, ev.new)
@@ -293,24 +291,10 @@ class Vehicle:
         return ap.reposition(target, yaw)
 
     def _gust(self, p: tuple[float, ...]) -> int:
-        """MAV_CMD_USER_1: p1 min m/s, p2 max m/s, p3 from deg, p4 duration s (0/NaN = until cleared),
-        p5 vertical m/s (NaN = 0). p1 = p2 = 0 clears."""
-        lo, hi, frm = p[0], p[1], p[2]
-        dur = 0.0 if math.isnan(p[3]) else p[3]
-        vert = 0.0 if math.isnan(p[4]) else p[4]
-        if lo == 0.0 and hi == 0.0:
-            self.plant.set_gust(None)
-            self.autopilot.say("Gust cleared")
-            return mav.MAV_RESULT_ACCEPTED
-        try:
-            gust = Gust(speed_min_m_s=lo, speed_max_m_s=hi, from_deg=frm, duration_s=dur, vertical_m_s=vert,
-                        start_s=self.plant.t_s)
-        except SimParamError as exc:
-            self.autopilot.say(f"Gust denied: {exc}"[:50], mav.MAV_SEVERITY_WARNING)
-            return mav.MAV_RESULT_DENIED
-        self.plant.set_gust(gust)
-        self.autopilot.say(f"Gust {lo:.1f}-{hi:.1f} m/s from {gust.from_deg:.0f} deg")
-        return mav.MAV_RESULT_ACCEPTED
+        """MAV_CMD_USER_1 (``sim_vehicle.wind_control.apply_gust_command``), announced by STATUSTEXT."""
+        res = apply_gust_command(self.plant, p)
+        self.autopilot.say(res.text, mav.MAV_SEVERITY_WARNING if res.warning else mav.MAV_SEVERITY_INFO)
+        return mav.MAV_RESULT_ACCEPTED if res.accepted else mav.MAV_RESULT_DENIED
 
 
 def tunings_for(preset_name: str) -> dict[str, ControlParams]:

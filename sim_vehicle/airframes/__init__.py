@@ -1,7 +1,8 @@
 """Airframes: one module each, a unit on every line."""
 
+from sim_vehicle.airframes.iris import IRIS
 from sim_vehicle.airframes.mambo import MAMBO
 
-AIRFRAMES = {"mambo": MAMBO}
+AIRFRAMES = {"mambo": MAMBO, "iris": IRIS}
 
-__all__ = ["AIRFRAMES", "MAMBO"]
+__all__ = ["AIRFRAMES", "IRIS", "MAMBO"]

@@ -1,0 +1,192 @@
+"""Sensor models of the HIL bridge: IMU, magnetometer, barometer, GPS. Pure: state in, readings out.
+
+Every model takes the plant's true state (ENU world, FLU body, ZYX Euler angles, the 12-state of
+``sim_vehicle.dynamics``) and returns readings in the units and frames of PX4's HIL messages (HIL.md):
+body **FRD**, world **NED**, gauss, hPa, °C, degrees and metres. Randomness comes from one injected
+``np.random.Generator`` per suite, drawn in a fixed order, so the same seed gives the same readings.
+
+Noise figures are of the order of a small MEMS IMU and a u-blox-class GPS (chosen, documented here):
+
+=================  ==========================================================
+accelerometer      white 0.05 m/s² per sample; bias Gauss–Markov, σ 0.02 m/s², τ 300 s
+gyroscope          white 0.004 rad/s per sample; bias Gauss–Markov, σ 0.002 rad/s, τ 300 s
+magnetometer       white 0.003 gauss per axis; field fixed (``HOME_FIELD_NED_GAUSS``)
+barometer          white 0.012 hPa (≈ 10 cm), temperature 0.05 °C; ISA 1976 troposphere
+GPS                white 0.3 m horizontal, 0.45 m vertical, 0.05 m/s; eph 30 cm, epv 45 cm
+=================  ==========================================================
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from link.frames import enu_to_geodetic, enu_to_ned, flu_to_frd, ned_to_enu, rotation_zyx
+
+#: Earth's field at the default home (37.2939 N, 126.9754 E, 60 m), NED, gauss: declination −8.5°,
+#: inclination 53.5°, total 0.510 G, approximately WMM-2025 [assumption: no geomagnetic model library is
+#: installed, the figures are rounded values for Suwon, Korea]. The same vector is used for any ``--home``.
+HOME_FIELD_NED_GAUSS: tuple[float, float, float] = (0.3001, -0.0449, 0.4100)
+
+ISA_P0_PA = 101325.0  # Pa, sea-level pressure
+ISA_T0_K = 288.15  # K, sea-level temperature
+ISA_LAPSE_K_M = 0.0065  # K/m, troposphere lapse rate
+ISA_EXP = 5.25588  # g·M/(R·L)
+G0 = 9.80665  # m/s², standard gravity (specific force of the IMU)
+
+
+# ----------------------------------------------------------------------------------------- truth
+
+def body_rates_flu(x: np.ndarray) -> np.ndarray:
+    """Body angular rates (p, q, r) in FLU, rad/s, shape (3,), from the ZYX Euler angles and rates of x (12,)."""
+    phi, th = float(x[3]), float(x[4])
+    dphi, dth, dpsi = float(x[9]), float(x[10]), float(x[11])
+    sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(th), math.cos(th)
+    return np.array([dphi - dpsi * st, dth * cf + dpsi * ct * sf, -dth * sf + dpsi * ct * cf])
+
+
+def world_to_body_flu(x: np.ndarray, v_enu: np.ndarray) -> np.ndarray:
+    """A world ENU vector (3,) seen in body FLU at the attitude of x (12,)."""
+    return rotation_zyx(float(x[3]), float(x[4]), float(x[5])).T @ np.asarray(v_enu, dtype=float)
+
+
+def specific_force_frd(x: np.ndarray, accel_enu_m_s2: np.ndarray, g_m_s2: float = G0) -> np.ndarray:
+    """What an accelerometer measures, body FRD m/s², shape (3,): f = a − g. At rest z = −g."""
+    f_enu = np.asarray(accel_enu_m_s2, dtype=float) + np.array([0.0, 0.0, g_m_s2])
+    return flu_to_frd(world_to_body_flu(x, f_enu))
+
+
+def field_frd(x: np.ndarray, field_ned_gauss: tuple[float, float, float] = HOME_FIELD_NED_GAUSS) -> np.ndarray:
+    """The magnetic field in body FRD, gauss, shape (3,)."""
+    return flu_to_frd(world_to_body_flu(x, ned_to_enu(np.asarray(field_ned_gauss))))
+
+
+def isa_pressure_hpa(alt_amsl_m: float) -> float:
+    """ISA static pressure at an altitude above mean sea level (troposphere), hPa."""
+    return ISA_P0_PA * (1.0 - ISA_LAPSE_K_M * alt_amsl_m / ISA_T0_K) ** ISA_EXP / 100.0
+
+
+def isa_temperature_c(alt_amsl_m: float) -> float:
+    """ISA temperature at an altitude above mean sea level, °C."""
+    return ISA_T0_K - ISA_LAPSE_K_M * alt_amsl_m - 273.15
+
+
+def isa_altitude_m(pressure_hpa: float) -> float:
+    """Pressure altitude (ISA) of a static pressure, m; inverse of :func:`isa_pressure_hpa`."""
+    return ISA_T0_K / ISA_LAPSE_K_M * (1.0 - (pressure_hpa * 100.0 / ISA_P0_PA) ** (1.0 / ISA_EXP))
+
+
+# ----------------------------------------------------------------------------------------- models
+
+@dataclass(frozen=True, kw_only=True)
+class SensorSpec:
+    """Noise figures (standard deviations) of the sensor suite; see the module docstring."""
+
+    accel_noise_m_s2: float = 0.05
+    gyro_noise_rad_s: float = 0.004
+    accel_bias_m_s2: float = 0.02
+    gyro_bias_rad_s: float = 0.002
+    bias_tau_s: float = 300.0
+    mag_noise_gauss: float = 0.003
+    baro_noise_hpa: float = 0.012
+    temp_noise_c: float = 0.05
+    gps_h_m: float = 0.3
+    gps_v_m: float = 0.45
+    gps_vel_m_s: float = 0.05
+    gps_eph_cm: int = 30
+    gps_epv_cm: int = 45
+    gps_satellites: int = 10
+
+    def __post_init__(self) -> None:
+        for name, v in vars(self).items():
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"sensor figure {name} must be finite and >= 0, got {v}")
+        if self.bias_tau_s <= 0.0:
+            raise ValueError(f"bias_tau_s must be > 0, got {self.bias_tau_s}")
+
+
+NO_NOISE = SensorSpec(accel_noise_m_s2=0.0, gyro_noise_rad_s=0.0, accel_bias_m_s2=0.0, gyro_bias_rad_s=0.0,
+                      mag_noise_gauss=0.0, baro_noise_hpa=0.0, temp_noise_c=0.0, gps_h_m=0.0, gps_v_m=0.0,
+                      gps_vel_m_s=0.0)
+
+
+@dataclass(frozen=True)
+class ImuReading:
+    """accel: specific force, body FRD m/s² (3,); gyro: body FRD rad/s (3,); mag: body FRD gauss (3,);
+    pressure_hpa: static pressure; pressure_alt_m: ISA altitude of it; temperature_c."""
+
+    accel_frd_m_s2: np.ndarray
+    gyro_frd_rad_s: np.ndarray
+    mag_frd_gauss: np.ndarray
+    pressure_hpa: float
+    pressure_alt_m: float
+    temperature_c: float
+
+
+@dataclass(frozen=True)
+class GpsReading:
+    """lat_deg, lon_deg, alt_m (AMSL = ellipsoid here), vel_ned_m_s (3,), eph_cm, epv_cm, satellites."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    vel_ned_m_s: np.ndarray
+    eph_cm: int
+    epv_cm: int
+    satellites: int
+
+
+class SensorSuite:
+    """IMU + magnetometer + barometer (``imu``, every HIL_SENSOR) and GPS (``gps``), with drifting biases.
+
+    Args:
+        rng: the suite's generator (one draw order: accel, gyro, mag, baro, temperature per ``imu``; then
+            the two bias updates; position, velocity per ``gps``).
+        home: (lat deg, lon deg, alt m) of the local ENU origin.
+        spec: noise figures.
+        field_ned_gauss: Earth's field, NED gauss.
+    """
+
+    def __init__(self, *, rng: np.random.Generator, home: tuple[float, float, float],
+                 spec: SensorSpec | None = None,
+                 field_ned_gauss: tuple[float, float, float] = HOME_FIELD_NED_GAUSS) -> None:
+        self.rng = rng
+        self.home = home
+        self.spec = spec or SensorSpec()
+        self.field_ned_gauss = field_ned_gauss
+        s = self.spec
+        self.accel_bias_frd = rng.standard_normal(3) * s.accel_bias_m_s2  # stationary start
+        self.gyro_bias_frd = rng.standard_normal(3) * s.gyro_bias_rad_s
+
+    def _drift(self, dt_s: float) -> None:
+        """First-order Gauss–Markov step of both biases over dt_s (bounded, slowly wandering)."""
+        s = self.spec
+        a = math.exp(-dt_s / s.bias_tau_s)
+        c = math.sqrt(1.0 - a * a)
+        self.accel_bias_frd = a * self.accel_bias_frd + c * s.accel_bias_m_s2 * self.rng.standard_normal(3)
+        self.gyro_bias_frd = a * self.gyro_bias_frd + c * s.gyro_bias_rad_s * self.rng.standard_normal(3)
+
+    def imu(self, x: np.ndarray, accel_enu_m_s2: np.ndarray, dt_s: float) -> ImuReading:
+        """One IMU/mag/baro sample for the true state x (12,) and its acceleration (ENU m/s², (3,)).
+
+        dt_s (s) is the time since the previous sample, for the bias drift.
+        """
+        s, r = self.spec, self.rng
+        acc = specific_force_frd(x, accel_enu_m_s2) + self.accel_bias_frd + r.standard_normal(3) * s.accel_noise_m_s2
+        gyro = flu_to_frd(body_rates_flu(x)) + self.gyro_bias_frd + r.standard_normal(3) * s.gyro_noise_rad_s
+        mag = field_frd(x, self.field_ned_gauss) + r.standard_normal(3) * s.mag_noise_gauss
+        alt = self.home[2] + float(x[2])
+        p_hpa = isa_pressure_hpa(alt) + float(r.standard_normal()) * s.baro_noise_hpa
+        t_c = isa_temperature_c(alt) + float(r.standard_normal()) * s.temp_noise_c
+        self._drift(dt_s)
+        return ImuReading(acc, gyro, mag, p_hpa, isa_altitude_m(p_hpa), t_c)
+
+    def gps(self, x: np.ndarray) -> GpsReading:
+        """One GPS fix for the true state x (12,)."""
+        s, r = self.spec, self.rng
+        d = r.standard_normal(3) * np.array([s.gps_h_m, s.gps_h_m, s.gps_v_m])
+        lat, lon, alt = enu_to_geodetic(np.asarray(x[:3], dtype=float) + d, self.home)
+        v = enu_to_ned(np.asarray(x[6:9], dtype=float)) + r.standard_normal(3) * s.gps_vel_m_s
+        return GpsReading(lat, lon, alt, v, s.gps_eph_cm, s.gps_epv_cm, s.gps_satellites)
