@@ -24,7 +24,7 @@ DEFAULT_URL = "udpin://0.0.0.0:14550"
 SUBCOMMANDS: tuple[str, ...] = (
     "gcs.analysis.cli",  # gcs analyse
     "gcs.convert",  # gcs convert
-    # "gcs.experiment",  # gcs experiment
+    "gcs.experiment",  # gcs experiment
 )
 
 

@@ -1,0 +1,188 @@
+"""``gcs experiment [--laws csmc,tsta,astrl] [--objective E,N,U] [--gust MIN:MAX] [--duration S] [--speed X]
+[--seed N] [--out DIR] [--json PATH] [--plot DIR] [--connect URL]``.
+
+Exit status: 0 when every law flew and scored; 1 when at least one law failed (the table says why, the
+others still ran); 2 with one line on stderr for bad arguments (nothing flies); 130 after Ctrl+C (vehicles
+stopped, files closed and readable).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+LAW_NAMES = ("csmc", "tsta", "astrl", "pid")
+DEFAULT_LAWS = "csmc,tsta,astrl"
+PROG = "gcs experiment"
+
+
+def parse_laws(text: str) -> tuple[str, ...]:
+    names = tuple(s.strip().lower() for s in text.split(","))
+    bad = [n for n in names if n not in LAW_NAMES]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"unknown law {','.join(bad)!r} in {text!r}; choose from "
+                                         f"{', '.join(LAW_NAMES)}")
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"a law is listed twice in {text!r}")
+    return names
+
+
+def parse_objective(text: str) -> tuple[float, float, float]:
+    from gcs.analysis.cli import parse_objective as parse
+
+    e, n, u = parse(text)
+    if not 0.3 <= u <= 100.0:
+        raise argparse.ArgumentTypeError(f"objective height U must be 0.3 .. 100 m (a takeoff height), "
+                                         f"got {u:g}")
+    return e, n, u
+
+
+def parse_gust(text: str) -> tuple[float, float]:
+    parts = text.split(":")
+    try:
+        vals = tuple(float(p) for p in parts)
+    except ValueError:
+        vals = ()
+    if len(vals) != 2 or not all(math.isfinite(v) for v in vals) or not 0.0 <= vals[0] <= vals[1] <= 30.0:
+        raise argparse.ArgumentTypeError(f"expected MIN:MAX m/s with 0 <= MIN <= MAX <= 30, got {text!r}")
+    if not vals[1] > 0.5:
+        raise argparse.ArgumentTypeError(f"gust MAX must be above 0.5 m/s (the gust window's threshold), "
+                                         f"got {text!r}")
+    return vals[0], vals[1]
+
+
+def _positive(what: str) -> Any:
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not (math.isfinite(v) and v > 0):
+            raise argparse.ArgumentTypeError(f"{what} must be a number > 0, got {text!r}")
+        return v
+
+    return parse
+
+
+def parse_seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        v = -1
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"seed must be a non-negative integer, got {text!r}")
+    return v
+
+
+def parse_url(text: str) -> str:
+    from link.errors import TransportError
+    from link.transport import parse_url as parse
+
+    try:
+        parse(text)
+    except TransportError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def register(sub: Any) -> None:
+    """Add the ``experiment`` subparser to ``gcs``'s subparsers (``func=run``)."""
+    p = sub.add_parser("experiment", help="fly the paper's Experiment I per law over MAVLink and compare",
+                       description="Experiment I end to end over MAVLink: per law a seeded sim-vehicle "
+                                   "(default preset), takeoff, goto the objective, settle, gust, land, one "
+                                   "MCAP per law; then the hover scores side by side.")
+    p.add_argument("--laws", type=parse_laws, default=parse_laws(DEFAULT_LAWS), metavar="L[,L...]",
+                   help=f"control laws to fly, of {', '.join(LAW_NAMES)} (default {DEFAULT_LAWS})")
+    p.add_argument("--objective", type=parse_objective, default=(1.0, 1.0, 1.0), metavar="E,N,U",
+                   help="objective point, m ENU from home (default 1,1,1)")
+    p.add_argument("--gust", type=parse_gust, default=(3.0, 5.0), metavar="MIN:MAX",
+                   help="gust speed range, m/s, from 225° (toward +x,+y) (default 3:5)")
+    p.add_argument("--duration", type=_positive("duration"), default=25.0, metavar="S",
+                   help="gust duration, s of vehicle time (default 25)")
+    p.add_argument("--speed", type=_positive("speed"), default=10.0, metavar="X",
+                   help="vehicle speed, x real time (default 10; 1 = real time)")
+    p.add_argument("--seed", type=parse_seed, default=0, metavar="N", help="vehicle seed (default 0)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="directory for <law>.mcap (default experiments/<UTC time>/)")
+    p.add_argument("--json", type=Path, default=None, metavar="PATH", help="write the results as JSON")
+    p.add_argument("--plot", type=Path, default=None, metavar="DIR",
+                   help="write Figure 12/13-style PNGs into DIR")
+    p.add_argument("--connect", type=parse_url, default=None, metavar="URL",
+                   help="fly an already running vehicle at URL instead of starting one per law")
+    p.set_defaults(func=run, parser=p)
+
+
+def _fail(message: str) -> int:
+    print(f"{PROG}: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _check_outputs(args: argparse.Namespace) -> str | None:
+    """Create --out (and --plot); None if fine, else the one-line reason."""
+    if args.out is None:
+        args.out = Path("experiments") / datetime.now(UTC).strftime("%Y-%m-%dT%H-%M-%SZ")
+    for opt, d in (("--out", args.out), ("--plot", args.plot)):
+        if d is None:
+            continue
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            return f"{opt}: cannot create {d}: {exc.strerror or exc}"
+    if args.json is not None and args.json.is_dir():
+        return f"--json: {args.json} is a directory"
+    if args.json is not None and not args.json.parent.is_dir():
+        return f"--json: directory {args.json.parent} does not exist"
+    return None
+
+
+def run(args: argparse.Namespace) -> int:
+    """Fly, score, print, write. Exit 0 all ok, 1 a law failed, 2 bad arguments, 130 interrupted."""
+    try:
+        problem = _check_outputs(args)
+        if problem is not None:
+            return _fail(problem)
+        return _run(args)
+    except KeyboardInterrupt:
+        from gcs.experiment.runner import stop_all
+
+        stop_all()
+        print(f"{PROG}: interrupted; vehicles stopped, recordings closed in {args.out}", file=sys.stderr)
+        return 130
+
+
+def _run(args: argparse.Namespace) -> int:
+    import asyncio
+
+    from gcs.experiment.progress import Progress
+    from gcs.experiment.runner import Config, LawResult, run_experiment
+    from gcs.experiment.table import best_law, document, render_table, score_results, write_json
+
+    cfg = Config(laws=args.laws, objective_enu_m=args.objective, gust_min_m_s=args.gust[0],
+                 gust_max_m_s=args.gust[1], duration_s=args.duration, speed=args.speed, seed=args.seed,
+                 out=args.out, connect=args.connect)
+    results: list[LawResult] = []
+    with Progress(cfg.laws) as progress:
+        asyncio.run(run_experiment(cfg, progress, results))
+    scored = score_results(results, cfg.duration_s)
+    print(render_table(results))
+    for r in results:
+        for w in r.warnings:
+            print(f"warning: {r.law}: {w}")
+    best = best_law(results)
+    if best is not None:
+        print(f"lowest rms_3d_m: {best}")
+    for r in results:
+        print(f"{r.law}: {r.file}")
+    if args.json is not None:
+        write_json(args.json, document(cfg, results))
+        print(f"wrote {args.json}")
+    if args.plot is not None and scored:
+        from gcs.experiment.plots import write_plots
+
+        for png in write_plots(scored, cfg, args.plot):
+            print(f"wrote {png}")
+    return 0 if all(r.status == "ok" for r in results) else 1

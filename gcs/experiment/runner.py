@@ -1,0 +1,504 @@
+"""One Experiment I flight per law over MAVLink: the vehicle process, the phases, the "settled" rule.
+
+Phases of one law (each announced to the progress display and written to ``/gcs/events`` as
+``{"kind": "experiment", "data": {"law": ..., "phase": ...}}``):
+
+``start``    a seeded ``sim-vehicle --preset default`` on a free loopback UDP port (not with ``--connect``)
+``connect``  ``gcs.client.Vehicle.connect`` with the recorder of ``<OUT>/<law>.mcap`` (opened before)
+``law``      ``CTL_LAW`` set (``Vehicle.set_law``) and, when the vehicle streams ``CTL``, confirmed by the
+             law index CTL[37]; with ``--connect`` skipped when the vehicle has no ``CTL_LAW``
+``arm``      the objective is recorded (``Vehicle.set_objective``), HOME_POSITION requested, then armed
+``takeoff``  NAV_TAKEOFF to the objective's height; done when the vehicle reports landed state IN_AIR
+             (its "Takeoff complete")
+``goto``     DO_REPOSITION to the objective
+``settle``   until settled (below)
+``gust``     MAV_CMD_USER_1 with the gust range, from ``GUST_FROM_DEG``, for ``duration`` s of vehicle time
+             (the vehicle ends the gust itself); held until ``duration + GUST_MARGIN_S`` after the ACK
+``land``     NAV_LAND; done when landed state ON_GROUND and disarmed (``COM_DISARM_LAND``)
+
+**Settled**: every LOCAL_POSITION_NED sample for ``SETTLE_HOLD_S`` (2 s) of vehicle time within
+``SETTLE_RADIUS_M`` (0.1 m, 3-D) of the objective with a speed below ``SETTLE_SPEED_M_S`` (0.1 m/s), the
+speed being the norm of the velocity averaged over the last ``SPEED_AVERAGE_S`` (1 s) of samples (CSMC's
+switching keeps its instantaneous speed at 0.1–0.3 m/s in a calm hover: a limit cycle of a few cm that the
+average removes); at most ``SETTLE_TIMEOUT_S`` of vehicle time after the goto was accepted.
+
+Every wait is bounded in vehicle time (``time_boot_ms`` of LOCAL_POSITION_NED) and, against a vehicle
+that stopped or a lost link, by ``STALL_S`` of wall time without a position sample. A bound that expires
+is a :class:`FlightError` (the law is reported failed with the reason; the next law still runs).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import atexit
+import contextlib
+import ctypes
+import logging
+import math
+import signal
+import socket
+import subprocess
+import sys
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+log = logging.getLogger(__name__)
+
+#: The simulated vehicle's executable, installed next to the interpreter.
+SIM_BIN = Path(sys.executable).parent / "sim-vehicle"
+PRESET = "default"
+GUST_FROM_DEG = 225.0
+
+SETTLE_RADIUS_M = 0.1
+SETTLE_SPEED_M_S = 0.1
+SETTLE_HOLD_S = 2.0
+SPEED_AVERAGE_S = 1.0
+SETTLE_TIMEOUT_S = 40.0  # vehicle s after the goto was accepted
+TAKEOFF_TIMEOUT_S = 30.0  # vehicle s
+LAND_TIMEOUT_S = 60.0  # vehicle s
+GUST_MARGIN_S = 0.5  # vehicle s held after the gust's end (WIND_COV runs at 10 Hz)
+STALL_S = 5.0  # wall s without a position sample
+CONNECT_TIMEOUT_S = 30.0  # wall s (the vehicle process loads its compiled kernels first)
+LAW_CONFIRM_S = 3.0  # wall s for CTL[37] to show the new law
+HOME_TIMEOUT_S = 10.0  # wall s for HOME_POSITION
+STOP_GRACE_S = 3.0  # wall s after SIGTERM (and again after SIGKILL)
+
+PHASES = ("start", "connect", "law", "arm", "takeoff", "goto", "settle", "gust", "land")
+
+_REQUEST_MESSAGE = 512
+_HOME_POSITION_ID = 242
+#: Streams that repeat what others carry, turned off for the flight (SET_MESSAGE_INTERVAL −1) so that the
+#: link stays within what the Python recorder takes at 10x: ATTITUDE_TARGET (the desired attitude is in
+#: CTL[34..36]), ATTITUDE_QUATERNION (= ATTITUDE), NAMED_VALUE_FLOAT U1..U4 (= CTL[0..3]), SERVO_OUTPUT_RAW,
+#: GPS_RAW_INT, VFR_HUD. With ``--connect`` they are set back to their defaults after each law.
+QUIET_STREAMS: dict[str, int] = {"ATTITUDE_TARGET": 83, "ATTITUDE_QUATERNION": 31, "NAMED_VALUE_FLOAT": 251,
+                                 "SERVO_OUTPUT_RAW": 36, "GPS_RAW_INT": 24, "VFR_HUD": 74}
+
+
+class FlightError(Exception):
+    """A phase that did not complete: ``phase`` and the reason (the message)."""
+
+    def __init__(self, phase: str, reason: str) -> None:
+        super().__init__(f"{phase}: {reason}")
+        self.phase = phase
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class Config:
+    """What ``gcs experiment`` flies (units: m ENU, m/s, s of vehicle time)."""
+
+    laws: tuple[str, ...]
+    objective_enu_m: tuple[float, float, float]
+    gust_min_m_s: float
+    gust_max_m_s: float
+    duration_s: float
+    speed: float
+    seed: int
+    out: Path
+    connect: str | None = None
+    gust_from_deg: float = GUST_FROM_DEG
+
+
+@dataclass
+class LawResult:
+    """The outcome of one law's flight; ``timeline`` holds vehicle boot times (s) of the phases."""
+
+    law: str
+    file: Path
+    status: str = "pending"  # ok | failed | interrupted
+    error: str | None = None
+    law_set: bool = False
+    vehicle_log: Path | None = None
+    timeline: dict[str, float] = field(default_factory=dict)
+    hover: dict[str, Any] | None = None  # filled in by the scoring (gcs.experiment.table)
+    link: dict[str, Any] | None = None  # the vehicle source's received / lost / loss_fraction (scoring)
+    warnings: list[str] = field(default_factory=list)
+
+
+class ProgressLike(Protocol):
+    def phase(self, law: str, phase: str, detail: str = "") -> None: ...
+    def attach(self, law: str, telemetry: Telemetry | None) -> None: ...
+    def done(self, result: LawResult) -> None: ...
+
+
+# ---------------------------------------------------------------------------------------------- process
+
+def free_udp_port() -> int:
+    """A loopback UDP port that was free when asked."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _die_with_parent() -> None:  # runs in the child between fork and exec (Linux: PR_SET_PDEATHSIG)
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)
+
+
+_RUNNING: list[SimProcess] = []
+
+
+def stop_all() -> None:
+    """Stop every vehicle process still running (idempotent; also registered with atexit)."""
+    for sim in list(_RUNNING):
+        sim.stop()
+
+
+atexit.register(stop_all)
+
+
+class SimProcess:
+    """One ``sim-vehicle`` sending to ``udpout://127.0.0.1:<port>``; ``stop()`` is idempotent."""
+
+    def __init__(self, *, seed: int, speed: float, log_path: Path, binary: Path = SIM_BIN) -> None:
+        self.seed, self.speed, self.log_path, self.binary = seed, speed, log_path, binary
+        self.port = 0
+        self.proc: subprocess.Popen[bytes] | None = None
+
+    @property
+    def url(self) -> str:
+        """Where the ground station listens."""
+        return f"udpin://127.0.0.1:{self.port}"
+
+    @property
+    def argv(self) -> list[str]:
+        return [str(self.binary), "--preset", PRESET, "--seed", str(self.seed), "--speed", f"{self.speed:g}",
+                "--out", f"udpout://127.0.0.1:{self.port}"]
+
+    def start(self) -> None:
+        """Launch the process (OSError if it cannot be started)."""
+        self.port = free_udp_port()
+        with self.log_path.open("wb") as out:
+            self.proc = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=out,
+                                         stderr=subprocess.STDOUT,
+                                         preexec_fn=_die_with_parent if sys.platform == "linux" else None)
+        _RUNNING.append(self)
+        log.info("sim-vehicle pid %d sending to port %d", self.proc.pid, self.port)
+
+    @property
+    def pid(self) -> int | None:
+        return None if self.proc is None else self.proc.pid
+
+    def exit_reason(self) -> str | None:
+        """None while running; else its exit status and the last line of its log."""
+        if self.proc is None or self.proc.poll() is None:
+            return None
+        tail = ""
+        with contextlib.suppress(OSError):
+            lines = self.log_path.read_text(errors="replace").strip().splitlines()
+            tail = f" ({lines[-1].strip()})" if lines else ""
+        return f"sim-vehicle exited with status {self.proc.returncode}{tail}"
+
+    def stop(self) -> None:
+        """SIGTERM, wait, then SIGKILL; always reaps the process."""
+        proc = self.proc
+        if proc is not None and proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=STOP_GRACE_S)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    proc.wait(timeout=STOP_GRACE_S)
+        if self in _RUNNING:
+            _RUNNING.remove(self)
+
+
+# ---------------------------------------------------------------------------------------------- telemetry
+
+class Telemetry:
+    """Follows every LOCAL_POSITION_NED of the vehicle: vehicle time, position, speed, the settle rule."""
+
+    def __init__(self, vehicle: Any, *, stall_s: float = STALL_S,
+                 dead: Callable[[], str | None] = lambda: None) -> None:
+        self._v = vehicle
+        self._stall_s = stall_s
+        self._dead = dead
+        self.t_s: float | None = None  # vehicle boot s of the latest sample
+        self.pos_enu: tuple[float, float, float] | None = None
+        self.speed_m_s = math.nan  # |velocity averaged over SPEED_AVERAGE_S|, m/s
+        self._vel: deque[tuple[float, float, float, float]] = deque()
+        self._vsum = [0.0, 0.0, 0.0]
+        self.samples = 0
+        self.objective: tuple[float, float, float] | None = None
+        self.inside_since: float | None = None  # vehicle s since when every sample met the settle rule
+        self._event = asyncio.Event()
+        self._task = asyncio.create_task(self._follow(), name="experiment-telemetry")
+
+    @property
+    def distance_m(self) -> float:
+        """3-D distance to the objective (nan without either)."""
+        if self.objective is None or self.pos_enu is None:
+            return math.nan
+        return math.dist(self.pos_enu, self.objective)
+
+    @property
+    def settled(self) -> bool:
+        return (self.inside_since is not None and self.t_s is not None
+                and self.t_s - self.inside_since >= SETTLE_HOLD_S)
+
+    def track(self, objective: tuple[float, float, float]) -> None:
+        """Start the settle rule against ``objective`` (ENU m) from the next sample."""
+        self.objective = objective
+        self.inside_since = None
+
+    async def _follow(self) -> None:
+        async for m in self._v.messages("LOCAL_POSITION_NED"):
+            t = float(m.time_boot_ms) / 1000.0
+            self.t_s = t
+            self.pos_enu = (float(m.y), float(m.x), -float(m.z))
+            full = self._average(t, float(m.vx), float(m.vy), float(m.vz))
+            self.samples += 1
+            if self.objective is not None:
+                ok = full and self.distance_m <= SETTLE_RADIUS_M and self.speed_m_s < SETTLE_SPEED_M_S
+                if not ok:
+                    self.inside_since = None
+                elif self.inside_since is None:
+                    self.inside_since = t
+            self._event.set()
+
+    def _average(self, t: float, vx: float, vy: float, vz: float) -> bool:
+        """Add a velocity sample to the running mean over SPEED_AVERAGE_S; True once the span is covered."""
+        if self._vel and t < self._vel[-1][0]:  # time went back (a reboot): start over
+            self._vel.clear()
+            self._vsum = [0.0, 0.0, 0.0]
+        self._vel.append((t, vx, vy, vz))
+        for i, x in enumerate((vx, vy, vz)):
+            self._vsum[i] += x
+        while t - self._vel[0][0] > SPEED_AVERAGE_S:
+            _, *old = self._vel.popleft()
+            for i, x in enumerate(old):
+                self._vsum[i] -= x
+        n = len(self._vel)
+        self.speed_m_s = math.sqrt(sum((x / n) ** 2 for x in self._vsum))
+        return t - self._vel[0][0] >= SPEED_AVERAGE_S - 0.05
+
+    async def first_sample(self, phase: str) -> float:
+        """Vehicle time of the first sample (waits for it, bounded by the stall time)."""
+        while self.t_s is None:
+            await self._next(phase)
+        return self.t_s
+
+    async def _next(self, phase: str) -> None:
+        self._event.clear()
+        try:
+            await asyncio.wait_for(self._event.wait(), self._stall_s)
+        except TimeoutError:
+            why = self._dead() or "vehicle stopped or link lost"
+            raise FlightError(phase, f"no position telemetry for {self._stall_s:g} s ({why})") from None
+
+    async def wait_until(self, phase: str, cond: Callable[[], bool], timeout_s: float, what: str) -> float:
+        """Wait until ``cond()`` holds after a sample; at most ``timeout_s`` of vehicle time. Returns the
+        vehicle time. Raises FlightError (``"<what> within <timeout> s of vehicle time"``)."""
+        start = await self.first_sample(phase)
+        while True:
+            if cond():
+                return float(self.t_s)  # type: ignore[arg-type]
+            if self.t_s - start > timeout_s:  # type: ignore[operator]
+                raise FlightError(phase, f"not {what} within {timeout_s:g} s of vehicle time")
+            await self._next(phase)
+
+    async def close(self) -> None:
+        self._task.cancel()
+        with contextlib.suppress(asyncio.CancelledError, Exception):
+            await self._task
+
+
+# ---------------------------------------------------------------------------------------------- flight
+
+async def _set_law(v: Any, law: str, *, optional: bool) -> bool:
+    from gcs.client import LAWS, ParamError
+
+    if optional:
+        try:
+            await v.get_param("CTL_LAW")
+        except ParamError:
+            v.record_event("experiment", {"law": law, "phase": "law", "skipped": "no CTL_LAW parameter"})
+            return False
+    try:
+        await v.set_law(law)
+    except ParamError as exc:
+        raise FlightError("law", str(exc)) from None
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + LAW_CONFIRM_S
+    while loop.time() < deadline:  # CTL[37] is the law the vehicle actually runs
+        ctl = v.state.ctl
+        if ctl is None and loop.time() > deadline - LAW_CONFIRM_S / 2:
+            return True  # this vehicle does not stream CTL: the parameter's echo is all we get
+        if ctl is not None and len(ctl) > 37 and math.isfinite(ctl[37]) and int(round(ctl[37])) == LAWS[law]:
+            return True
+        await asyncio.sleep(0.02)
+    ctl = v.state.ctl
+    shown = f"{ctl[37]:g}" if ctl is not None and len(ctl) > 37 else "?"
+    raise FlightError("law", f"CTL still reports law {shown} {LAW_CONFIRM_S:g} s after setting {law}")
+
+
+def _denied_reason(v: Any, exc: Exception) -> str:
+    texts = [s.text for s in v.state.statustext[-3:] if "denied" in s.text.lower()]
+    return f"{exc}" + (f" ({texts[-1]})" if texts else "")
+
+
+async def _command(phase: str, v: Any, coro: Any) -> None:
+    from gcs.client import CommandError
+
+    try:
+        await coro
+    except CommandError as exc:
+        await asyncio.sleep(0.05)  # the STATUSTEXT saying why follows the ACK
+        raise FlightError(phase, _denied_reason(v, exc)) from None
+
+
+async def quiet_streams(v: Any, *, off: bool) -> None:
+    """QUIET_STREAMS off (or back to their defaults); a vehicle that refuses keeps sending them."""
+    from gcs.client import GcsError
+
+    for msg_id in QUIET_STREAMS.values():
+        with contextlib.suppress(GcsError):
+            await v.set_message_rate(msg_id, -1.0 if off else 0.0)
+
+
+async def _wait_home(v: Any) -> None:
+    from gcs.client import GcsError
+
+    if v.state.home is not None:
+        return
+    with contextlib.suppress(GcsError):
+        await v.command(_REQUEST_MESSAGE, _HOME_POSITION_ID)
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + HOME_TIMEOUT_S
+    while v.state.home is None:
+        if loop.time() > deadline:
+            raise FlightError("arm", f"no HOME_POSITION within {HOME_TIMEOUT_S:g} s")
+        await asyncio.sleep(0.02)
+
+
+async def fly(v: Any, cfg: Config, result: LawResult, progress: ProgressLike, tel: Telemetry) -> None:
+    """The phases law .. land on a connected vehicle; fills ``result.timeline`` (vehicle boot s)."""
+    law, obj = result.law, cfg.objective_enu_m
+
+    def phase(name: str, detail: str = "") -> None:
+        progress.phase(law, name, detail)
+        v.record_event("experiment", {"law": law, "phase": name})
+
+    def mark(name: str) -> float:
+        t = float(tel.t_s) if tel.t_s is not None else math.nan
+        result.timeline[name] = t
+        return t
+
+    await tel.first_sample("connect")
+    await quiet_streams(v, off=True)
+    phase("law")
+    result.law_set = await _set_law(v, law, optional=cfg.connect is not None)
+    mark("law")
+
+    phase("arm")
+    v.set_objective(*obj)
+    await _wait_home(v)
+    await _command("arm", v, v.arm())
+    mark("armed")
+
+    phase("takeoff", f"to {obj[2]:g} m")
+    try:
+        await _command("takeoff", v, v.takeoff(obj[2]))
+    except FlightError:
+        # a lost ACK: the retry came after the vehicle's dedupe window (which counts vehicle time, so at
+        # 10x it is 0.3 s of wall time) and was refused because the first one is already climbing
+        if not (v.state.armed and v.state.landed_state in ("TAKEOFF", "IN_AIR")):
+            raise
+        v.record_event("experiment", {"law": law, "phase": "takeoff", "note": "ACK lost, vehicle climbing"})
+    mark("takeoff")
+    await tel.wait_until("takeoff", lambda: v.state.landed_state == "IN_AIR", TAKEOFF_TIMEOUT_S, "in the air")
+    mark("airborne")
+
+    phase("goto", "({:g}, {:g}, {:g}) m".format(*obj))
+    await _command("goto", v, v.goto(*obj))
+    tel.track(obj)
+    t_goto = mark("goto")
+    phase("settle")
+    await tel.wait_until("settle", lambda: tel.settled, SETTLE_TIMEOUT_S, "settled")
+    t_settled = mark("settled")
+    progress.phase(law, "settle", f"settled {t_settled - t_goto:.1f} s after the goto")
+
+    phase("gust", f"{cfg.gust_min_m_s:g}-{cfg.gust_max_m_s:g} m/s from {cfg.gust_from_deg:g}° for "
+                  f"{cfg.duration_s:g} s")
+    await _command("gust", v, v.gust(cfg.gust_min_m_s, cfg.gust_max_m_s, cfg.gust_from_deg, cfg.duration_s))
+    t_gust = mark("gust_start")
+    result.timeline["gust_end"] = t_gust + cfg.duration_s
+    await tel.wait_until("gust", lambda: tel.t_s >= t_gust + cfg.duration_s + GUST_MARGIN_S,
+                         cfg.duration_s + GUST_MARGIN_S + 5.0, "through the gust")
+
+    phase("land")
+    await _command("land", v, v.land())
+    mark("land")
+    await tel.wait_until("land", lambda: v.state.landed_state == "ON_GROUND" and not v.state.armed,
+                         LAND_TIMEOUT_S, "landed and disarmed")
+    mark("landed")
+
+
+async def fly_law(cfg: Config, law: str, progress: ProgressLike, results: list[LawResult]) -> LawResult:
+    """One law, start to finish: vehicle process, recording, flight. Never raises for a failed flight;
+    on cancellation (Ctrl+C) stops everything, marks the result interrupted and re-raises."""
+    from gcs.client import GcsError, Vehicle
+    from gcs.recorder import Recorder
+
+    path = cfg.out / f"{law}.mcap"
+    result = LawResult(law=law, file=path)
+    results.append(result)
+    sim: SimProcess | None = None
+    rec = v = tel = None
+    try:
+        rec = Recorder(path)  # written in place from its first message
+        if cfg.connect is None:
+            sim = SimProcess(seed=cfg.seed, speed=cfg.speed, log_path=cfg.out / f"{law}-sim-vehicle.log")
+            result.vehicle_log = sim.log_path
+            sim.start()
+            progress.phase(law, "start", f"sim-vehicle pid {sim.pid} on udp 127.0.0.1:{sim.port}")
+            url = sim.url
+        else:
+            url = cfg.connect
+        progress.phase(law, "connect", url)
+        try:
+            v = await Vehicle.connect(url, recorder=rec, timeout_s=CONNECT_TIMEOUT_S)
+        except GcsError as exc:
+            raise FlightError("connect", (sim.exit_reason() if sim else None) or str(exc)) from None
+        tel = Telemetry(v, dead=(sim.exit_reason if sim else lambda: None))
+        progress.attach(law, tel)
+        await fly(v, cfg, result, progress, tel)
+        result.status = "ok"
+    except FlightError as exc:
+        result.status, result.error = "failed", str(exc)
+    except (GcsError, OSError) as exc:
+        result.status, result.error = "failed", f"{type(exc).__name__}: {exc}"
+    except asyncio.CancelledError:
+        result.status, result.error = "interrupted", "interrupted (Ctrl+C)"
+        raise
+    finally:
+        if tel is not None:  # stays attached: the display keeps its last vehicle time and distance
+            await tel.close()
+        if v is not None:
+            if result.status != "ok":
+                v.record_event("experiment", {"law": law, "phase": result.status, "error": result.error})
+            if cfg.connect is not None and result.status != "interrupted":
+                with contextlib.suppress(Exception):
+                    await asyncio.wait_for(quiet_streams(v, off=False), 5.0)
+            await v.close()
+        if rec is not None:
+            rec.close()
+        if sim is not None:
+            sim.stop()
+        progress.done(result)
+    return result
+
+
+async def run_experiment(cfg: Config, progress: ProgressLike, results: list[LawResult]) -> list[LawResult]:
+    """Every law in turn (``results`` is filled as they go, so a caller still has them after Ctrl+C)."""
+    try:
+        for law in cfg.laws:
+            await fly_law(cfg, law, progress, results)
+    finally:
+        stop_all()
+    return results

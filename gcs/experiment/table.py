@@ -1,0 +1,134 @@
+"""Scoring of the recorded flights (``gcs.analysis``), the comparison table and the JSON document.
+
+Table (stdout), one row per law, headed by the JSON names of the hover score::
+
+    law     rms_3d_m       mean_abs_m[e n u]  max_abs_m  steady_state_m  time_to_within_0p1_s  ...
+    csmc      0.1375  0.0836  0.0926  0.0081     0.2946          0.1321                     -  ...
+    tsta   failed: settle: not settled within 40 s of vehicle time
+
+(the last column, ``fraction_within_0p1``, cut here)
+
+Metres with 4 decimals, seconds with 2, the fraction with 3; ``-`` for a null (never within 0.1 m).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from gcs.experiment.runner import (
+    GUST_MARGIN_S,
+    PRESET,
+    SETTLE_HOLD_S,
+    SETTLE_RADIUS_M,
+    SETTLE_SPEED_M_S,
+    SETTLE_TIMEOUT_S,
+    SPEED_AVERAGE_S,
+    Config,
+    LawResult,
+)
+
+GUST_WINDOW_SLACK_S = 0.5  # s: a scored window further than this from --duration gets a warning
+COLUMNS = ("rms_3d_m", "mean_abs_m[e n u]", "max_abs_m", "steady_state_m", "time_to_within_0p1_s",
+           "fraction_within_0p1")
+
+
+def score_results(results: list[LawResult], duration_s: float) -> dict[str, tuple[Any, Any]]:
+    """Score every flown file with the offline analysis (objective from ``/gcs/events``, window = the gust
+    seen in WIND_COV). Fills ``result.hover`` and ``result.link`` for the laws that flew (status ok), and a
+    warning when the window is not ``duration_s`` long; a file that cannot be scored turns its law into a
+    failure. Returns ``{law: (flight, report)}`` for the plots."""
+    from gcs.analysis import AnalysisError, analyse_flight, load_flight
+    from gcs.recorder.reader import RecordingReadError
+    from gcs.recorder.schemas import json_safe
+
+    scored: dict[str, tuple[Any, Any]] = {}
+    for r in results:
+        if r.status != "ok":
+            continue
+        try:
+            flight = load_flight(r.file)
+            report = analyse_flight(flight)
+        except (AnalysisError, RecordingReadError, OSError) as exc:
+            r.status, r.error = "failed", f"scoring: {' '.join(str(exc).split())}"
+            continue
+        r.hover = json_safe(report.to_dict()["hover"])
+        src = [x for x in report.link.sources if (x["sysid"], x["compid"]) == flight.source]
+        if src:
+            r.link = {k: src[0][k] for k in ("received", "lost", "loss_fraction")}
+        w0, w1 = report.hover.window_s
+        if abs((w1 - w0) - duration_s) > GUST_WINDOW_SLACK_S:
+            r.warnings.append(f"the gust window is {w1 - w0:.2f} s of vehicle time, not {duration_s:g} s "
+                              "(WIND_COV lost, or the gust command ran twice after a lost ACK)")
+        r.timeline = {k: v - flight.t0_boot_s for k, v in r.timeline.items()}  # -> the file's vehicle time
+        scored[r.law] = (flight, report)
+    return scored
+
+
+def _m(x: float) -> str:
+    return f"{x:.4f}"
+
+
+def render_table(results: list[LawResult]) -> str:
+    """The comparison table (no trailing newline)."""
+    head = ["law", *COLUMNS]
+    rows: list[list[str] | str] = []
+    for r in results:
+        h = r.hover
+        if r.status != "ok" or h is None:
+            rows.append(f"{r.law:<6} {r.status}: {r.error or 'no score'}")
+            continue
+        t_in = h["time_to_within_0p1_s"]
+        rows.append([r.law, _m(h["rms_3d_m"]), "  ".join(_m(v) for v in h["mean_abs_m"]), _m(h["max_abs_m"]),
+                     _m(h["steady_state_m"]), "-" if t_in is None else f"{t_in:.2f}",
+                     f"{h['fraction_within_0p1']:.3f}"])
+    widths = [max([len(head[i])] + [len(row[i]) for row in rows if isinstance(row, list)])
+              for i in range(len(head))]
+    widths[0] = max(widths[0], 6)
+
+    def fmt(cells: list[str]) -> str:
+        return "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(cells, widths,
+                                                                                           strict=True)))
+
+    lines = [fmt(head)] + [row if isinstance(row, str) else fmt(row) for row in rows]
+    return "\n".join(line.rstrip() for line in lines)
+
+
+def best_law(results: list[LawResult]) -> str | None:
+    """The law with the lowest ``rms_3d_m`` among the scored ones (None if none)."""
+    ok = [r for r in results if r.status == "ok" and r.hover is not None]
+    return min(ok, key=lambda r: r.hover["rms_3d_m"]).law if ok else None  # type: ignore[index]
+
+
+def document(cfg: Config, results: list[LawResult]) -> dict[str, Any]:
+    """The ``--json`` document (README "gcs experiment")."""
+    laws: dict[str, Any] = {}
+    for r in results:
+        laws[r.law] = {"status": r.status, "error": r.error, "file": str(r.file), "law_set": r.law_set,
+                       "vehicle_log": None if r.vehicle_log is None else str(r.vehicle_log),
+                       "timeline_s": dict(r.timeline), "link": r.link, "warnings": list(r.warnings),
+                       "hover": r.hover}
+    return {
+        "objective_enu_m": list(cfg.objective_enu_m),
+        "gust": {"min_m_s": cfg.gust_min_m_s, "max_m_s": cfg.gust_max_m_s, "from_deg": cfg.gust_from_deg,
+                 "duration_s": cfg.duration_s},
+        "duration_s": cfg.duration_s,
+        "speed": None if cfg.connect else cfg.speed,
+        "seed": None if cfg.connect else cfg.seed,
+        "preset": None if cfg.connect else PRESET,
+        "connect": cfg.connect,
+        "settle": {"radius_m": SETTLE_RADIUS_M, "speed_m_s": SETTLE_SPEED_M_S,
+                   "speed_average_s": SPEED_AVERAGE_S, "hold_s": SETTLE_HOLD_S,
+                   "timeout_s": SETTLE_TIMEOUT_S, "gust_margin_s": GUST_MARGIN_S},
+        "out": str(cfg.out),
+        "laws": laws,
+        "best_law": best_law(results),
+    }
+
+
+def write_json(path: Path, doc: dict[str, Any]) -> None:
+    import json
+
+    from gcs.recorder.schemas import json_safe
+
+    path.write_text(json.dumps(json_safe(doc), indent=2, allow_nan=False) + "\n")

@@ -1,0 +1,327 @@
+"""``gcs experiment`` end to end through the console script, against real ``sim-vehicle`` processes.
+
+* two laws with a short gust: every MCAP exists, reads back with the mcap library, scores with the offline
+  analysis exactly as the JSON says, the printed table agrees with the JSON, CTL shows the law that was set,
+  and the figures are PNGs;
+* bad arguments: exit 2, exactly one stderr line, no traceback, nothing flown;
+* a flight that cannot settle is reported failed (exit 1) and its file still reads back;
+* ``--connect``: two laws flown one after the other on one already running vehicle;
+* Ctrl+C (SIGINT) mid-gust: the command exits within a bound, its vehicle process is gone, the partial
+  recording reads back.
+
+Loopback only, free ports, every wait bounded, every process stopped.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import queue
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs.analysis import analyse_file
+from gcs.recorder import read_topics
+from tests.interop.conftest import BIN, free_port
+
+GCS = Path(sys.executable).parent / "gcs"
+HOVER_KEYS = {"objective_enu_m", "window_s", "rms_3d_m", "rms_m", "mean_abs_m", "max_abs_m", "steady_state_m",
+              "time_to_within_0p1_s", "fraction_within_0p1"}
+LAW_INDEX = {"csmc": 0, "tsta": 1, "astrl": 2, "pid": 3}
+OBJECTIVE = (0.8, 1.2, 1.1)
+DURATION_S = 3.0
+
+
+@dataclass
+class Run:
+    proc: subprocess.CompletedProcess[str]
+    out: Path
+    json_path: Path
+    plot: Path
+
+
+def _gcs(*args: str | Path, timeout: float = 120.0, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(GCS), "experiment", *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, cwd=cwd)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError, IndexError):
+        return False
+    return state != "Z"
+
+
+def _started_pids(stderr: str) -> list[int]:
+    return [int(m) for m in re.findall(r"sim-vehicle pid (\d+)", stderr)]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory: pytest.TempPathFactory) -> Run:
+    d = tmp_path_factory.mktemp("experiment")
+    out, js, png = d / "out", d / "result.json", d / "png"
+    proc = _gcs("--laws", "astrl,csmc", "--objective", ",".join(map(str, OBJECTIVE)), "--gust", "3:5",
+                "--duration", DURATION_S, "--speed", "10", "--seed", "1", "--out", out, "--json", js, "--plot", png)
+    return Run(proc, out, js, png)
+
+
+def _table_rows(stdout: str) -> dict[str, list[str]]:
+    lines = stdout.splitlines()
+    head = lines.index(next(line for line in lines if line.startswith("law ")))
+    assert lines[head].split()[1] == "rms_3d_m" and "fraction_within_0p1" in lines[head]
+    rows = {}
+    for line in lines[head + 1:]:
+        tok = line.split()
+        if tok and tok[0] in LAW_INDEX:
+            rows[tok[0]] = tok[1:]
+    return rows
+
+
+@pytest.mark.timeout(150)
+def test_two_laws_fly_record_score_and_agree(run: Run) -> None:
+    p = run.proc
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "Traceback" not in p.stderr
+    doc = json.loads(run.json_path.read_text())
+    assert list(doc["laws"]) == ["astrl", "csmc"]
+    assert doc["objective_enu_m"] == list(OBJECTIVE) and doc["duration_s"] == DURATION_S
+    assert doc["gust"] == {"min_m_s": 3.0, "max_m_s": 5.0, "from_deg": 225.0, "duration_s": DURATION_S}
+    assert doc["speed"] == 10.0 and doc["seed"] == 1 and doc["preset"] == "default" and doc["connect"] is None
+    rows = _table_rows(p.stdout)
+    assert set(rows) == {"astrl", "csmc"}
+    for law, entry in doc["laws"].items():
+        assert entry["status"] == "ok" and entry["error"] is None and entry["law_set"] is True
+        path = Path(entry["file"])
+        assert path == run.out / f"{law}.mcap" and path.is_file()
+        # the mcap library reads it as a finished file (summary present)
+        from mcap.reader import make_reader
+
+        with path.open("rb") as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            assert summary is not None and summary.statistics is not None
+            assert summary.statistics.message_count > 2000
+            topics = {ch.topic for ch in summary.channels.values()}
+        assert {"/mavlink/LOCAL_POSITION_NED", "/mavlink/WIND_COV", "/gcs/events", "/mavlink/raw"} <= topics
+        # scored by the offline analysis exactly as the JSON says
+        h = entry["hover"]
+        assert set(h) == HOVER_KEYS
+        report = analyse_file(path)
+        ref = report.to_dict()["hover"]
+        for k in HOVER_KEYS:
+            if isinstance(ref[k], list):
+                np.testing.assert_allclose(h[k], ref[k], rtol=1e-12, err_msg=k)
+            elif ref[k] is None:
+                assert h[k] is None
+            else:
+                assert h[k] == pytest.approx(ref[k], rel=1e-12), k
+        assert h["objective_enu_m"] == list(OBJECTIVE)  # from the objective event in /gcs/events
+        t0, t1 = h["window_s"]
+        assert DURATION_S - 0.3 < t1 - t0 <= DURATION_S + 0.15, h["window_s"]  # the gust, from WIND_COV
+        assert 0.0 < h["rms_3d_m"] < 0.5 and h["max_abs_m"] >= h["rms_3d_m"] and 0.0 <= h["fraction_within_0p1"] <= 1
+        assert report.controller is not None and report.controller.law == law  # CTL[37]: CTL_LAW took effect
+        tl = entry["timeline_s"]
+        assert tl["armed"] < tl["airborne"] <= tl["goto"] < tl["settled"] <= tl["gust_start"] < tl["land"] < tl["landed"]
+        assert tl["settled"] - tl["goto"] >= 2.0  # the 2 s settle hold
+        assert abs(tl["gust_start"] - t0) < 0.5
+        # the printed table says the same numbers
+        cells = rows[law]
+        assert len(cells) == 8, cells
+        want = [h["rms_3d_m"], *h["mean_abs_m"], h["max_abs_m"], h["steady_state_m"]]
+        for got, w in zip(cells[:6], want, strict=True):
+            assert abs(float(got) - w) <= 0.5e-4 + 1e-12, (law, cells, want)
+        t_in = h["time_to_within_0p1_s"]
+        assert (cells[6] == "-") if t_in is None else abs(float(cells[6]) - t_in) <= 0.005 + 1e-12
+        assert abs(float(cells[7]) - h["fraction_within_0p1"]) <= 0.0005 + 1e-12
+        topics_read = read_topics(path)
+        kinds = [o["kind"] for _, _, o in topics_read["/gcs/events"]]
+        assert kinds.index("law") < kinds.index("objective") < kinds.index("gust")
+        # the redundant streams were turned off for the flight; the needed ones kept their rates
+        n_pos = len(topics_read["/mavlink/LOCAL_POSITION_NED"])
+        assert len(topics_read.get("/mavlink/ATTITUDE_TARGET", [])) < 0.05 * n_pos
+        assert len(topics_read.get("/mavlink/NAMED_VALUE_FLOAT", [])) < 0.05 * n_pos
+        assert len(topics_read["/mavlink/ATTITUDE"]) > 0.5 * n_pos
+        assert entry["link"]["received"] > 1000 and entry["warnings"] == []
+    best = min(doc["laws"], key=lambda k: doc["laws"][k]["hover"]["rms_3d_m"])
+    assert doc["best_law"] == best and f"lowest rms_3d_m: {best}" in p.stdout
+    # progress: every phase of every law, in order, on stderr
+    for law in ("astrl", "csmc"):
+        phases = re.findall(rf"\[{law}\] (\w+)", p.stderr)
+        assert phases == ["start", "connect", "law", "arm", "takeoff", "goto", "settle", "settle", "gust", "land",
+                          "ok"], phases
+    for pid in _started_pids(p.stderr):
+        assert not _pid_alive(pid)
+
+
+@pytest.mark.timeout(150)
+def test_plots_are_pngs(run: Run) -> None:
+    assert run.proc.returncode == 0, run.proc.stderr
+    names = sorted(q.name for q in run.plot.iterdir())
+    assert names == ["fig12_track_xy.png", "fig13_hover_error.png", "fig13_position_attitude.png"]
+    for q in run.plot.iterdir():
+        head = q.read_bytes()[:24]
+        assert head[:8] == b"\x89PNG\r\n\x1a\n" and int.from_bytes(head[16:20], "big") >= 1000
+        assert q.stat().st_size > 30_000
+
+
+@pytest.mark.parametrize("args", [
+    ["--laws", "astrl,foo"],
+    ["--laws", "astrl,astrl"],
+    ["--objective", "1,1"],
+    ["--objective", "1,1,nan"],
+    ["--objective", "1,1,0"],
+    ["--gust", "5:3"],
+    ["--gust", "3"],
+    ["--duration", "0"],
+    ["--duration", "-2"],
+    ["--speed", "0"],
+    ["--speed", "fast"],
+    ["--seed", "-1"],
+    ["--connect", "bogus://x"],
+    ["--out", "{file}/sub"],
+    ["--json", "{tmp}/missing/r.json"],
+])
+@pytest.mark.timeout(30)
+def test_bad_arguments_exit_2_with_one_line(args: list[str], tmp_path: Path) -> None:
+    blocker = tmp_path / "plainfile"
+    blocker.write_text("x")
+    argv = [a.format(file=blocker, tmp=tmp_path) for a in args]
+    if "--out" not in args:
+        argv += ["--out", str(tmp_path / "out")]
+    p = _gcs(*argv, timeout=20, cwd=tmp_path)
+    assert p.returncode == 2, (p.returncode, p.stdout, p.stderr)
+    lines = p.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("gcs experiment: error: "), p.stderr
+    assert "Traceback" not in p.stderr and p.stdout == ""
+    assert "sim-vehicle pid" not in p.stderr
+    assert not list(tmp_path.rglob("*.mcap"))
+
+
+@pytest.mark.timeout(90)
+def test_a_flight_that_cannot_settle_is_reported_failed(tmp_path: Path) -> None:
+    # 300 m away at 2 m/s: not settled within the 40 s (vehicle time) bound
+    p = _gcs("--laws", "tsta", "--objective", "300,0,1", "--duration", "1", "--speed", "10", "--out", tmp_path / "o",
+             "--json", tmp_path / "r.json", timeout=80)
+    assert p.returncode == 1, p.stdout + p.stderr
+    assert "Traceback" not in p.stderr
+    rows = [line for line in p.stdout.splitlines() if line.startswith("tsta ")]
+    assert rows == ["tsta   failed: settle: not settled within 40 s of vehicle time"], p.stdout
+    entry = json.loads((tmp_path / "r.json").read_text())["laws"]["tsta"]
+    assert entry["status"] == "failed" and entry["hover"] is None and entry["error"].startswith("settle:")
+    topics = read_topics(tmp_path / "o" / "tsta.mcap")
+    lp = topics["/mavlink/LOCAL_POSITION_NED"]
+    assert len(lp) > 1000 and max(o["y"] for _, _, o in lp) > 20.0  # it did fly toward the far objective
+    assert not any(o["kind"] == "gust" for _, _, o in topics["/gcs/events"])
+    for pid in _started_pids(p.stderr):
+        assert not _pid_alive(pid)
+
+
+@pytest.fixture
+def running_vehicle(tmp_path: Path) -> Iterator[int]:
+    port = free_port()
+    with (tmp_path / "vehicle.log").open("wb") as log:
+        proc = subprocess.Popen([str(BIN), "--out", f"udpout://127.0.0.1:{port}", "--speed", "10", "--seed", "3"],
+                                stdout=log, stderr=subprocess.STDOUT)
+    try:
+        yield port
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=3)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=3)
+
+
+@pytest.mark.timeout(90)
+def test_connect_flies_every_law_on_one_running_vehicle(running_vehicle: int, tmp_path: Path) -> None:
+    p = _gcs("--connect", f"udpin://127.0.0.1:{running_vehicle}", "--laws", "tsta,astrl", "--duration", "2",
+             "--out", tmp_path / "o", "--json", tmp_path / "r.json", timeout=80)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "sim-vehicle pid" not in p.stderr  # no vehicle of our own
+    doc = json.loads((tmp_path / "r.json").read_text())
+    assert doc["connect"] == f"udpin://127.0.0.1:{running_vehicle}" and doc["speed"] is None and doc["seed"] is None
+    for law in ("tsta", "astrl"):
+        entry = doc["laws"][law]
+        assert entry["status"] == "ok" and entry["law_set"] is True and entry["vehicle_log"] is None
+        assert 1.7 < entry["hover"]["window_s"][1] - entry["hover"]["window_s"][0] <= 2.15
+        report = analyse_file(entry["file"])
+        assert report.controller is not None and report.controller.law == law
+
+
+def _reader(stream: object, q: queue.Queue[str]) -> None:
+    for line in stream:  # type: ignore[attr-defined]
+        q.put(line)
+    q.put("")
+
+
+@pytest.mark.timeout(90)
+def test_ctrl_c_stops_the_vehicle_and_leaves_a_readable_file(tmp_path: Path) -> None:
+    out = tmp_path / "o"
+    proc = subprocess.Popen([str(GCS), "experiment", "--laws", "astrl,tsta", "--duration", "60", "--speed", "10",
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: queue.Queue[str] = queue.Queue()
+    threading.Thread(target=_reader, args=(proc.stderr, lines), daemon=True).start()
+    seen: list[str] = []
+    try:
+        deadline = time.monotonic() + 60
+        while not any("[astrl] gust" in s for s in seen):
+            assert time.monotonic() < deadline, seen
+            line = lines.get(timeout=max(0.1, deadline - time.monotonic()))
+            assert line, f"gcs experiment ended early: {seen}"
+            seen.append(line)
+        (sim_pid,) = _started_pids("".join(seen))
+        ppid = int(Path(f"/proc/{sim_pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+        assert ppid == proc.pid and _pid_alive(sim_pid)  # our experiment's own vehicle, flying
+        time.sleep(1.0)  # 10 s of gust at --speed 10
+        t_sig = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        rc = proc.wait(timeout=15)
+        took = time.monotonic() - t_sig
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=5)
+    stdout = proc.stdout.read() if proc.stdout else ""
+    deadline = time.monotonic() + 5
+    while True:
+        with contextlib.suppress(queue.Empty):
+            line = lines.get(timeout=0.2)
+            if not line:
+                break
+            seen.append(line)
+        if time.monotonic() > deadline:
+            break
+    err = "".join(seen)
+    assert rc == 130, (rc, stdout, err)
+    assert took < 8.0, took
+    assert "Traceback" not in err and "interrupted" in err.splitlines()[-1]
+    assert not _pid_alive(sim_pid)
+    with contextlib.suppress(ProcessLookupError):
+        os.kill(sim_pid, 0)
+        pytest.fail(f"sim-vehicle {sim_pid} survived")
+    assert "[tsta]" not in err  # the next law never started
+    # the partial recording reads back, with the gust in it
+    path = out / "astrl.mcap"
+    topics = read_topics(path)
+    wind = [math.hypot(o["wind_x"], o["wind_y"]) for _, _, o in topics["/mavlink/WIND_COV"]]
+    assert sum(w > 2.9 for w in wind) > 50  # > 5 s of gust at 10 Hz vehicle time
+    kinds = [o["kind"] for _, _, o in topics["/gcs/events"]]
+    assert "objective" in kinds and "gust" in kinds
+    report = analyse_file(path)
+    assert report.recovered is False  # closed cleanly: a finished MCAP
+    assert 4.0 < report.hover.window_s[1] - report.hover.window_s[0] < 30.0
+    assert not (out / "tsta.mcap").exists()
