@@ -30,25 +30,20 @@ is a :class:`FlightError` (the law is reported failed with the reason; the next 
 from __future__ import annotations
 
 import asyncio
-import atexit
 import contextlib
-import ctypes
 import logging
 import math
-import signal
-import socket
-import subprocess
-import sys
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+from gcs.sim_process import SimVehicle, stop_all
+
 log = logging.getLogger(__name__)
 
 #: The simulated vehicle's executable, installed next to the interpreter.
-SIM_BIN = Path(sys.executable).parent / "sim-vehicle"
 PRESET = "default"
 GUST_FROM_DEG = 225.0
 
@@ -64,7 +59,6 @@ STALL_S = 5.0  # wall s without a position sample
 CONNECT_TIMEOUT_S = 30.0  # wall s (the vehicle process loads its compiled kernels first)
 LAW_CONFIRM_S = 3.0  # wall s for CTL[37] to show the new law
 HOME_TIMEOUT_S = 10.0  # wall s for HOME_POSITION
-STOP_GRACE_S = 3.0  # wall s after SIGTERM (and again after SIGKILL)
 
 PHASES = ("start", "connect", "law", "arm", "takeoff", "goto", "settle", "gust", "land")
 
@@ -126,87 +120,6 @@ class ProgressLike(Protocol):
 
 
 # ---------------------------------------------------------------------------------------------- process
-
-def free_udp_port() -> int:
-    """A loopback UDP port that was free when asked."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _die_with_parent() -> None:  # runs in the child between fork and exec (Linux: PR_SET_PDEATHSIG)
-    with contextlib.suppress(Exception):
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM), 0, 0, 0)
-
-
-_RUNNING: list[SimProcess] = []
-
-
-def stop_all() -> None:
-    """Stop every vehicle process still running (idempotent; also registered with atexit)."""
-    for sim in list(_RUNNING):
-        sim.stop()
-
-
-atexit.register(stop_all)
-
-
-class SimProcess:
-    """One ``sim-vehicle`` sending to ``udpout://127.0.0.1:<port>``; ``stop()`` is idempotent."""
-
-    def __init__(self, *, seed: int, speed: float, log_path: Path, binary: Path = SIM_BIN) -> None:
-        self.seed, self.speed, self.log_path, self.binary = seed, speed, log_path, binary
-        self.port = 0
-        self.proc: subprocess.Popen[bytes] | None = None
-
-    @property
-    def url(self) -> str:
-        """Where the ground station listens."""
-        return f"udpin://127.0.0.1:{self.port}"
-
-    @property
-    def argv(self) -> list[str]:
-        return [str(self.binary), "--preset", PRESET, "--seed", str(self.seed), "--speed", f"{self.speed:g}",
-                "--out", f"udpout://127.0.0.1:{self.port}"]
-
-    def start(self) -> None:
-        """Launch the process (OSError if it cannot be started)."""
-        self.port = free_udp_port()
-        with self.log_path.open("wb") as out:
-            self.proc = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=out,
-                                         stderr=subprocess.STDOUT,
-                                         preexec_fn=_die_with_parent if sys.platform == "linux" else None)
-        _RUNNING.append(self)
-        log.info("sim-vehicle pid %d sending to port %d", self.proc.pid, self.port)
-
-    @property
-    def pid(self) -> int | None:
-        return None if self.proc is None else self.proc.pid
-
-    def exit_reason(self) -> str | None:
-        """None while running; else its exit status and the last line of its log."""
-        if self.proc is None or self.proc.poll() is None:
-            return None
-        tail = ""
-        with contextlib.suppress(OSError):
-            lines = self.log_path.read_text(errors="replace").strip().splitlines()
-            tail = f" ({lines[-1].strip()})" if lines else ""
-        return f"sim-vehicle exited with status {self.proc.returncode}{tail}"
-
-    def stop(self) -> None:
-        """SIGTERM, wait, then SIGKILL; always reaps the process."""
-        proc = self.proc
-        if proc is not None and proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout=STOP_GRACE_S)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                with contextlib.suppress(subprocess.TimeoutExpired):
-                    proc.wait(timeout=STOP_GRACE_S)
-        if self in _RUNNING:
-            _RUNNING.remove(self)
-
 
 # ---------------------------------------------------------------------------------------------- telemetry
 
@@ -448,12 +361,13 @@ async def fly_law(cfg: Config, law: str, progress: ProgressLike, results: list[L
     path = cfg.out / f"{law}.mcap"
     result = LawResult(law=law, file=path)
     results.append(result)
-    sim: SimProcess | None = None
+    sim: SimVehicle | None = None
     rec = v = tel = None
     try:
         rec = Recorder(path)  # written in place from its first message
         if cfg.connect is None:
-            sim = SimProcess(seed=cfg.seed, speed=cfg.speed, log_path=cfg.out / f"{law}-sim-vehicle.log")
+            sim = SimVehicle(speed=cfg.speed, log_path=cfg.out / f"{law}-sim-vehicle.log",
+                             extra_args=["--preset", PRESET, "--seed", str(cfg.seed)])
             result.vehicle_log = sim.log_path
             sim.start()
             progress.phase(law, "start", f"sim-vehicle pid {sim.pid} on udp 127.0.0.1:{sim.port}")

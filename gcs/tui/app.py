@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import time
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -14,6 +16,8 @@ from gcs.tui.flight import FlightScreen
 from gcs.tui.sim import SimVehicle, sim_log_path
 
 DEFAULT_URL = "udpin://0.0.0.0:14550"
+#: s within which a second ctrl+q quits while the vehicle flies.
+QUIT_CONFIRM_S = 3.0
 
 
 class GcsApp(App[None]):
@@ -35,6 +39,7 @@ class GcsApp(App[None]):
         self.vehicle = vehicle
         self.record = record
         self.sim: SimVehicle | None = None
+        self._quit_asked_s = -math.inf
         if sim:
             self.sim = SimVehicle(speed=sim_speed, log_path=sim_log_path(record))
 
@@ -49,6 +54,22 @@ class GcsApp(App[None]):
             url = self.sim.url
             self.sub_title = f"sim ×{self.sim.speed:g} (log {self.sim.log_path})"
         self.push_screen(FlightScreen(url=url, record=self.record, vehicle=self.vehicle))
+
+    async def action_quit(self) -> None:
+        """Quit; while the vehicle is armed and in the air, only on a second ctrl+q within QUIT_CONFIRM_S."""
+        flight = next((s for s in self.screen_stack if isinstance(s, FlightScreen)), None)
+        v = flight.vehicle if flight is not None else None
+        flying = v is not None and v.state.armed and v.state.landed_state not in (None, "ON_GROUND")
+        now = time.monotonic()
+        if flying and now - self._quit_asked_s > QUIT_CONFIRM_S:
+            self._quit_asked_s = now
+            what = "the simulated vehicle stops" if self.sim is not None else "the vehicle keeps flying without us"
+            text = f"the vehicle is flying: ctrl+q again within {QUIT_CONFIRM_S:g} s quits ({what})"
+            assert flight is not None
+            flight.event(text)
+            self.notify(text, severity="warning")
+            return
+        self.exit()
 
     def get_system_commands(self, screen: Screen[object]) -> Iterable[SystemCommand]:
         """The command palette (ctrl+p): every key binding of the current screen, then Textual's own."""

@@ -108,8 +108,6 @@ class FlightScreen(Screen[None]):
         height: 1fr;
         min-height: 4;
         border: round $secondary;
-        overflow-x: hidden;
-        overflow-y: auto;
     }
     """
 
@@ -299,9 +297,9 @@ class FlightScreen(Screen[None]):
         form = FormScreen(
             "Wind gust (MAV_CMD_USER_1)",
             [Field("min", "min speed m/s", "3"), Field("max", "max speed m/s", "5"),
-             Field("from", "from deg (0 = N)", "225"), Field("duration", "duration s (0 = on)", "25")],
+             Field("from", "from deg (0 = N)", "225"), Field("duration", "duration s (0: no end)", "25")],
             parse_gust, buttons=[("send", "Send"), ("stop", "Stop gust")],
-            presets={"Experiment I": _gust_fields(*GUST_PRESET)})
+            presets={"Send Experiment I": _gust_fields(*GUST_PRESET)})
         self.app.push_screen(form, self._on_gust_form)
 
     def _on_gust_form(self, result: tuple[str, object] | None) -> None:

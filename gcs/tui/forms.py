@@ -2,7 +2,8 @@
 
 ``FormScreen(title, fields, parse, ...)`` shows one ``Input`` per field; Enter or the first button
 parses the texts with ``parse`` (which raises ValueError with a one-line reason, shown in the form) and
-dismisses with ``(button_id, value)``; Escape dismisses with None. Presets fill the fields in one press.
+dismisses with ``(button_id, value)``; Escape dismisses with None. A preset button fills the fields with
+its values and submits them as the first button would, in one press.
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ class FormScreen(ModalScreen[tuple[str, Any] | None]):
         margin-top: 1;
     }
     FormScreen .row Label {
-        width: 20;
+        width: 24;
         padding-top: 0;
     }
     FormScreen .row Input {
@@ -124,6 +125,7 @@ class FormScreen(ModalScreen[tuple[str, Any] | None]):
             preset = list(self.presets.values())[int(bid.removeprefix("preset-"))]
             for key, text in preset.items():
                 self.query_one(f"#field-{key}", Input).value = text
+            self.submit(self.buttons[0][0])
         elif bid.startswith("button-"):
             self.submit(bid.removeprefix("button-"))
 

@@ -31,7 +31,8 @@ def parse_waypoint(texts: dict[str, str]) -> Waypoint:
 def progress_text(session: Session) -> str:
     """One line: the vehicle's mission progress (MISSION_CURRENT) and the plan's size."""
     v = session.vehicle
-    plan = f"plan {len(session.plan.waypoints)} waypoints"
+    n = len(session.plan.waypoints)
+    plan = f"plan {n} waypoint{'' if n == 1 else 's'}"
     if v is None:
         return f"not connected   {plan}"
     m = v.state.mission
@@ -68,8 +69,6 @@ class MissionScreen(Screen[None]):
     MissionScreen #messages {
         height: 6;
         border: round $secondary;
-        overflow-x: hidden;
-        overflow-y: auto;
     }
     """
 
@@ -142,7 +141,7 @@ class MissionScreen(Screen[None]):
         after = self.query_one("#waypoints", DataTable).cursor_row if self.plan.waypoints else None
         i = self.plan.add(after)
         self.redraw(select=i)
-        self.action_edit()
+        self.action_edit(new=True)
 
     def action_remove(self) -> None:
         i = self._selected()
@@ -155,7 +154,8 @@ class MissionScreen(Screen[None]):
         if i is not None:
             self.redraw(select=self.plan.move(i, delta))
 
-    def action_edit(self) -> None:
+    def action_edit(self, new: bool = False) -> None:
+        """The waypoint form for the selected row; cancelling the form of a ``new`` waypoint removes it."""
         i = self._selected()
         if i is None:
             return
@@ -165,6 +165,9 @@ class MissionScreen(Screen[None]):
                                                 Field("hold", "hold s", f"{w.hold_s:g}")], parse_waypoint)
 
         def done(result: tuple[str, object] | None) -> None:
+            if result is None and new:
+                self.plan.remove(i)
+                self.redraw(select=max(0, i - 1))
             if result is not None:
                 wp = result[1]
                 assert isinstance(wp, Waypoint)

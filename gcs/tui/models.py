@@ -90,6 +90,7 @@ class LiveHover:
 
     def __init__(self, objective_enu_m: tuple[float, float, float] = DEFAULT_OBJECTIVE) -> None:
         self.objective_enu_m = objective_enu_m
+        self.objective_set = False  # True once someone chose it (else the default of DESIGN.md)
         self._pos = _Growing(4)  # t, e, n, u
         self._wind = _Growing(2)  # t, horizontal speed
         self.score: HoverScore | None = None
@@ -100,6 +101,7 @@ class LiveHover:
     def set_objective(self, objective_enu_m: tuple[float, float, float]) -> None:
         """A new objective point: the score starts over."""
         self.objective_enu_m = objective_enu_m
+        self.objective_set = True
         self._pos.clear()
         self._wind.clear()
         self.score = None
@@ -109,7 +111,9 @@ class LiveHover:
 
     def add_position(self, t_s: float, e_m: float, n_m: float, u_m: float) -> None:
         if self._pos.n and t_s < self._pos.view()[-1, 0]:  # vehicle rebooted: start over
+            was_set = self.objective_set
             self.set_objective(self.objective_enu_m)
+            self.objective_set = was_set
         self._pos.append((t_s, e_m, n_m, u_m))
 
     def add_wind(self, t_s: float, speed_m_s: float) -> None:

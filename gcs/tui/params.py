@@ -125,6 +125,9 @@ class ParamsScreen(Screen[None]):
     def on_input_changed(self, event: Input.Changed) -> None:
         if event.input.id == "search":
             self.redraw()
+            shown = self.query_one("#params", DataTable).row_count
+            self.say(f"{shown} of {len(self.values)} parameters match {event.value!r}" if event.value
+                     else f"{len(self.values)} parameters")
 
     def on_input_submitted(self, event: Input.Submitted) -> None:
         if event.input.id == "search":

@@ -69,7 +69,7 @@ def status_lines(state: State, link: LinkHealth) -> list[str]:
 def hover_lines(hover: LiveHover, recording: Path | None) -> list[str]:
     """The hover-score panel (at most 28 characters a line): the live score of ``hover`` and the recording."""
     e, n, u = hover.objective_enu_m
-    lines = [f"obj {e:g}, {n:g}, {u:g} m"]
+    lines = [f"obj {e:g}, {n:g}, {u:g} m" + ("" if hover.objective_set else " (default)")]
     sc = hover.score
     if sc is None:
         lines += ["RMS -- m", "no samples yet" if hover.samples == 0 else "scoring…"]

@@ -157,9 +157,8 @@ def test_fly_the_sim_from_the_tui() -> None:
             await _until(pilot, lambda: isinstance(app.screen, FormScreen), 5.0, "gust form")
             gust_form = app.screen
             gust_form.query_one("#field-min", Input).value = "1"
-            await pilot.click("#preset-0")  # Experiment I: 3-5 m/s from 225 deg for 25 s
-            assert gust_form.query_one("#field-min", Input).value == "3"
-            await pilot.click("#button-send")
+            await pilot.click("#preset-0")  # "Send Experiment I": 3-5 m/s from 225 deg for 25 s, in one press
+            await _until(pilot, lambda: app.screen is screen, 5.0, "gust form closed")
             await _until(pilot, lambda: any(line.startswith("gust 3–5 m/s from 225° for 25 s")
                                             and line.endswith(": accepted") for line in _events(app)),
                          10.0, "gust accepted")
@@ -174,6 +173,11 @@ def test_fly_the_sim_from_the_tui() -> None:
             assert f"RMS {sc.rms_3d_m:.3f} m" in hover_text or "RMS 0." in hover_text
             assert "wind" in (screen.query_one("#track", TrackPlot).border_subtitle or "")
 
+            await pilot.press("ctrl+q")  # in the air: the first ctrl+q only warns
+            await _until(pilot, lambda: any(line.startswith("the vehicle is flying: ctrl+q again")
+                                            for line in _events(app)), 5.0, "quit warning")
+            assert app.is_running and app.sim is not None and app.sim.proc is not None
+            assert app.sim.proc.poll() is None
             await pilot.press("ctrl+q")
         assert app.sim is not None and app.sim.proc is not None
         assert app.sim.proc.poll() is not None

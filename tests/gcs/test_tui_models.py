@@ -152,7 +152,9 @@ def test_plot_geometry() -> None:
 
 def test_hover_panel_text() -> None:
     live = LiveHover((1.0, 1.0, 1.0))
-    assert hover_lines(live, None) == ["obj 1, 1, 1 m", "RMS -- m", "no samples yet", "not recording (s)"]
+    assert hover_lines(live, None) == ["obj 1, 1, 1 m (default)", "RMS -- m", "no samples yet", "not recording (s)"]
+    live.set_objective((1.0, 1.0, 1.0))
+    assert hover_lines(live, None)[0] == "obj 1, 1, 1 m"
     for i in range(50):
         live.add_position(i * 0.1, 1.0, 1.05, 1.0)
     live.update()

@@ -12,6 +12,7 @@ from collections.abc import AsyncIterator
 
 import pytest
 from textual.pilot import Pilot
+from textual.widgets import Log
 
 from gcs.client import LinkHealth, State
 from gcs.client.state import Geodetic, Home, MissionProgress, wind_from_ned
@@ -89,3 +90,21 @@ def test_gust_form(snap_compare: object) -> None:
         await pilot.pause(0.3)
 
     assert snap_compare(_app(), terminal_size=(80, 24), run_before=open_gust)  # type: ignore[operator]
+
+
+def test_event_log_follows_the_newest_line() -> None:
+    """Regression: the events log must scroll to each new line (it stopped doing so once)."""
+
+    async def main() -> None:
+        app = _app()
+        async with app.run_test(size=(80, 24)) as pilot:
+            await pilot.pause(0.3)
+            screen = app.screen
+            assert isinstance(screen, FlightScreen)
+            for i in range(12):
+                screen.event(f"line {i}")
+            await pilot.pause(0.3)
+            log = screen.query_one("#events", Log)
+            assert log.max_scroll_y > 0 and log.scroll_y == log.max_scroll_y
+
+    asyncio.run(main())
