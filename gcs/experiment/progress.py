@@ -75,12 +75,13 @@ class Progress:
         from rich.text import Text
 
         table = Table(title="Experiment I over MAVLink", title_justify="left", expand=False)
-        for col in ("law", "phase", "vehicle t (s)", "|e| (m)", "detail"):
+        for col in ("law", "phase", "vehicle t (s)", "|e| now (m)", "detail"):
             table.add_column(col, no_wrap=col != "detail")
         for law, row in self._rows.items():
             tel = row["tel"]
             t = "" if tel is None or tel.t_s is None else f"{tel.t_s:8.2f}"
-            d = "" if tel is None or not math.isfinite(tel.distance_m) else f"{tel.distance_m:.3f}"
+            done = row["phase"] in ("ok", "failed", "interrupted")  # after landing |e| means nothing
+            d = "" if done or tel is None or not math.isfinite(tel.distance_m) else f"{tel.distance_m:.3f}"
             style = {"ok": "green", "failed": "red", "interrupted": "yellow"}.get(row["phase"], "")
             phase = Text(row["phase"], style=style)
             if tel is not None and row["phase"] == "settle" and tel.inside_since is not None and tel.t_s:
