@@ -20,18 +20,24 @@ DEFAULT_HOME = (37.2939, 126.9754, 60.0)
 def enu_to_ned(v_enu: np.ndarray) -> np.ndarray:
     """(e, n, u) -> (n, e, d); works on shape (3,) or (..., 3)."""
     v = np.asarray(v_enu, dtype=float)
+    if v.shape == (3,):  # the hot path (every telemetry and HIL message): no np.stack
+        return np.array((v[1], v[0], -v[2]))
     return np.stack([v[..., 1], v[..., 0], -v[..., 2]], axis=-1)
 
 
 def ned_to_enu(v_ned: np.ndarray) -> np.ndarray:
     """(n, e, d) -> (e, n, u); its own inverse's inverse."""
     v = np.asarray(v_ned, dtype=float)
+    if v.shape == (3,):
+        return np.array((v[1], v[0], -v[2]))
     return np.stack([v[..., 1], v[..., 0], -v[..., 2]], axis=-1)
 
 
 def flu_to_frd(v_flu: np.ndarray) -> np.ndarray:
     """Body vectors (forward, left, up) -> (forward, right, down); also body rates (p, q, r)."""
     v = np.asarray(v_flu, dtype=float)
+    if v.shape == (3,):
+        return np.array((v[0], -v[1], -v[2]))
     return np.stack([v[..., 0], -v[..., 1], -v[..., 2]], axis=-1)
 
 

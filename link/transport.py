@@ -20,6 +20,7 @@ import abc
 import asyncio
 import importlib
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from link.errors import TransportError
@@ -160,6 +161,10 @@ class Transport(abc.ABC):
         self.endpoint = parse_url(url)
         self.send_errors = 0
         self.recv_dropped = 0
+        #: Optional ``on_data(data, peer)``: when set, received chunks go straight to it (in the event loop's
+        #: read callback, no queue and no task switch: a lockstep hot path) instead of to recv(); recv() then
+        #: only reports the end of the transport.
+        self.on_data: Callable[[bytes, object], None] | None = None
         self._inbox: asyncio.Queue[object] = asyncio.Queue()
         self._stopped: str | None = None  # why recv() now raises: closed, or the device failed
 
@@ -212,6 +217,9 @@ class Transport(abc.ABC):
     def _deliver(self, data: bytes, peer: object) -> None:
         """Queue a received chunk for recv(), dropping it if the queue is full."""
         if self._stopped is not None:
+            return
+        if self.on_data is not None:
+            self.on_data(data, peer)
             return
         if self._inbox.qsize() >= MAX_QUEUED_CHUNKS:
             self.recv_dropped += 1

@@ -94,7 +94,7 @@ def _one_law(text: str) -> str:
 #: ``sub`` and sets ``func=run`` (``run(args) -> int``, heavy imports inside).
 SUBCOMMANDS: tuple[str, ...] = (
     "sim_vehicle.hil.cli",  # sim-vehicle hil
-    # "sim_vehicle.hil.autopilot_cli",  # sim-vehicle autopilot
+    "sim_vehicle.hil.autopilot_cli",  # sim-vehicle autopilot
 )
 
 

@@ -1,20 +1,27 @@
 """The software vehicle: plant + autopilot + MAVLink services, without I/O.
 
-``Vehicle.tick(wall_s)`` advances one 10 ms control period and returns the encoded frames to send;
+``Vehicle.tick(wall_s)`` advances one control period and returns the encoded frames to send;
 ``Vehicle.receive(data, wall_s)`` takes one received datagram (or stream chunk) and returns the encoded
 replies. ``sim_vehicle.vehicle_io`` runs it on asyncio transports and paces it.
+
+The seam: ``Vehicle`` flies whatever plant-side object it is given (``PlantLike``): ``PlantSim`` in
+memory for the one-process ``sim-vehicle`` (10 ms periods, the default), or ``sim_vehicle.hil.remote_plant
+.RemotePlant`` for ``sim-vehicle autopilot``, which holds the latest state from a simulator (HIL) and
+records the command to send. A plant that does not simulate the wind (``simulates_wind`` False) gets no
+WIND_COV, no ``SIM_WIND_*`` parameters and no gust command: those belong to whoever runs the physics.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Protocol
 
 import numpy as np
 
 from controllers import ControllerParamError
-from controllers.params import ControlParams
+from controllers.params import ControlParams, PlantModel
 from controllers.presets import preset
 from link.codec import Codec, Frame
 from link.command import CommandRequest, CommandServer
@@ -31,9 +38,9 @@ from sim_vehicle.autopilot.modes import Mode, mode_from_px4
 from sim_vehicle.autopilot.params import apply_gain, base_specs, gain_specs, law_name
 from sim_vehicle.autopilot.telemetry import Telemetry
 from sim_vehicle.environment import SensorNoise
-from sim_vehicle.params import Plant
+from sim_vehicle.params import Airframe, Plant
 from sim_vehicle.plant import PlantSim
-from sim_vehicle.wind_control import apply_gust_command, apply_wind_param
+from sim_vehicle.wind_control import WIND_PARAM_NAMES, apply_gust_command, apply_wind_param
 
 log = logging.getLogger(__name__)
 
@@ -55,6 +62,26 @@ class VehicleConfig:
     home: tuple[float, float, float] = DEFAULT_HOME
 
 
+class PlantLike(Protocol):
+    """The plant side of the seam as the vehicle uses it.
+
+    ``t_s``: simulation time of the state ``measure()`` returns; ``h_s``: the control period (s) that ends
+    at ``t_s``'s next step; ``step(w_sq)``: apply squared rotor speeds (rad²/s², our rotor order) for one
+    period; ``w_sq``: the rotor speeds² being delivered (SERVO_OUTPUT_RAW); ``x``: the state, ENU (12,);
+    ``simulates_wind``: True when ``wind_m_s`` is the true wind and gusts can be applied (``PlantSim``).
+    """
+
+    t_s: float
+    h_s: float
+    w_sq: np.ndarray
+    x: np.ndarray
+    simulates_wind: bool
+
+    def measure(self) -> np.ndarray: ...
+
+    def step(self, w_sq_cmd: np.ndarray) -> None: ...
+
+
 def _finite(*vals: float) -> bool:
     return all(math.isfinite(v) for v in vals)
 
@@ -62,20 +89,30 @@ def _finite(*vals: float) -> bool:
 class Vehicle:
     """One simulated PX4-profile quadrotor (sysid 1, compid 1)."""
 
-    def __init__(self, config: VehicleConfig) -> None:
+    def __init__(self, config: VehicleConfig, plant: PlantLike | None = None, *, airframe: Airframe = MAMBO) -> None:
+        """``plant`` None: the in-memory Mambo plant (``PlantSim``, 10 ms periods, seeded by ``config.seed``).
+        ``airframe``: the model the autopilot's controllers and mixer fly (mass, inertia, arm, b, k, rotor
+        limits)."""
         self.config = config
-        tunings = {law: preset(config.preset, law) for law in ("csmc", "tsta", "astrl", "pid")}
+        self.airframe = airframe
+        tunings = tunings_for(config.preset, airframe)
+        self.simulates_wind = plant is None or bool(getattr(plant, "simulates_wind", False))
+        specs = base_specs()
+        if not self.simulates_wind:
+            specs = [s for s in specs if s.name not in WIND_PARAM_NAMES]
         self.codec = Codec(sysid=SYSID, compid=COMPID)
-        self.params = ParamServer(base_specs() + gain_specs(tunings), sysid=SYSID, compid=COMPID)
+        self.params = ParamServer(specs + gain_specs(tunings), sysid=SYSID, compid=COMPID)
         self.params.set("CTL_LAW", float(("csmc", "tsta", "astrl", "pid").index(config.law)))
-        rng = np.random.default_rng(config.seed)
-        self.plant = PlantSim(plant=Plant(wind_model="linear+quadratic", drag=tunings[config.law].model.drag),
-                              rng=rng, noise=SensorNoise(), h_s=H_S, n_sub=N_SUB)
+        if plant is None:
+            rng = np.random.default_rng(config.seed)
+            plant = PlantSim(plant=Plant(wind_model="linear+quadratic", drag=tunings[config.law].model.drag),
+                             rng=rng, noise=SensorNoise(), h_s=H_S, n_sub=N_SUB)
+        self.plant: PlantLike = plant
         self.autopilot = Autopilot(tunings=tunings, law=config.law, home=config.home, param=self.params.get,
-                                   b=MAMBO.b, k=MAMBO.k, omega_min=MAMBO.omega_min, omega_max=MAMBO.omega_max,
-                                   h_s=H_S)
-        self.telemetry = Telemetry(self.autopilot, self.plant, u1_max_n=4 * MAMBO.b * MAMBO.omega_max**2,
-                                   omega_max_rad_s=MAMBO.omega_max)
+                                   b=airframe.b, k=airframe.k, omega_min=airframe.omega_min,
+                                   omega_max=airframe.omega_max, h_s=plant.h_s)
+        self.telemetry = Telemetry(self.autopilot, self.plant, u1_max_n=4 * airframe.b * airframe.omega_max**2,
+                                   omega_max_rad_s=airframe.omega_max, wind=self.simulates_wind)
         self.commands = CommandServer(sysid=SYSID, compid=COMPID)
         self.missions = MissionServer(sysid=SYSID, compid=COMPID)
         self.ftp = FtpResponder(sysid=SYSID, compid=COMPID)
@@ -91,6 +128,7 @@ class Vehicle:
     def tick(self, wall_s: float) -> list[bytes]:
         """One control period of simulation time."""
         x_meas = self.plant.measure()
+        self.autopilot.h = self.plant.h_s
         w_sq = self.autopilot.step(self.plant.t_s, x_meas, wall_s, self.gcs_heartbeat_wall_s)
         self.plant.step(w_sq)
         out = self.telemetry.due(self.plant.t_s)
@@ -171,7 +209,7 @@ class Vehicle:
         ap = self.autopilot
         if ev.name == "CTL_LAW":
             ap.set_law(law_name(ev.new))
-        elif apply_wind_param(self.plant, ev.name, self.params.get):
+        elif self.simulates_wind and apply_wind_param(self.plant, ev.name, self.params.get):  # type: ignore[arg-type]
             pass
         else:
             try:
@@ -219,6 +257,8 @@ class Vehicle:
     def execute(self, req: CommandRequest, wall_s: float) -> tuple[int, list[MAVLinkMessage]]:
         """Run one command; returns (MAV_RESULT, messages to send after the ACK)."""
         ap, c, p = self.autopilot, req.command, req.params
+        if c == mav.MAV_CMD_USER_1 and not self.simulates_wind:  # the simulator's component has the gust
+            return mav.MAV_RESULT_UNSUPPORTED, []
         if any(math.isinf(v) for v in p):  # NaN may mean "default / current"; ±inf never means anything
             return (mav.MAV_RESULT_DENIED if c in KNOWN_COMMANDS else mav.MAV_RESULT_UNSUPPORTED), []
         if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
@@ -292,10 +332,33 @@ class Vehicle:
 
     def _gust(self, p: tuple[float, ...]) -> int:
         """MAV_CMD_USER_1 (``sim_vehicle.wind_control.apply_gust_command``), announced by STATUSTEXT."""
-        res = apply_gust_command(self.plant, p)
+        res = apply_gust_command(self.plant, p)  # type: ignore[arg-type]
         self.autopilot.say(res.text, mav.MAV_SEVERITY_WARNING if res.warning else mav.MAV_SEVERITY_INFO)
         return mav.MAV_RESULT_ACCEPTED if res.accepted else mav.MAV_RESULT_DENIED
 
 
-def tunings_for(preset_name: str) -> dict[str, ControlParams]:
-    return {law: preset(preset_name, law) for law in ("csmc", "tsta", "astrl", "pid")}
+def tunings_for(preset_name: str, airframe: Airframe = MAMBO) -> dict[str, ControlParams]:
+    """The preset's gains per law, for ``airframe``: the Mambo gets the presets unchanged; another airframe gets
+    its own nominal model (m, g, l, I, r) and the presets rescaled to it (``scale_to_airframe``)."""
+    tunings = {law: preset(preset_name, law) for law in ("csmc", "tsta", "astrl", "pid")}
+    if airframe is MAMBO:
+        return tunings
+    return {law: scale_to_airframe(p, airframe) for law, p in tunings.items()}
+
+
+def scale_to_airframe(p: ControlParams, af: Airframe) -> ControlParams:
+    """A Mambo tuning moved to another airframe: the controller's model becomes ``af``'s; gains in the
+    acceleration frame (position) are kept (they act on accelerations); gains in the actuator frame
+    (attitude: input units) and the input limits are scaled by G⁻¹ of the new model over the Mambo's
+    (roll/pitch: I/l, yaw: Iz; U1..U3 limits: weight; U4: Iz). [assumption: not tuned on the Iris.]"""
+    m0 = p.model
+    model = PlantModel(m=af.m, g=af.g, l=af.l, Ix=af.Ix, Iy=af.Iy, Iz=af.Iz, r=af.r, drag=m0.drag)
+    att = (af.Ix / af.l / (m0.Ix / m0.l), af.Iy / af.l / (m0.Iy / m0.l), af.Iz / m0.Iz)
+    scale = (1.0, 1.0, 1.0) + att
+    def sc(v: tuple[float, ...]) -> tuple[float, ...]:
+        return tuple(x * (s if f == "actuator" else 1.0) for x, s, f in zip(v, scale, p.frame, strict=True))
+    w = af.m / m0.m
+    u_scale = (w, w, w, af.Iz / m0.Iz)
+    return replace(p, model=model, k=sc(p.k), k1=sc(p.k1), k2=sc(p.k2),
+                   u_min=tuple(u * s for u, s in zip(p.u_min, u_scale, strict=True)),
+                   u_max=tuple(u * s for u, s in zip(p.u_max, u_scale, strict=True)))

@@ -59,9 +59,13 @@ DEFAULT_RATES_HZ: dict[int, float] = {
 
 
 class Telemetry:
-    """Builds messages from the autopilot (measured state) and the plant (true wind, rotors)."""
+    """Builds messages from the autopilot (measured state) and the plant (true wind, rotors).
 
-    def __init__(self, ap: Autopilot, plant: PlantSim, *, u1_max_n: float, omega_max_rad_s: float) -> None:
+    ``wind`` False: the plant does not know the wind (an autopilot flying a remote simulator): no WIND_COV.
+    """
+
+    def __init__(self, ap: Autopilot, plant: PlantSim, *, u1_max_n: float, omega_max_rad_s: float,
+                 wind: bool = True) -> None:
         self.ap, self.plant = ap, plant
         self.u1_max_n, self.omega_max = u1_max_n, omega_max_rad_s
         self.builders: dict[int, Callable[[], list[MAVLinkMessage]]] = {
@@ -84,8 +88,11 @@ class Telemetry:
             mav.MAVLINK_MSG_ID_MISSION_CURRENT: lambda: [self.ap.mission_current_message()],
             mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION: lambda: [self.autopilot_version()],
         }
-        self.intervals_s: dict[int, float] = {k: 1.0 / v for k, v in DEFAULT_RATES_HZ.items()}
+        if not wind:
+            del self.builders[mav.MAVLINK_MSG_ID_WIND_COV]
+        self.intervals_s: dict[int, float] = {k: 1.0 / v for k, v in DEFAULT_RATES_HZ.items() if k in self.builders}
         self.next_s: dict[int, float] = dict.fromkeys(self.intervals_s, 0.0)
+        self._earliest_s = -math.inf  # no stream is due before this simulation time
 
     # ------------------------------------------------------------------ scheduling
     def set_interval(self, msg_id: int, interval_us: float) -> bool:
@@ -102,15 +109,25 @@ class Telemetry:
         else:
             self.intervals_s[msg_id] = max(interval_us * 1e-6, 0.01)
         self.next_s[msg_id] = self.plant.t_s
+        self._earliest_s = -math.inf
         return True
 
+    def restart(self, t_s: float) -> None:
+        """Every stream due again from ``t_s`` (the clock went back: a new simulator)."""
+        for k in self.next_s:
+            self.next_s[k] = t_s
+        self._earliest_s = -math.inf
+
     def due(self, t_s: float) -> list[MAVLinkMessage]:
+        if t_s + 1e-9 < self._earliest_s:  # nothing due (most control periods at 250 Hz)
+            return []
         out: list[MAVLinkMessage] = []
         for msg_id, interval in self.intervals_s.items():
             if t_s + 1e-9 >= self.next_s.get(msg_id, 0.0):
                 out.extend(self.builders[msg_id]())
                 nxt = self.next_s.get(msg_id, t_s) + interval
                 self.next_s[msg_id] = nxt if nxt > t_s else t_s + interval
+        self._earliest_s = min((self.next_s.get(k, 0.0) for k in self.intervals_s), default=math.inf)
         return out
 
     # ------------------------------------------------------------------ builders

@@ -45,8 +45,9 @@ class BridgeRunner:
     # ------------------------------------------------------------------ sending
     def _send(self, out: BridgeOutput, *, to_gcs: bool = True) -> None:
         if self.fc is not None and out.to_fc and self.bridge.phase is not Phase.NO_FC:
-            for f in out.to_fc:
-                self.fc.send(f, self.peer)
+            # one write per step: HIL_SENSOR and the HIL_GPS / HIL_STATE_QUATERNION of the same step reach the
+            # controller together (fewer syscalls; a controller answering at the end of a read sees them all)
+            self.fc.send(out.to_fc[0] if len(out.to_fc) == 1 else b"".join(out.to_fc), self.peer)
         if to_gcs:
             for t in self.gcs:
                 for f in out.to_gcs:
@@ -70,22 +71,31 @@ class BridgeRunner:
             self.bridge.fc_connected(newest)
         self._wake.set()
 
+    def _on_fc_data(self, data: bytes, peer: object) -> None:
+        """Bytes from the controller, in the transport's read callback (no queue, no task switch)."""
+        self._check_fc()
+        if self.peer is not None and peer != self.peer:
+            return  # an older connection that has not gone yet
+        b = self.bridge
+        self._send(b.receive_fc(data, time.monotonic()))
+        if b.ready and self.speed == 0 and b.phase is Phase.LOCKSTEP:
+            self._send(b.step(time.monotonic()))  # as fast as the controller answers: no task switch
+        elif b.ready:
+            self._wake.set()
+
     async def _fc_reader(self) -> None:
+        """Waits for the end of the controller link (its bytes go to ``_on_fc_data``)."""
         assert self.fc is not None
+        self.fc.on_data = self._on_fc_data
         while not self._stop.is_set():
             try:
-                data, peer = await self.fc.recv()
+                data, peer = await self.fc.recv()  # only what was queued before on_data was set
+                self._on_fc_data(data, peer)
             except TransportError as exc:
                 log.error("flight-controller link failed: %s", exc)
                 self.bridge.fc_disconnected()
                 self._stop.set()
                 return
-            self._check_fc()
-            if self.peer is not None and peer != self.peer:
-                continue  # an older connection that has not gone yet
-            self._send(self.bridge.receive_fc(data, time.monotonic()))
-            if self.bridge.ready:
-                self._wake.set()
 
     # ------------------------------------------------------------------ ground stations
     async def _gcs_reader(self, transport: Transport) -> None:
@@ -136,6 +146,7 @@ class BridgeRunner:
     async def run(self) -> None:
         """Open the links, serve until SIGINT/SIGTERM (or a failed serial link), close everything."""
         self.fc = await open_transport(self.autopilot_url)
+        self.fc.on_data = self._on_fc_data
         try:
             for url in self.outputs:
                 self.gcs.append(await open_transport(url))

@@ -7,13 +7,14 @@ mm, cm/s, mG; WIND_COV NED m/s (the direction the air moves toward), as the vehi
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
 from link.dialect import MAVLinkMessage, mav
-from link.frames import enu_to_geodetic, enu_to_ned, euler_enu_to_ned, flu_to_frd, quaternion_from_euler
-from sim_vehicle.hil.sensors import G0, GpsReading, ImuReading, body_rates_flu, specific_force_frd
+from link.frames import enu_to_geodetic, enu_to_ned, euler_enu_to_ned, quaternion_from_euler
+from sim_vehicle.hil.sensors import G0, GpsReading, ImuReading
 
 #: accel 0x7 | gyro 0x38 | mag 0x1C0 | abs_pressure 0x200, pressure_alt 0x800, temperature 0x1000
 #: (diff_pressure 0x400 left out): what a multicopter needs (HIL.md)
@@ -45,19 +46,54 @@ def hil_gps(utc_usec: int, r: GpsReading) -> MAVLinkMessage:
         r.satellites, 0, 0)
 
 
+PLANE_M = 200.0  # within this of home the tangent plane stands in for pymap3d (< 7 mm off; ~100x faster)
+
+
+@functools.lru_cache(maxsize=8)
+def _plane(home: tuple[float, float, float]):  # noqa: ANN202
+    from sim_vehicle.hil.remote_plant import LocalFrame
+
+    return LocalFrame(home)
+
+
+def _geodetic(pos_enu_m: np.ndarray, home: tuple[float, float, float]) -> tuple[float, float, float]:
+    e, n, u = float(pos_enu_m[0]), float(pos_enu_m[1]), float(pos_enu_m[2])
+    if abs(e) < PLANE_M and abs(n) < PLANE_M:
+        return _plane(tuple(home)).to_geodetic(e, n, u)
+    return enu_to_geodetic(pos_enu_m, home)
+
+
 def hil_state_quaternion(time_usec: int, x: np.ndarray, accel_enu_m_s2: np.ndarray, wind_enu_m_s: np.ndarray,
                          home: tuple[float, float, float]) -> MAVLinkMessage:
-    """HIL_STATE_QUATERNION (115): the true state x (12,, ENU/FLU) as PX4's ground truth."""
-    q = quaternion_from_euler(*euler_enu_to_ned(float(x[3]), float(x[4]), float(x[5])))
-    p, qr, r = (float(v) for v in flu_to_frd(body_rates_flu(x)))
-    lat, lon, alt = enu_to_geodetic(x[:3], home)
-    v_ned = enu_to_ned(x[6:9])
-    air = float(np.linalg.norm(np.asarray(x[6:9]) - np.asarray(wind_enu_m_s)))
-    f = specific_force_frd(x, accel_enu_m_s2) / G0 * 1000.0
+    """HIL_STATE_QUATERNION (115): the true state x (12,, ENU/FLU) as PX4's ground truth.
+
+    Scalar arithmetic throughout (at 200 Hz this is the bridge's hot path); the same numbers as
+    ``quaternion_from_euler(euler_enu_to_ned(...))``, ``flu_to_frd(body_rates_flu(x))`` and
+    ``specific_force_frd(x, a)`` (tests/sim_vehicle/test_remote_plant.py checks it).
+    """
+    phi, th, psi = float(x[3]), float(x[4]), float(x[5])
+    q = quaternion_from_euler(*euler_enu_to_ned(phi, th, psi))
+    sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(th), math.cos(th)
+    sp, cp = math.sin(psi), math.cos(psi)
+    dphi, dth, dpsi = float(x[9]), float(x[10]), float(x[11])
+    p = dphi - dpsi * st  # body rates FLU (sensors.body_rates_flu), then FRD: (p, −q, −r)
+    qr = -(dth * cf + dpsi * ct * sf)
+    r = -(-dth * sf + dpsi * ct * cf)
+    lat, lon, alt = _geodetic(x[:3], home)
+    ve, vn, vu = float(x[6]), float(x[7]), float(x[8])
+    air = math.sqrt((ve - float(wind_enu_m_s[0])) ** 2 + (vn - float(wind_enu_m_s[1])) ** 2
+                    + (vu - float(wind_enu_m_s[2])) ** 2)
+    ax, ay, az = float(accel_enu_m_s2[0]), float(accel_enu_m_s2[1]), float(accel_enu_m_s2[2]) + G0
+    # R = Rz(ψ)·Ry(θ)·Rx(φ) (link.frames.rotation_zyx); body FLU = Rᵀ·(a + g·z)
+    fx = cp * ct * ax + sp * ct * ay - st * az
+    fy = (cp * st * sf - sp * cf) * ax + (sp * st * sf + cp * cf) * ay + ct * sf * az
+    fz = (cp * st * cf + sp * sf) * ax + (sp * st * cf - cp * sf) * ay + ct * cf * az
+    k = 1000.0 / G0
+    air_cm = min(65535, round(air * 100.0))
     return mav.MAVLink_hil_state_quaternion_message(
         time_usec, [float(c) for c in q], p, qr, r, round(lat * 1e7), round(lon * 1e7), round(alt * 1000.0),
-        _i16(v_ned[0] * 100.0), _i16(v_ned[1] * 100.0), _i16(v_ned[2] * 100.0),
-        min(65535, round(air * 100.0)), min(65535, round(air * 100.0)), _i16(f[0]), _i16(f[1]), _i16(f[2]))
+        _i16(vn * 100.0), _i16(ve * 100.0), _i16(-vu * 100.0), air_cm, air_cm, _i16(fx * k), _i16(-fy * k),
+        _i16(-fz * k))
 
 
 def wind_cov(time_usec: int, wind_enu_m_s: np.ndarray, height_m: float) -> MAVLinkMessage:

@@ -174,9 +174,28 @@ class SensorSuite:
         dt_s (s) is the time since the previous sample, for the bias drift.
         """
         s, r = self.spec, self.rng
-        acc = specific_force_frd(x, accel_enu_m_s2) + self.accel_bias_frd + r.standard_normal(3) * s.accel_noise_m_s2
-        gyro = flu_to_frd(body_rates_flu(x)) + self.gyro_bias_frd + r.standard_normal(3) * s.gyro_noise_rad_s
-        mag = field_frd(x, self.field_ned_gauss) + r.standard_normal(3) * s.mag_noise_gauss
+        # the same numbers as specific_force_frd, flu_to_frd(body_rates_flu) and field_frd, with one rotation
+        # matrix and scalar arithmetic (250 Hz: the bridge's hot path)
+        phi, th, psi = float(x[3]), float(x[4]), float(x[5])
+        sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(th), math.cos(th)
+        sp, cp = math.sin(psi), math.cos(psi)
+        r00, r10, r20 = cp * ct, sp * ct, -st  # columns of R = Rz·Ry·Rx (body FLU -> ENU)
+        r01, r11, r21 = cp * st * sf - sp * cf, sp * st * sf + cp * cf, ct * sf
+        r02, r12, r22 = cp * st * cf + sp * sf, sp * st * cf - cp * sf, ct * cf
+        ax, ay, az = float(accel_enu_m_s2[0]), float(accel_enu_m_s2[1]), float(accel_enu_m_s2[2]) + G0
+        fn, fe, fd = self.field_ned_gauss
+        fu = -fd
+        dphi, dth, dpsi = float(x[9]), float(x[10]), float(x[11])
+        acc = np.array((r00 * ax + r10 * ay + r20 * az, -(r01 * ax + r11 * ay + r21 * az),
+                        -(r02 * ax + r12 * ay + r22 * az)))
+        acc += self.accel_bias_frd
+        acc += r.standard_normal(3) * s.accel_noise_m_s2
+        gyro = np.array((dphi - dpsi * st, -(dth * cf + dpsi * ct * sf), -(-dth * sf + dpsi * ct * cf)))
+        gyro += self.gyro_bias_frd
+        gyro += r.standard_normal(3) * s.gyro_noise_rad_s
+        mag = np.array((r00 * fe + r10 * fn + r20 * fu, -(r01 * fe + r11 * fn + r21 * fu),
+                        -(r02 * fe + r12 * fn + r22 * fu)))
+        mag += r.standard_normal(3) * s.mag_noise_gauss
         alt = self.home[2] + float(x[2])
         p_hpa = isa_pressure_hpa(alt) + float(r.standard_normal()) * s.baro_noise_hpa
         t_c = isa_temperature_c(alt) + float(r.standard_normal()) * s.temp_noise_c
