@@ -93,9 +93,9 @@ def plant_deriv(x: np.ndarray, u: np.ndarray, omega_r: float, wind: np.ndarray, 
     ay = fy / m + (cf * st * sp - sf * cp) * t1
     az = fz / m - g + cf * ct * t1
     if q[Q_GROUND] > 0.5 and x[2] <= 0.0 and x[8] <= 0.0 and az <= 0.0:
-        # resting on the ground: the ground takes the load and friction holds it (no slide, no tip)
+        # resting on the ground: the ground takes the load and friction holds it (no slide, tip or turn)
         ax = ay = az = 0.0
-        ddphi = ddth = 0.0
+        ddphi = ddth = ddpsi = 0.0
     dx[0], dx[1], dx[2] = x[6], x[7], x[8]
     dx[3], dx[4], dx[5] = dphi, dth, dpsi
     dx[6], dx[7], dx[8] = ax, ay, az
@@ -105,7 +105,8 @@ def plant_deriv(x: np.ndarray, u: np.ndarray, omega_r: float, wind: np.ndarray, 
 @njit_inline
 def ground_contact(x: np.ndarray, q: np.ndarray) -> None:
     """Project the state onto z ≥ 0 after a step (PAPER_SPEC §6 [assumption]): on touching down, the
-    vertical velocity, horizontal velocity and roll/pitch rates go to zero."""
+    vertical and horizontal velocity and all body rates go to zero and the legs set the frame level
+    (roll = pitch = 0; the heading stays)."""
     if q[Q_GROUND] < 0.5 or q[Q_ROLL_ONLY] > 0.5:
         return
     if x[2] < 0.0 or (x[2] <= 0.0 and x[8] < 0.0):
@@ -116,6 +117,9 @@ def ground_contact(x: np.ndarray, q: np.ndarray) -> None:
             x[7] = 0.0
             x[9] = 0.0
             x[10] = 0.0
+            x[11] = 0.0
+            x[3] = 0.0
+            x[4] = 0.0
 
 
 def accelerations(x: np.ndarray, u: np.ndarray, q: np.ndarray, wind: np.ndarray | None = None) -> np.ndarray:

@@ -60,6 +60,10 @@ class PlantSim:
         self.plant = plant
         self.q = plant.vector()
         self.rng = rng
+        # Gusts draw from a generator of their own, so that a gust's speeds depend on the seed and on how
+        # many gusts came before, not on the control tick at which the command arrived (which the link
+        # decides): the same seed gives the same gust however the ground station's timing falls.
+        self.gust_rng = np.random.default_rng(rng.integers(2**63))
         self.noise = noise
         self.h_s, self.n_sub = h_s, n_sub
         self.x = np.zeros(12)
@@ -85,7 +89,7 @@ class PlantSim:
             if self.t_s >= self.gust.end_s:
                 self.gust = None
             else:
-                v += self.gust.velocity(self.t_s, self.rng)
+                v += self.gust.velocity(self.t_s, self.gust_rng)
         return v
 
     def measure(self) -> np.ndarray:

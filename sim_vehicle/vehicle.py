@@ -140,7 +140,7 @@ class Vehicle:
         svc = Output()
         for s in (self.missions, self.params, self.commands):
             if hasattr(s, "poll"):
-                svc.extend(s.poll(self.plant.t_s))
+                svc.extend(s.poll(wall_s))  # protocol timers run on the link's clock, not the physics'
         out.extend(svc.messages)
         return [self.codec.encode(m) for m in out]
 
@@ -165,13 +165,13 @@ class Vehicle:
             self.gcs_heartbeat_wall_s = wall_s
         out = Output()
         if name in ("COMMAND_LONG", "COMMAND_INT"):
-            res = self.commands.handle(frame, now)
+            res = self.commands.handle(frame, wall_s)  # dedupe window: the client's retries are wall time
             out.extend(res)
             for ev in res.events:
                 if isinstance(ev, CommandRequest):
-                    out.extend(self._command(ev, now, wall_s))
+                    out.extend(self._command(ev, wall_s))
         elif name.startswith("MISSION_"):
-            res = self.missions.handle(frame, now)
+            res = self.missions.handle(frame, wall_s)
             out.extend(res)
             for ev in res.events:
                 if isinstance(ev, MissionUploaded) and ev.mission_type == mav.MAV_MISSION_TYPE_MISSION:
@@ -179,13 +179,13 @@ class Vehicle:
                 elif isinstance(ev, MissionSetCurrent):
                     self.autopilot.set_current(ev.seq)
         elif name.startswith("PARAM_"):
-            res = self.params.handle(frame, now)
+            res = self.params.handle(frame, wall_s)
             out.extend(res)
             for ev in res.events:
                 if isinstance(ev, ParamChanged):
                     out.extend(self._param_changed(ev))
         elif name == "FILE_TRANSFER_PROTOCOL":
-            out.extend(self.ftp.handle(frame, now))
+            out.extend(self.ftp.handle(frame, wall_s))
         elif name == "SET_POSITION_TARGET_LOCAL_NED":
             self._offboard(msg, wall_s)
         elif name == "PING" and msg.target_system == 0:
@@ -248,9 +248,9 @@ class Vehicle:
         self.autopilot.offboard_setpoint(pos, vel, yaw, wall_s)
 
     # ------------------------------------------------------------------ commands
-    def _command(self, req: CommandRequest, now: float, wall_s: float) -> Output:
+    def _command(self, req: CommandRequest, wall_s: float) -> Output:
         result, extra = self.execute(req, wall_s)
-        out = self.commands.ack(req, result, now)
+        out = self.commands.ack(req, result, wall_s)
         out.messages.extend(extra)
         return out
 
