@@ -12,7 +12,7 @@ from collections.abc import AsyncIterator
 
 import pytest
 from textual.pilot import Pilot
-from textual.widgets import Log
+from textual.widgets import Input, Log
 
 from gcs.client import LinkHealth, State
 from gcs.client.state import Geodetic, Home, MissionProgress, wind_from_ned
@@ -88,6 +88,9 @@ def test_gust_form(snap_compare: object) -> None:
         await _fill(pilot)
         await pilot.press("g")
         await pilot.pause(0.3)
+        for field in pilot.app.screen.query(Input):  # a blinking cursor would make the frame depend on timing
+            field.cursor_blink = False
+        await pilot.pause(0.1)
 
     assert snap_compare(_app(), terminal_size=(80, 24), run_before=open_gust)  # type: ignore[operator]
 
