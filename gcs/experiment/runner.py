@@ -16,9 +16,10 @@ Phases of one law (each announced to the progress display and written to ``/gcs/
              (the vehicle ends the gust itself); held until ``duration + GUST_MARGIN_S`` after the ACK
 ``land``     NAV_LAND; done when landed state ON_GROUND and disarmed (``COM_DISARM_LAND``)
 
-**Settled**: every LOCAL_POSITION_NED sample for ``SETTLE_HOLD_S`` (2 s) of vehicle time within
-``SETTLE_RADIUS_M`` (0.1 m, 3-D) of the objective with a speed below ``SETTLE_SPEED_M_S`` (0.1 m/s), the
-speed being the norm of the velocity averaged over the last ``SPEED_AVERAGE_S`` (1 s) of samples (CSMC's
+**Settled**: for ``SETTLE_HOLD_S`` (2 s) of vehicle time at every LOCAL_POSITION_NED sample, the position
+averaged over the last ``SPEED_AVERAGE_S`` (1 s) within ``SETTLE_RADIUS_M`` (0.1 m, 3-D) of the objective
+and the velocity averaged over the same 1 s below ``SETTLE_SPEED_M_S`` (0.1 m/s) (the averages remove the
+1 cm sensor noise, which made a hover 7–9 cm off the objective flicker in and out of the radius; CSMC's
 switching keeps its instantaneous speed at 0.1–0.3 m/s in a calm hover: a limit cycle of a few cm that the
 average removes); at most ``SETTLE_TIMEOUT_S`` of vehicle time after the goto was accepted.
 
@@ -136,6 +137,8 @@ class Telemetry:
         self.speed_m_s = math.nan  # |velocity averaged over SPEED_AVERAGE_S|, m/s
         self._vel: deque[tuple[float, float, float, float]] = deque()
         self._vsum = [0.0, 0.0, 0.0]
+        self._pos: deque[tuple[float, float, float, float]] = deque()
+        self._psum = [0.0, 0.0, 0.0]
         self.samples = 0
         self.objective: tuple[float, float, float] | None = None
         self.inside_since: float | None = None  # vehicle s since when every sample met the settle rule
@@ -148,6 +151,28 @@ class Telemetry:
         if self.objective is None or self.pos_enu is None:
             return math.nan
         return math.dist(self.pos_enu, self.objective)
+
+    @property
+    def mean_distance_m(self) -> float:
+        """3-D distance of the position averaged over SPEED_AVERAGE_S to the objective (nan without either)."""
+        if self.objective is None or not self._pos:
+            return math.nan
+        n = len(self._pos)
+        return math.dist([v / n for v in self._psum], self.objective)
+
+    def _mean_pos(self, t: float) -> None:
+        """Add the latest position to the running mean over SPEED_AVERAGE_S (sensor noise averages out)."""
+        if self._pos and t < self._pos[-1][0]:
+            self._pos.clear()
+            self._psum = [0.0, 0.0, 0.0]
+        assert self.pos_enu is not None
+        self._pos.append((t, *self.pos_enu))
+        for i, x in enumerate(self.pos_enu):
+            self._psum[i] += x
+        while t - self._pos[0][0] > SPEED_AVERAGE_S:
+            old = self._pos.popleft()
+            for i in range(3):
+                self._psum[i] -= old[i + 1]
 
     @property
     def settled(self) -> bool:
@@ -166,8 +191,10 @@ class Telemetry:
             self.pos_enu = (float(m.y), float(m.x), -float(m.z))
             full = self._average(t, float(m.vx), float(m.vy), float(m.vz))
             self.samples += 1
+            self._mean_pos(t)
             if self.objective is not None:
-                ok = full and self.distance_m <= SETTLE_RADIUS_M and self.speed_m_s < SETTLE_SPEED_M_S
+                ok = (full and self.mean_distance_m <= SETTLE_RADIUS_M
+                      and self.speed_m_s < SETTLE_SPEED_M_S)
                 if not ok:
                     self.inside_since = None
                 elif self.inside_since is None:
