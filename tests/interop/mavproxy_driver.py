@@ -30,6 +30,9 @@ MAVLOGDUMP = VENV_BIN / "mavlogdump.py"
 Pattern = str | re.Pattern[str]
 
 
+#: MAVProxy's prompt glued to the end of a printed line ("SYS_AUTOSTART    4001LOITER>").
+TRAILING_PROMPT = re.compile(r"(?<=\S)(?<![A-Z_])(?:[A-Z][A-Z_]*> ?)+$")
+
 class ExpectTimeout(AssertionError):
     pass
 
@@ -81,7 +84,9 @@ class MavProxy:
                 self.eof = True
                 self._log("<EOF>")
                 break
-            self.lines.append(line)
+            # MAVProxy's console may print its prompt ("LOITER>") right after a line, before the newline:
+            # drop such a trailing prompt so that patterns anchored with $ see the line itself
+            self.lines.append(TRAILING_PROMPT.sub("", line))
             self._log(line)
             got = True
         return got
