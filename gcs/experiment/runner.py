@@ -14,7 +14,8 @@ Phases of one law (each announced to the progress display and written to ``/gcs/
 ``settle``   until settled (below)
 ``gust``     MAV_CMD_USER_1 with the gust range, from ``GUST_FROM_DEG``, for ``duration`` s of vehicle time
              (the vehicle ends the gust itself); held until ``duration + GUST_MARGIN_S`` after the ACK
-``land``     NAV_LAND; done when landed state ON_GROUND and disarmed (``COM_DISARM_LAND``)
+``land``     NAV_LAND (with ``--connect``: RTL, so the next law takes off from home as a fresh vehicle
+             does); done when landed state ON_GROUND and disarmed (``COM_DISARM_LAND``)
 
 **Settled**: for ``SETTLE_HOLD_S`` (2 s) of vehicle time at every LOCAL_POSITION_NED sample, the position
 averaged over the last ``SPEED_AVERAGE_S`` (1 s) within ``SETTLE_RADIUS_M`` (0.1 m, 3-D) of the objective
@@ -372,7 +373,10 @@ async def fly(v: Any, cfg: Config, result: LawResult, progress: ProgressLike, te
                          cfg.duration_s + GUST_MARGIN_S + 5.0, "through the gust")
 
     phase("land")
-    await _command("land", v, v.land())
+    if cfg.connect is None:
+        await _command("land", v, v.land())
+    else:  # the laws share this vehicle: come home, so that the next law starts where a fresh vehicle does
+        await _command("land", v, v.rtl())
     mark("land")
     await tel.wait_until("land", lambda: v.state.landed_state == "ON_GROUND" and not v.state.armed,
                          LAND_TIMEOUT_S, "landed and disarmed")
