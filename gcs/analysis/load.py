@@ -71,6 +71,15 @@ class Flight:
                                 if m[2].get("_sysid") == sysid and m[2].get("_compid") == compid]
         return self._cache[key]
 
+    def system_messages(self, name: str) -> TopicMessages:
+        """Received ``name`` messages from any component of the vehicle's system (e.g. WIND_COV from the HIL
+        bridge, compid 25, beside the autopilot's compid 1)."""
+        key = "sys:" + name
+        if key not in self._cache:
+            sysid = self.source[0]
+            self._cache[key] = [m for m in self.topics.get(RX_PREFIX + name, ()) if m[2].get("_sysid") == sysid]
+        return self._cache[key]
+
     def to_vehicle_time(self, log_ns: np.ndarray | list[int]) -> np.ndarray:
         """Log (receive) times, Unix ns -> vehicle time, s (interpolated on the position samples, clamped)."""
         x = np.asarray(log_ns, dtype=np.int64)
@@ -109,7 +118,7 @@ def load_flight(path: str | PathLike[str], *, wrap: Wrap | None = None) -> Fligh
 
 def wind_columns(flight: Flight) -> tuple[np.ndarray, np.ndarray] | None:
     """WIND_COV sample times (vehicle s) and horizontal speeds hypot(wind_x, wind_y) (m/s), or None."""
-    msgs = flight.vehicle_messages("WIND_COV")
+    msgs = flight.system_messages("WIND_COV")  # whichever component knows the wind (DESIGN.md)
     if not msgs:
         return None
     c = columns(msgs, ["time_usec", "wind_x", "wind_y"])

@@ -33,6 +33,7 @@ class SynthFlight:
     modes: Callable[[float], tuple[int, bool]] = lambda t: (LOITER, True)
     mission_local_ned: list[tuple[float, float, float]] = field(default_factory=list)  # ENU points
     mission_current: Callable[[float], int] | None = None
+    wind_compid: int = 1  # the component that sends WIND_COV (25: the HIL bridge)
 
 
 def _msgs(f: SynthFlight, k: int) -> list[MAVLinkMessage]:
@@ -69,6 +70,7 @@ def _mission(rec: Recorder, gcs: Codec, points: Iterable[tuple[float, float, flo
 def write_flight(path: Path, f: SynthFlight) -> Path:
     """Write the flight; log time advances 1/RATE_HZ s per sample (1x real time)."""
     vehicle, gcs = Codec(sysid=1, compid=1), Codec(sysid=255, compid=190)
+    wind_src = vehicle if f.wind_compid == 1 else Codec(sysid=1, compid=f.wind_compid)
     n_sent = 0
     with Recorder(path) as rec:
         if f.mission_local_ned:
@@ -82,7 +84,7 @@ def write_flight(path: Path, f: SynthFlight) -> Path:
         for k in range(int(f.duration_s * RATE_HZ) + 1):
             log_ns = T0_NS + k * 1_000_000_000 // RATE_HZ + 1_000_000
             for m in _msgs(f, k):
-                raw = vehicle.encode(m)
+                raw = (wind_src if m.get_type() == "WIND_COV" else vehicle).encode(m)
                 n_sent += 1
                 if f.drop_every and n_sent % f.drop_every == 0:
                     continue

@@ -268,3 +268,11 @@ def _iter_all(path: Path) -> object:
 def test_no_position_raises_in_the_api(tmp_path: Path) -> None:
     with pytest.raises(NoPositionError):
         analyse_file(_no_position_log(tmp_path / "hb.mcap"))
+
+
+def test_gust_window_from_wind_sent_by_another_component(tmp_path: Path) -> None:
+    """Under HIL the bridge (compid 25), not the autopilot (compid 1), streams WIND_COV: its gust still
+    sets the window (DESIGN.md: the wind comes from whichever component knows it)."""
+    path = write_flight(tmp_path / "hil.mcap", SynthFlight(pos=constant((0.05, 0.0, 0.0)), wind_compid=25))
+    h = score_hover(path)
+    np.testing.assert_allclose(h["window_s"], GUST_WINDOW, atol=1e-9)
