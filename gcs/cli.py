@@ -23,7 +23,7 @@ DEFAULT_URL = "udpin://0.0.0.0:14550"
 #: Modules that each register one subcommand (see the module docstring).
 SUBCOMMANDS: tuple[str, ...] = (
     "gcs.analysis.cli",  # gcs analyse
-    "gcs.convert",  # gcs convert
+    "gcs.convert.cli",  # gcs convert
     "gcs.experiment",  # gcs experiment
 )
 

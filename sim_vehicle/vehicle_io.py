@@ -9,9 +9,11 @@ most about one slice before the vehicle reads it.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import signal
 import time
+from collections.abc import Sequence
 
 from link.transport import Transport, open_transport
 from sim_vehicle.vehicle import H_S, Vehicle
@@ -21,6 +23,28 @@ log = logging.getLogger(__name__)
 DEFAULT_OUTPUTS = ("udpout://127.0.0.1:14550", "udpout://127.0.0.1:14540")
 SLICE_S = 0.0005  # wall time the simulation runs between two yields to the event loop (commands wait at most ~this)
 
+
+
+def stop_on_signals(stop: asyncio.Event) -> None:
+    """Set ``stop`` on SIGINT and SIGTERM (where the loop can take signal handlers)."""
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError, RuntimeError):  # not on the main thread
+            loop.add_signal_handler(sig, stop.set)
+
+
+async def open_outputs(urls: Sequence[str]) -> list[Transport]:
+    """Open every ground-station link; on a failure close those already open and re-raise."""
+    opened: list[Transport] = []
+    try:
+        for url in urls:
+            opened.append(await open_transport(url))
+    except BaseException:
+        for t in opened:
+            with contextlib.suppress(Exception):
+                await t.close()
+        raise
+    return opened
 
 class VehicleRunner:
     """Owns the transports and the simulation loop of one vehicle."""
@@ -71,12 +95,7 @@ class VehicleRunner:
     async def run(self) -> None:
         for url in self.outputs:
             self.transports.append(await open_transport(url))
-        loop = asyncio.get_running_loop()
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                loop.add_signal_handler(sig, self._stop.set)
-            except (NotImplementedError, RuntimeError):  # pragma: no cover - not on the main thread
-                pass
+        stop_on_signals(self._stop)
         log.info("sim-vehicle up: outputs %s, speed %s", ", ".join(self.outputs), self.speed)
         tasks = [asyncio.create_task(self._reader(t)) for t in self.transports]
         tasks.append(asyncio.create_task(self._sim()))

@@ -16,17 +16,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from gcs.experiment.runner import (
-    GUST_MARGIN_S,
-    PRESET,
-    SETTLE_HOLD_S,
-    SETTLE_RADIUS_M,
-    SETTLE_SPEED_M_S,
-    SETTLE_TIMEOUT_S,
-    SPEED_AVERAGE_S,
-    Config,
-    LawResult,
-)
+from gcs.experiment.runner import GUST_MARGIN_S, PRESET, SETTLE_TIMEOUT_S, Config, LawResult
+from gcs.experiment.telemetry import SETTLE_HOLD_S, SETTLE_RADIUS_M, SETTLE_SPEED_M_S, SPEED_AVERAGE_S
 
 GUST_WINDOW_SLACK_S = 0.5  # s: a scored window further than this from --duration gets a warning
 COLUMNS = ("rms_3d_m", "mean_abs_m[e n u]", "max_abs_m", "steady_state_m", "time_to_within_0p1_s",

@@ -17,13 +17,13 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import signal
 import socket
 import time
 
 from link.errors import TransportError
 from link.transport import Transport, open_transport, parse_url
 from sim_vehicle.hil.hil_client import HilClient
+from sim_vehicle.vehicle_io import open_outputs, stop_on_signals
 
 log = logging.getLogger(__name__)
 
@@ -191,15 +191,11 @@ class AutopilotRunner:
         if parse_url(self.sim_url).scheme != "tcpout":
             self.sim = await open_transport(self.sim_url)
         try:
-            for url in self.outputs:
-                self.gcs.append(await open_transport(url))
+            self.gcs = await open_outputs(self.outputs)
         except BaseException:
             await self.close()
             raise
-        loop = asyncio.get_running_loop()
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            with contextlib.suppress(NotImplementedError, RuntimeError):
-                loop.add_signal_handler(sig, self._stop.set)
+        stop_on_signals(self._stop)
         a = self.client.vehicle.airframe
         log.warning("sim-vehicle autopilot up: airframe %s, law %s, state %s, simulator %s, ground stations %s",
                     a.name, self.client.vehicle.autopilot.law, self.client.plant.source, self.sim_url,

@@ -12,12 +12,12 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import signal
 import time
 
 from link.errors import TransportError
 from link.transport import Transport, open_transport
 from sim_vehicle.hil.bridge import H_S, Bridge, BridgeOutput, Phase
+from sim_vehicle.vehicle_io import open_outputs, stop_on_signals
 
 log = logging.getLogger(__name__)
 
@@ -148,15 +148,11 @@ class BridgeRunner:
         self.fc = await open_transport(self.autopilot_url)
         self.fc.on_data = self._on_fc_data
         try:
-            for url in self.outputs:
-                self.gcs.append(await open_transport(url))
+            self.gcs = await open_outputs(self.outputs)
         except BaseException:
             await self.close()
             raise
-        loop = asyncio.get_running_loop()
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            with contextlib.suppress(NotImplementedError, RuntimeError):
-                loop.add_signal_handler(sig, self._stop.set)
+        stop_on_signals(self._stop)
         if getattr(self.fc, "clients", None) is None:
             self.bridge.fc_connected(self.autopilot_url)  # serial: the board is always there
         log.warning("sim-vehicle hil up: airframe %s, flight controller on %s (local %s), ground stations %s, "
