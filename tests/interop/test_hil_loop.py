@@ -187,6 +187,41 @@ def test_gust_through_the_bridge_and_hover_score_matches_one_process(spawn: Call
     assert 0.5 * ref.rms_3d_m <= hil.rms_3d_m <= 1.2 * ref.rms_3d_m, (hil, ref)
 
 
+def test_gcs_experiment_connect_flies_two_laws_through_the_loop(spawn: Callable[..., Proc],
+                                                                tmp_path: Path) -> None:
+    """``gcs experiment --connect`` against the running two-process loop: the law switch goes to our autopilot
+    (it has CTL_LAW), the gust to the bridge (the component that streams WIND_COV), and each law is scored over
+    the bridge's wind; RTL between the laws, so the second starts from home."""
+    import json
+    import sys
+
+    from gcs.analysis import analyse_file
+
+    g = free_port()
+    bridge, ap, _ = start_loop(spawn, bridge_out=g, ap_out=g, speed="8")
+    gcs = Path(sys.executable).parent / "gcs"
+    p = subprocess.run([str(gcs), "experiment", "--connect", f"udpin://127.0.0.1:{g}", "--laws", "tsta,astrl",
+                        "--duration", "4", "--out", str(tmp_path / "o"), "--json", str(tmp_path / "r.json")],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stdout + p.stderr + bridge.log()[-1500:] + ap.log()[-1500:]
+    doc = json.loads((tmp_path / "r.json").read_text())
+    for law in ("tsta", "astrl"):
+        entry = doc["laws"][law]
+        assert entry["status"] == "ok" and entry["law_set"] is True, entry
+        hover = entry["hover"]
+        assert 3.4 < hover["window_s"][1] - hover["window_s"][0] <= 4.1, hover  # the bridge's WIND_COV
+        assert hover["max_abs_m"] > 0.05, "the gust did not reach the vehicle"
+        assert hover["rms_3d_m"] < 0.15, hover
+        report = analyse_file(entry["file"])
+        assert report.controller is not None and report.controller.law == law
+    from gcs.analysis.load import load_flight
+
+    start = load_flight(doc["laws"]["astrl"]["file"]).pos_enu_m[0]
+    assert np.hypot(start[0], start[1]) < 0.3, start  # returned home (RTL) after the first law
+    bridge.stop()
+    assert "0 refused and 0 clamped controls" in bridge.log(), bridge.log()[-1500:]
+
+
 # ---------------------------------------------------------------------------------------------- lockstep
 
 
