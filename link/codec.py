@@ -15,6 +15,18 @@ from link.dialect import MAVLinkMessage, mav
 
 log = logging.getLogger(__name__)
 
+_V2, _V1 = 0xFD, 0xFE  # frame markers
+_V2_OVERHEAD = 12  # header 10 + CRC 2
+_V1_OVERHEAD = 8  # header 6 + CRC 2
+_SIGNATURE_LEN = 13
+_IFLAG_SIGNED = 0x01
+
+
+def _next_marker(buf: bytes | bytearray, start: int) -> int:
+    """Index of the next MAVLink 1 or 2 frame marker at or after ``start``; -1 if none."""
+    a, b = buf.find(b"\xfd", start), buf.find(b"\xfe", start)
+    return a if b < 0 else b if a < 0 else min(a, b)
+
 
 @dataclass(frozen=True)
 class Frame:
@@ -58,8 +70,9 @@ class Codec:
         self.sysid = sysid
         self.compid = compid
         self._tx = mav.MAVLink(None, srcSystem=sysid, srcComponent=compid)
-        self._rx = mav.MAVLink(None)
-        self._rx.robust_parsing = True
+        self._rx = mav.MAVLink(None)  # its decode() only: framing is ours (decode below)
+        self._buf = bytearray()  # the start of a frame still incomplete
+        self._resyncing = False  # after a bad frame: the bytes up to the next marker are part of it
         self._seq = 0
         self.stats = CodecStats()
 
@@ -72,32 +85,75 @@ class Codec:
         return data
 
     def decode(self, data: bytes) -> list[Frame]:
-        """Feed received bytes; return the complete, valid frames they finish."""
+        """Feed received bytes; return the complete, valid frames they finish.
+
+        Frames are cut from the stream here (MAVLink 1 and 2, signed or not: the length is in the header)
+        and each is checked and unpacked by pymavlink's ``MAVLink.decode`` (CRC with the message's CRC_EXTRA,
+        MAVLink 2 payload truncation); its byte-at-a-time ``parse_buffer`` costs more than the decoding on
+        the HIL link's 500 frames/s. Bytes before a frame marker are garbage (one ``bad`` per run); a frame
+        that fails its CRC or header check counts one ``bad`` and the search for the next frame resumes at
+        the byte after its marker, so a frame that lost bytes does not swallow the good one behind it. An
+        unknown message id is counted in ``unknown`` / ``dropped_by_id`` (and skipped whole) when a frame
+        marker or the end of the data follows it.
+        """
         self.stats.bytes_in += len(data)
+        buf = self._buf + data if self._buf else data
+        n = len(buf)
         out: list[Frame] = []
-        try:
-            msgs = self._rx.parse_buffer(data) or []
-        except Exception as exc:  # pymavlink raises on some malformed headers even when robust
-            log.debug("dropping undecodable bytes: %s", exc)
-            self.stats.bad += 1
-            self._reset_rx()
-            return out
-        for m in msgs:
-            kind = m.get_type()
-            if kind == "BAD_DATA":
-                self.stats.bad += 1
+        i = 0
+        rx = self._rx
+        while i < n:
+            magic = buf[i]
+            if magic != _V2 and magic != _V1:
+                j = _next_marker(buf, i + 1)
+                if not self._resyncing:
+                    self.stats.bad += 1
+                i = n if j < 0 else j
                 continue
-            if kind.startswith("UNKNOWN") and int(m.get_msgId()) < 0:
+            if magic == _V2:
+                if n - i < 3:
+                    break
+                flags = buf[i + 2]
+                size = buf[i + 1] + _V2_OVERHEAD + (_SIGNATURE_LEN if flags & _IFLAG_SIGNED else 0)
+            else:
+                if n - i < 2:
+                    break
+                flags, size = 0, buf[i + 1] + _V1_OVERHEAD
+            if n - i < size:
+                break
+            raw = bytes(buf[i:i + size])
+            try:
+                if flags & ~_IFLAG_SIGNED:
+                    raise mav.MAVError(f"unknown incompat_flags 0x{flags:02x}")
+                m = rx.decode(bytearray(raw))
+            except Exception as exc:  # MAVError, or a struct error pymavlink does not wrap
+                log.debug("dropping a bad frame: %s", exc)
                 self.stats.bad += 1
+                self._resyncing = True
+                i += 1
                 continue
-            if kind.startswith("UNKNOWN"):
+            mid = int.from_bytes(raw[7:10], "little") if magic == _V2 else raw[5]
+            if m.get_type().startswith("UNKNOWN"):  # pymavlink's MAVLink_unknown: an id not in our dialect
+                # Its CRC cannot be checked (no CRC_EXTRA): take it as a frame only if a frame or the end of
+                # the data follows, else it may be noise that would swallow the good frame behind it.
+                end = i + size
+                if end < n and buf[end] != _V2 and buf[end] != _V1:
+                    self.stats.bad += 1
+                    self._resyncing = True
+                    i += 1
+                    continue
+                self._resyncing = False
+                i = end
                 self.stats.unknown += 1
-                mid = int(m.get_msgId())
                 self.stats.dropped_by_id[mid] = self.stats.dropped_by_id.get(mid, 0) + 1
                 continue
+            self._resyncing = False
+            i += size
             self.stats.frames_in += 1
-            out.append(Frame(msg=m, src_system=int(m.get_srcSystem()), src_component=int(m.get_srcComponent()),
-                             seq=int(m.get_seq()), msg_id=int(m.get_msgId()), raw=bytes(m.get_msgbuf())))
+            h = m.get_header()
+            out.append(Frame(msg=m, src_system=h.srcSystem, src_component=h.srcComponent, seq=h.seq, msg_id=mid,
+                             raw=raw))
+        self._buf = bytearray(buf[i:]) if i < n else bytearray()
         return out
 
     def decode_datagram(self, data: bytes) -> list[Frame]:
@@ -115,8 +171,8 @@ class Codec:
     @property
     def pending_bytes(self) -> int:
         """Bytes held for an incomplete frame."""
-        return len(self._rx.buf) - self._rx.buf_index
+        return len(self._buf)
 
     def _reset_rx(self) -> None:
-        self._rx = mav.MAVLink(None)
-        self._rx.robust_parsing = True
+        self._buf = bytearray()
+        self._resyncing = False

@@ -52,3 +52,67 @@ def test_truncated_datagram_does_not_swallow_the_next() -> None:
 def test_bad_ids() -> None:
     with pytest.raises(ValueError, match="sysid"):
         Codec(sysid=0, compid=1)
+
+
+def _stream(a: Codec, n: int) -> list[bytes]:
+    return [a.encode(mav.MAVLink_hil_actuator_controls_message(i, [0.1 * (i % 10)] * 16, 129, 1)) for i in range(n)]
+
+
+def test_a_frame_that_lost_bytes_does_not_swallow_the_next() -> None:
+    """A stream (TCP, serial) that drops bytes in one frame: that frame is bad, the one behind it decodes."""
+    a, b = Codec(sysid=1, compid=1), Codec(sysid=255, compid=190)
+    f = _stream(a, 3)
+    got = b.decode(f[0][:30] + f[1] + f[2])  # frame 0 lost its last bytes
+    assert [m.msg.time_usec for m in got] == [1, 2]
+    assert b.stats.bad == 1 and b.pending_bytes == 0
+
+
+def test_garbage_runs_between_frames_count_once_each() -> None:
+    a, b = Codec(sysid=1, compid=1), Codec(sysid=255, compid=190)
+    f = _stream(a, 3)
+    got = b.decode(b"\x00\x01\x02" + f[0] + b"xyz" + f[1] + f[2])
+    assert [m.msg.time_usec for m in got] == [0, 1, 2]
+    assert b.stats.bad == 2 and b.stats.frames_in == 3
+
+
+def test_random_chunking_and_noise_never_lose_an_intact_frame() -> None:
+    rng = __import__("random").Random(7)
+    a, b = Codec(sysid=1, compid=1), Codec(sysid=255, compid=190)
+    frames = _stream(a, 400)
+    data = bytearray()
+    kept = []
+    for i, f in enumerate(frames):
+        if rng.random() < 0.1:
+            data += bytes(rng.randrange(256) for _ in range(rng.randrange(1, 40)))  # noise between frames
+        if rng.random() < 0.05:
+            data += f[: rng.randrange(1, len(f))]  # a frame cut short
+            continue
+        data += f
+        kept.append(i)
+    got, pos = [], 0
+    while pos < len(data):
+        step = rng.randrange(1, 300)
+        got += b.decode(bytes(data[pos:pos + step]))
+        pos += step
+    times = [m.msg.time_usec for m in got]
+    assert set(kept) <= set(times)  # noise may, rarely, hold a valid-looking frame: never one of ours lost
+    assert b.stats.bad > 0
+
+
+def test_mavlink1_signed_and_unknown_frames() -> None:
+    b = Codec(sysid=255, compid=190)
+    from pymavlink.dialects.v10 import common as mav1
+
+    frame_v1 = mav1.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(mav1.MAVLink(None, srcSystem=7, srcComponent=1))
+    signer = mav.MAVLink(None, srcSystem=9, srcComponent=1)
+    signer.signing.secret_key = bytes(32)
+    signer.signing.link_id = 1
+    signer.signing.sign_outgoing = True
+    signed = heartbeat().pack(signer)
+    assert signed[2] & 0x01  # signed
+    unknown = bytearray(Codec(sysid=3, compid=1).encode(heartbeat()))
+    unknown[7:10] = (60000).to_bytes(3, "little")  # an id no dialect of ours knows
+    got = b.decode(frame_v1 + signed + bytes(unknown))
+    assert [(f.src_system, f.name) for f in got] == [(7, "HEARTBEAT"), (9, "HEARTBEAT")]
+    assert got[0].raw[0] == 0xFE and got[1].raw == signed
+    assert b.stats.unknown == 1 and b.stats.dropped_by_id == {60000: 1} and b.stats.bad == 0
