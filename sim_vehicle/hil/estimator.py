@@ -24,11 +24,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from link.frames import euler_enu_to_ned, euler_ned_to_enu, quaternion_from_euler
+from link.frames import DEFAULT_HOME, euler_enu_to_ned, euler_ned_to_enu, quaternion_from_euler
 
 G0 = 9.80665
-#: declination of HOME_FIELD_NED_GAUSS (sim_vehicle.hil.sensors): atan2(−0.0449, 0.3001)
-DEFAULT_DECLINATION_RAD = math.atan2(-0.0449, 0.3001)
+
+
+def declination_rad(home: tuple[float, float, float]) -> float:
+    """Magnetic declination at home (lat deg, lon deg, alt m), rad east of north, from the World Magnetic
+    Model the bridge's magnetometer uses (PX4's EKF2 looks it up the same way, EKF2_DECL_TYPE)."""
+    from sim_vehicle.hil.sensors import earth_field_ned_gauss
+
+    n, e, _d = earth_field_ned_gauss(*home)
+    return math.atan2(e, n)
+
+
+#: declination at link.frames.DEFAULT_HOME
+DEFAULT_DECLINATION_RAD = declination_rad(DEFAULT_HOME)
 
 
 @dataclass(frozen=True, kw_only=True)

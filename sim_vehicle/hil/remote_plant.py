@@ -18,6 +18,7 @@ It knows nothing of the wind (``simulates_wind`` False, ``wind_m_s`` None). Pure
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -26,7 +27,7 @@ import pymap3d
 
 from link.dialect import MAVLinkMessage
 from link.frames import euler_ned_to_enu
-from sim_vehicle.hil.estimator import Estimator, EstimatorConfig
+from sim_vehicle.hil.estimator import Estimator, EstimatorConfig, declination_rad
 from sim_vehicle.hil.sensors import isa_altitude_m
 
 NOMINAL_H_S = 0.004  # s: PX4's HIL_SENSOR period (IMU_INTEG_RATE 250 Hz)
@@ -121,7 +122,8 @@ class RemotePlant:
         self.source = source
         self.frame = LocalFrame(home)
         self.w_sq_max = omega_max_rad_s**2
-        self.est = Estimator(estimator or EstimatorConfig())
+        self._own_estimator_config = estimator is None  # then its declination follows home
+        self.est = Estimator(estimator or EstimatorConfig(declination_rad=declination_rad(home)))
         self.t_s = 0.0
         self.h_s = NOMINAL_H_S
         self.time_usec: int | None = None  # of the last HIL_SENSOR
@@ -142,6 +144,8 @@ class RemotePlant:
         if math.sqrt(e * e + n * n + u * u) > REHOME_M:
             self.rehomed = (lat, lon, alt)
             self.frame = LocalFrame(self.rehomed)
+            if self._own_estimator_config:
+                self.est.c = dataclasses.replace(self.est.c, declination_rad=declination_rad(self.rehomed))
 
     def on_state(self, msg: MAVLinkMessage) -> None:
         """HIL_STATE_QUATERNION (ground truth)."""

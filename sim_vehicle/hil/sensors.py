@@ -10,25 +10,75 @@ Noise figures are of the order of a small MEMS IMU and a u-blox-class GPS (chose
 =================  ==========================================================
 accelerometer      white 0.05 m/s² per sample; bias Gauss–Markov, σ 0.02 m/s², τ 300 s
 gyroscope          white 0.004 rad/s per sample; bias Gauss–Markov, σ 0.002 rad/s, τ 300 s
-magnetometer       white 0.003 gauss per axis; field fixed (``HOME_FIELD_NED_GAUSS``)
+magnetometer       white 0.003 gauss per axis; field: WMM2025 at ``home``, epoch ``WMM_EPOCH_YEAR`` (2026.0)
 barometer          white 0.012 hPa (≈ 10 cm), temperature 0.05 °C; ISA 1976 troposphere
 GPS                white 0.3 m horizontal, 0.45 m vertical, 0.05 m/s; eph 30 cm, epv 45 cm
 =================  ==========================================================
+
+Earth's field is the World Magnetic Model (WMM2025, NOAA/BGS, via the pure-Python ``pygeomag`` port) at
+the suite's ``home``, as PX4 checks its magnetometer against the WMM at its GPS position (declination,
+inclination, strength). The field is for a fixed epoch, ``WMM_EPOCH_YEAR``, not the wall-clock date (like
+PX4's generated geomagnetic tables), so the same seed gives the same readings on any day; it is not varied
+over the flight (a few km move it by well under the noise).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from pygeomag import GeoMag
 
-from link.frames import enu_to_geodetic, enu_to_ned, flu_to_frd, ned_to_enu, rotation_zyx
+from link.frames import DEFAULT_HOME, enu_to_geodetic, enu_to_ned, flu_to_frd, ned_to_enu, rotation_zyx
 
-#: Earth's field at the default home (37.2939 N, 126.9754 E, 60 m), NED, gauss: declination −8.5°,
-#: inclination 53.5°, total 0.510 G, approximately WMM-2025 [assumption: no geomagnetic model library is
-#: installed, the figures are rounded values for Suwon, Korea]. The same vector is used for any ``--home``.
-HOME_FIELD_NED_GAUSS: tuple[float, float, float] = (0.3001, -0.0449, 0.4100)
+#: Decimal year at which the World Magnetic Model is evaluated: fixed, not today's date, so that readings
+#: repeat on any day (PX4's geomagnetic tables are likewise generated for one date). In WMM2025's life span.
+WMM_EPOCH_YEAR = 2026.0
+#: the coefficient file of pygeomag used (named, so a newer default model in the package changes nothing here)
+WMM_COEFFICIENTS_FILE = "wmm/WMM_2025.COF"
+WMM_VALID_YEARS = (2025.0, 2030.0)  # WMM2025's life span
+WMM_ALT_RANGE_M = (-1_000.0, 850_000.0)  # WMM's altitude range (−1 km … 850 km above the ellipsoid)
+NT_PER_GAUSS = 1e5
+
+
+@functools.cache
+def _wmm() -> GeoMag:
+    return GeoMag(coefficients_file=WMM_COEFFICIENTS_FILE)
+
+
+def earth_field_ned_gauss(lat_deg: float, lon_deg: float, alt_m: float,
+                          decimal_year: float = WMM_EPOCH_YEAR) -> tuple[float, float, float]:
+    """Earth's main field from the World Magnetic Model 2025, (north, east, down) in gauss.
+
+    lat_deg, lon_deg: geodetic WGS-84 degrees (latitude in [−90, 90]; any finite longitude, east positive);
+    alt_m: metres above the WGS-84 ellipsoid (pygeomag takes km; converted here), in [−1 km, 850 km];
+    decimal_year: in WMM2025's life span [2025.0, 2030.0], default ``WMM_EPOCH_YEAR`` (fixed, not today).
+    Declination is atan2(east, north), inclination atan2(down, horizontal). Raises ValueError on bad input.
+    """
+    args = (("lat_deg", lat_deg), ("lon_deg", lon_deg), ("alt_m", alt_m), ("decimal_year", decimal_year))
+    for name, v in args:
+        if not math.isfinite(v):
+            raise ValueError(f"earth_field_ned_gauss: {name} must be finite, got {v}")
+    if not -90.0 <= lat_deg <= 90.0:
+        raise ValueError(f"earth_field_ned_gauss: latitude must be within [-90, 90] degrees, got {lat_deg}")
+    if not WMM_ALT_RANGE_M[0] <= alt_m <= WMM_ALT_RANGE_M[1]:
+        raise ValueError(f"earth_field_ned_gauss: altitude must be within [{WMM_ALT_RANGE_M[0]:g}, "
+                         f"{WMM_ALT_RANGE_M[1]:g}] m for the WMM, got {alt_m}")
+    if not WMM_VALID_YEARS[0] <= decimal_year <= WMM_VALID_YEARS[1]:
+        raise ValueError(f"earth_field_ned_gauss: decimal_year must be within WMM2025's life span "
+                         f"[{WMM_VALID_YEARS[0]}, {WMM_VALID_YEARS[1]}], got {decimal_year}")
+    r = _wmm().calculate(glat=float(lat_deg), glon=float(lon_deg), alt=float(alt_m) / 1000.0,
+                         time=float(decimal_year))
+    return (r.x / NT_PER_GAUSS, r.y / NT_PER_GAUSS, r.z / NT_PER_GAUSS)
+
+
+#: Earth's field at the default home (``link.frames.DEFAULT_HOME``: 37.2939 N, 126.9754 E, 60 m, Suwon), NED
+#: gauss, WMM2025 at ``WMM_EPOCH_YEAR``: ≈ (0.2955, −0.0463, 0.4163), declination −8.91°, inclination 54.30°,
+#: total 0.5126 G. A ``SensorSuite`` computes its own field from its ``home``; this is the default of
+#: :func:`field_frd`.
+HOME_FIELD_NED_GAUSS: tuple[float, float, float] = earth_field_ned_gauss(*DEFAULT_HOME)
 
 ISA_P0_PA = 101325.0  # Pa, sea-level pressure
 ISA_T0_K = 288.15  # K, sea-level temperature
@@ -146,16 +196,20 @@ class SensorSuite:
             the two bias updates; position, velocity per ``gps``).
         home: (lat deg, lon deg, alt m) of the local ENU origin.
         spec: noise figures.
-        field_ned_gauss: Earth's field, NED gauss.
+        field_ned_gauss: Earth's field, NED gauss; None (default): the WMM2025 field at ``home`` and
+            ``WMM_EPOCH_YEAR`` (:func:`earth_field_ned_gauss`). Given: used as is (tests).
     """
 
     def __init__(self, *, rng: np.random.Generator, home: tuple[float, float, float],
                  spec: SensorSpec | None = None,
-                 field_ned_gauss: tuple[float, float, float] = HOME_FIELD_NED_GAUSS) -> None:
+                 field_ned_gauss: tuple[float, float, float] | None = None) -> None:
         self.rng = rng
         self.home = home
         self.spec = spec or SensorSpec()
-        self.field_ned_gauss = field_ned_gauss
+        if field_ned_gauss is None:
+            field_ned_gauss = earth_field_ned_gauss(float(home[0]), float(home[1]), float(home[2]))
+        fn, fe, fd = (float(v) for v in field_ned_gauss)
+        self.field_ned_gauss: tuple[float, float, float] = (fn, fe, fd)
         s = self.spec
         self.accel_bias_frd = rng.standard_normal(3) * s.accel_bias_m_s2  # stationary start
         self.gyro_bias_frd = rng.standard_normal(3) * s.gyro_bias_rad_s

@@ -7,12 +7,15 @@ import math
 import numpy as np
 import pytest
 
+from link.frames import DEFAULT_HOME
 from sim_vehicle.hil.sensors import (
     HOME_FIELD_NED_GAUSS,
     NO_NOISE,
+    WMM_EPOCH_YEAR,
     SensorSpec,
     SensorSuite,
     body_rates_flu,
+    earth_field_ned_gauss,
     field_frd,
     isa_altitude_m,
     isa_pressure_hpa,
@@ -21,7 +24,34 @@ from sim_vehicle.hil.sensors import (
 )
 
 HOME = (37.2939, 126.9754, 60.0)
+ZURICH = (47.397742, 8.545594, 488.0)  # PX4 SITL's default home
 G = 9.80665
+
+# NOAA/NCEI + BGS, "The US/UK World Magnetic Model for 2025-2030: Technical Report", test values table
+# (WMM2025_TEST_VALUES.txt shipped with WMM2025COF.zip): decimal year, height above the WGS-84 ellipsoid km,
+# geodetic lat, lon deg -> X, Y, Z, H, F nT, I, D deg. Printed to 0.1 nT and 0.01 deg. Transcribed from the
+# report's table as reproduced identically by several independent WMM2025 ports' test suites.
+WMM2025_TEST_VALUES = [
+    (2025.0, 0.0, 80.0, 0.0, 6521.6, 145.9, 54791.5, 6523.2, 55178.5, 83.21, 1.28),
+    (2025.0, 0.0, 0.0, 120.0, 39677.8, -109.6, -10580.2, 39677.9, 41064.3, -14.93, -0.16),
+    (2025.0, 0.0, -80.0, 240.0, 6117.5, 15751.9, -52022.5, 16898.1, 54698.2, -72.00, 68.78),
+    (2025.0, 100.0, 80.0, 0.0, 6216.0, 92.4, 52598.8, 6216.7, 52964.9, 83.26, 0.85),
+    (2025.0, 100.0, 0.0, 120.0, 37688.6, -96.2, -10152.1, 37688.7, 39032.1, -15.08, -0.15),
+    (2025.0, 100.0, -80.0, 240.0, 5907.6, 14780.3, -49540.7, 15917.1, 52035.0, -72.19, 68.21),
+    (2027.5, 0.0, 80.0, 0.0, 6500.8, 294.5, 54869.4, 6507.5, 55253.9, 83.24, 2.59),
+    (2027.5, 0.0, 0.0, 120.0, 39701.6, -167.4, -10381.8, 39702.0, 41036.9, -14.65, -0.24),
+    (2027.5, 0.0, -80.0, 240.0, 6200.7, 15730.3, -51783.7, 16908.3, 54474.2, -71.92, 68.49),
+    (2027.5, 100.0, 80.0, 0.0, 6196.7, 233.8, 52670.5, 6201.1, 53034.3, 83.29, 2.16),
+    (2027.5, 100.0, 0.0, 120.0, 37711.5, -148.7, -9969.8, 37711.8, 39007.4, -14.81, -0.23),
+    (2027.5, 100.0, -80.0, 240.0, 5984.0, 14760.1, -49317.7, 15927.0, 51825.7, -72.10, 67.93),
+]
+
+# WMM2025 at Zurich (ZURICH above) for 2026.0, the field PX4 compares its magnetometer with there: declination
+# 3.55 deg E, inclination 63.52 deg, total 0.4836 G. Source: this WMM2025 synthesis (pygeomag 1.1.0 with the
+# WMM_2025.COF coefficients), whose correctness is pinned by the official table above (not an independent
+# figure; the plausibility check is the ~3.5 deg E that NOAA's calculator gives for Zurich in 2025-2026). The
+# bridge's old fixed Suwon field had declination -8.5 deg: 12 deg off here.
+ZURICH_DEC_DEG, ZURICH_INC_DEG, ZURICH_TOTAL_G = 3.55, 63.52, 0.4836
 
 
 def _x(**kw: float) -> np.ndarray:
@@ -65,7 +95,77 @@ def test_magnetometer_frame() -> None:
     # facing east (ENU yaw 0, the start): forward = east, right = south
     n, e, d = HOME_FIELD_NED_GAUSS
     np.testing.assert_allclose(field_frd(_x()), [e, -n, d], atol=1e-12)
-    assert np.linalg.norm(HOME_FIELD_NED_GAUSS) == pytest.approx(0.510, abs=0.002)
+    # HOME_FIELD_NED_GAUSS is the WMM2025 field at the default home (Suwon): -8.9° declination, 0.513 G
+    assert HOME_FIELD_NED_GAUSS == earth_field_ned_gauss(*DEFAULT_HOME)
+    assert math.degrees(math.atan2(e, n)) == pytest.approx(-8.91, abs=0.01)
+    assert np.linalg.norm(HOME_FIELD_NED_GAUSS) == pytest.approx(0.5126, abs=0.0001)
+
+
+@pytest.mark.parametrize("row", WMM2025_TEST_VALUES, ids=lambda r: f"{r[0]}-{r[1]:g}km-{r[2]:g},{r[3]:g}")
+def test_earth_field_matches_official_wmm2025_test_values(row: tuple[float, ...]) -> None:
+    year, alt_km, lat, lon, x, y, z, h, f, inc, dec = row
+    n, e, d = earth_field_ned_gauss(lat, lon, alt_km * 1000.0, year)  # metres in (the 100 km rows check it)
+    xn, yn, zn = n * 1e5, e * 1e5, d * 1e5  # gauss -> nT
+    tol_nt = 0.051  # the table is rounded to 0.1 nT
+    assert (xn, yn, zn) == pytest.approx((x, y, z), abs=tol_nt)
+    assert math.hypot(xn, yn) == pytest.approx(h, abs=tol_nt)
+    assert math.sqrt(xn * xn + yn * yn + zn * zn) == pytest.approx(f, abs=tol_nt)
+    assert math.degrees(math.atan2(zn, math.hypot(xn, yn))) == pytest.approx(inc, abs=0.0051)
+    assert math.degrees(math.atan2(yn, xn)) == pytest.approx(dec, abs=0.0051)
+
+
+def test_earth_field_fixed_epoch() -> None:
+    assert WMM_EPOCH_YEAR == 2026.0
+    assert earth_field_ned_gauss(*ZURICH) == earth_field_ned_gauss(*ZURICH, decimal_year=2026.0)
+    # the secular variation is real (so the fixed epoch matters): ~0.1 deg/yr of declination at Zurich
+    n0, e0, _ = earth_field_ned_gauss(*ZURICH, decimal_year=2025.0)
+    n1, e1, _ = earth_field_ned_gauss(*ZURICH, decimal_year=2029.0)
+    assert 0.1 < math.degrees(math.atan2(e1, n1) - math.atan2(e0, n0)) < 2.0
+
+
+def test_suite_field_from_home_zurich() -> None:
+    s = SensorSuite(rng=np.random.default_rng(0), home=ZURICH, spec=NO_NOISE)
+    n, e, d = s.field_ned_gauss
+    assert math.degrees(math.atan2(e, n)) == pytest.approx(ZURICH_DEC_DEG, abs=0.5)
+    assert math.degrees(math.atan2(d, math.hypot(n, e))) == pytest.approx(ZURICH_INC_DEG, abs=0.5)
+    assert math.sqrt(n * n + e * e + d * d) == pytest.approx(ZURICH_TOTAL_G, abs=0.001)
+    # level at rest facing north (ENU yaw 90°): body FRD = NED, so the reading is the NED field itself
+    r = s.imu(_x(psi=math.pi / 2), np.zeros(3), 0.004)
+    np.testing.assert_allclose(r.mag_frd_gauss, [n, e, d], atol=1e-12)
+    # level at rest at ENU yaw 0 (facing east, the plant's start): forward = east, right = south
+    r = s.imu(_x(), np.zeros(3), 0.004)
+    np.testing.assert_allclose(r.mag_frd_gauss, [e, -n, d], atol=1e-12)
+    # the suite's hot path agrees with field_frd for an arbitrary attitude
+    x = _x(phi=0.3, th=-0.2, psi=1.1)
+    np.testing.assert_allclose(s.imu(x, np.zeros(3), 0.004).mag_frd_gauss, field_frd(x, s.field_ned_gauss),
+                               atol=1e-12)
+
+
+def test_suite_field_default_and_override() -> None:
+    default = SensorSuite(rng=np.random.default_rng(0), home=DEFAULT_HOME)
+    assert default.field_ned_gauss == HOME_FIELD_NED_GAUSS
+    given = (0.2, 0.0, 0.4)
+    s = SensorSuite(rng=np.random.default_rng(0), home=ZURICH, spec=NO_NOISE, field_ned_gauss=given)
+    assert s.field_ned_gauss == given
+    r = s.imu(_x(psi=math.pi / 2), np.zeros(3), 0.004)
+    np.testing.assert_allclose(r.mag_frd_gauss, given, atol=1e-12)
+
+
+@pytest.mark.parametrize("lat", [90.5, -91.0, 180.0])
+def test_earth_field_rejects_bad_latitude(lat: float) -> None:
+    with pytest.raises(ValueError, match=r"latitude must be within \[-90, 90\] degrees"):
+        earth_field_ned_gauss(lat, 8.5, 488.0)
+    with pytest.raises(ValueError, match="latitude"):
+        SensorSuite(rng=np.random.default_rng(0), home=(lat, 8.5, 488.0))
+
+
+def test_earth_field_rejects_other_bad_input() -> None:
+    with pytest.raises(ValueError, match="lon_deg must be finite"):
+        earth_field_ned_gauss(47.0, math.nan, 0.0)
+    with pytest.raises(ValueError, match="altitude"):
+        earth_field_ned_gauss(47.0, 8.0, 900_000.0)
+    with pytest.raises(ValueError, match="life span"):
+        earth_field_ned_gauss(47.0, 8.0, 0.0, decimal_year=2031.0)
 
 
 def test_noise_statistics_and_bias_drift() -> None:

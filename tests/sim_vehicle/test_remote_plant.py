@@ -194,3 +194,17 @@ def test_iris_airframe_flies_the_iris_bridge() -> None:
             assert ap.reposition(np.array([2.0, 1.0, 1.5]), None) == 0
     np.testing.assert_allclose(b.plant.x[:3], [2.0, 1.0, 1.5], atol=0.05)
     assert np.all(np.abs(b.plant.x[3:5]) < 0.05)
+
+
+def test_the_estimators_declination_follows_home_and_a_rehome() -> None:
+    """The fallback estimator steers yaw to the WMM declination at home (as PX4's EKF2 looks it up at its
+    position), also when a far first fix moves home: Suwon −8.9°, Zurich +3.55° (tests/sim_vehicle/
+    test_hil_sensors.py checks the field itself against NOAA's table)."""
+    zurich = (47.397742, 8.545594, 488.0)
+    assert math.degrees(RemotePlant(home=DEFAULT_HOME, omega_max_rad_s=OMEGA_MAX).est.c.declination_rad) \
+        == pytest.approx(-8.91, abs=0.01)
+    p = RemotePlant(home=DEFAULT_HOME, omega_max_rad_s=OMEGA_MAX)
+    b = Bridge(BridgeConfig(home=zurich))
+    p.on_state(hil_state_quaternion(4000, b.plant.x, np.zeros(3), np.zeros(3), zurich))
+    assert p.rehomed is not None
+    assert math.degrees(p.est.c.declination_rad) == pytest.approx(3.55, abs=0.01)
