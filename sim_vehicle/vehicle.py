@@ -126,11 +126,20 @@ class Vehicle:
 
     # ------------------------------------------------------------------ time
     def tick(self, wall_s: float) -> list[bytes]:
-        """One control period of simulation time."""
+        """One control period of simulation time: ``control`` then ``report``."""
+        self.control(wall_s)
+        return self.report(wall_s)
+
+    def control(self, wall_s: float) -> None:
+        """The control law and the plant's step (under HIL: the motor command to send)."""
         x_meas = self.plant.measure()
         self.autopilot.h = self.plant.h_s
         w_sq = self.autopilot.step(self.plant.t_s, x_meas, wall_s, self.gcs_heartbeat_wall_s)
         self.plant.step(w_sq)
+
+    def report(self, wall_s: float) -> list[bytes]:
+        """What the last ``control`` leaves to send: telemetry due, the autopilot's messages and status texts,
+        the protocol services' timers. Encoded frames."""
         out = self.telemetry.due(self.plant.t_s)
         out.extend(self.autopilot.messages)  # type: ignore[arg-type]
         self.autopilot.messages.clear()

@@ -118,10 +118,14 @@ class AutopilotRunner:
     def _on_sim_data(self, data: bytes) -> None:
         if not self._up:
             self._check_sim()
-        out = self.client.receive_sim(data, time.monotonic())
-        self._to_sim(out.to_sim)
-        if out.to_gcs:
-            self._to_gcs(out.to_gcs)
+        client = self.client
+        out = client.receive_sim(data, time.monotonic(), defer_report=True)
+        self._to_sim(out.to_sim)  # the answer first: the simulator steps while we report
+        rep = client.report()
+        if rep.to_sim:
+            self._to_sim(rep.to_sim)
+        if out.to_gcs or rep.to_gcs:
+            self._to_gcs(out.to_gcs + rep.to_gcs)
 
     async def _tcp_link(self) -> None:
         """tcpout: connect, serve until the simulator goes, retry every RETRY_S."""

@@ -67,6 +67,7 @@ class HilClient:
         self.state_ack: int | None = None  # MAV_RESULT of the simulator's answer to SET_MESSAGE_INTERVAL
         self.stats = ClientStats()
         self._controls = [0.0] * 16
+        self._report_wall_s: float | None = None  # a step whose telemetry is still to be reported
 
     @property
     def garbage(self) -> int:
@@ -87,7 +88,10 @@ class HilClient:
         return [self._tx.encode(m) for m in msgs]
 
     # ------------------------------------------------------------------ simulator stream
-    def receive_sim(self, data: bytes, wall_s: float) -> HilOutput:
+    def receive_sim(self, data: bytes, wall_s: float, *, defer_report: bool = False) -> HilOutput:
+        """Bytes of the simulator's stream: the HIL_ACTUATOR_CONTROLS that answer its HIL_SENSORs and the
+        vehicle's telemetry of those steps. With ``defer_report`` the telemetry of the last step is left for
+        ``report()``, so that the I/O layer can send the answer first (the simulator steps while we encode)."""
         out = HilOutput()
         for frame in self._rx.decode(data):
             name = frame.name
@@ -114,7 +118,25 @@ class HilClient:
                 self.stats.ignored += 1
         if self._pending is not None:
             self._answer(self._pending, wall_s, out)
+        if not defer_report:
+            self._report(out)
         return out
+
+    def report(self) -> HilOutput:
+        """The telemetry of the last step answered with ``defer_report`` (empty if none is left)."""
+        out = HilOutput()
+        self._report(out)
+        return out
+
+    def _report(self, out: HilOutput) -> None:
+        wall_s = self._report_wall_s
+        if wall_s is None:
+            return
+        self._report_wall_s = None
+        frames = self.vehicle.report(wall_s)
+        out.to_gcs.extend(frames)
+        if self.route:
+            out.to_sim.extend(frames)
 
     def _check_time(self, t_usec: int) -> None:
         last = self._last_usec
@@ -139,8 +161,9 @@ class HilClient:
         out.to_gcs.extend(enc)
 
     def _answer(self, sensor: MAVLinkMessage, wall_s: float, out: HilOutput) -> None:
-        """One control step for ``sensor`` and its HIL_ACTUATOR_CONTROLS."""
+        """One control step for ``sensor`` and its HIL_ACTUATOR_CONTROLS (the step before reports first)."""
         self._pending = None
+        self._report(out)
         plant, v = self.plant, self.vehicle
         plant.update()
         c = self._controls
@@ -149,10 +172,8 @@ class HilClient:
             if plant.rehomed is not None and v.autopilot.home != plant.rehomed:
                 log.warning("first fix %.7f, %.7f, %.1f m is far from home: home moved there", *plant.rehomed)
                 v.autopilot.home = plant.rehomed
-            frames = v.tick(wall_s)
-            out.to_gcs.extend(frames)
-            if self.route:
-                out.to_sim.extend(frames)
+            v.control(wall_s)
+            self._report_wall_s = wall_s
             armed = v.autopilot.armed
         if armed:
             w, s = plant.command, 1.0 / self.omega_max_sq
