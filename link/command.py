@@ -190,6 +190,11 @@ class CommandServer:
             log.debug("retry of command %d from %d/%d: ACK re-sent", req.command, *key[:2])
             return Output(messages=[entry.ack])
         older = [] if entry is None else entry.superseded + ([] if entry.final else [entry.request])
+        # A client retries a command only while it waits for its ACK, so once the same requester has sent
+        # another new command, an identical copy of an answered one is a new command (a second goto to the
+        # same point after arming again), not a retry: forget that requester's answered commands.
+        for k in [k for k, e in self._entries.items() if k[:2] == key[:2] and k != key and e.final]:
+            del self._entries[k]
         self._entries[key] = _Entry(request=req, first_s=now_s, superseded=older)
         return Output(events=[req])
 
