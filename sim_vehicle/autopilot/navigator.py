@@ -25,26 +25,31 @@ class Limits:
     acc_m_s2: float = 1.5
 
 
-def _approach(pos: np.ndarray, vel: np.ndarray, target: np.ndarray, v_max: float, a_max: float,
-              dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One step of a trapezoidal approach of ``pos`` (with ``vel``) to ``target`` along the line between."""
-    d = target - pos
-    dist = float(np.linalg.norm(d))
-    if dist < 1e-9 and float(np.linalg.norm(vel)) < 1e-9:
-        return target.copy(), np.zeros_like(vel), np.zeros_like(vel)
-    direction = d / dist if dist > 1e-12 else np.zeros_like(d)
-    v_des = direction * min(v_max, math.sqrt(2.0 * a_max * dist))
-    dv = v_des - vel
-    ndv = float(np.linalg.norm(dv))
+def _approach(pos: list[float], vel: list[float], target: list[float], v_max: float, a_max: float,
+              dt: float) -> tuple[list[float], list[float], list[float]]:
+    """One step of a trapezoidal approach of ``pos`` (with ``vel``) to ``target`` along the line between.
+
+    Vectors of 1 or 2 floats as lists (plain floats: this runs every control period, and numpy's per-call
+    overhead on 2-vectors cost more than the arithmetic)."""
+    d = [t - p for t, p in zip(target, pos)]
+    dist = math.sqrt(sum(x * x for x in d))
+    zeros = [0.0] * len(d)
+    if dist < 1e-9 and math.sqrt(sum(v * v for v in vel)) < 1e-9:
+        return list(target), zeros, list(zeros)
+    direction = [x / dist for x in d] if dist > 1e-12 else zeros
+    speed = min(v_max, math.sqrt(2.0 * a_max * dist))
+    dv = [u * speed - v for u, v in zip(direction, vel)]
+    ndv = math.sqrt(sum(x * x for x in dv))
     step = a_max * dt
     if ndv > step:
-        dv *= step / ndv
-    acc = dv / dt
-    vel_new = vel + dv
-    pos_new = pos + 0.5 * (vel + vel_new) * dt
+        k = step / ndv
+        dv = [x * k for x in dv]
+    acc = [x / dt for x in dv]
+    vel_new = [v + x for v, x in zip(vel, dv)]
+    pos_new = [p + 0.5 * (v + vn) * dt for p, v, vn in zip(pos, vel, vel_new)]
     # do not overshoot the target through integration error
-    if float(np.dot(target - pos_new, direction)) < 0.0 and dist < v_max * dt + 1e-9:
-        return target.copy(), np.zeros_like(vel), np.zeros_like(vel)
+    if sum((t - p) * u for t, p, u in zip(target, pos_new, direction)) < 0.0 and dist < v_max * dt + 1e-9:
+        return list(target), zeros, list(zeros)
     return pos_new, vel_new, acc
 
 
@@ -66,13 +71,13 @@ class Setpoint:
 
     def step(self, dt: float, limits: Limits) -> None:
         """Advance: horizontal and vertical parts approach the target each with their own limits."""
-        p_xy, v_xy, a_xy = _approach(self.pos[:2], self.vel[:2], self.target[:2], limits.xy_speed_m_s,
-                                     limits.acc_m_s2, dt)
-        vz_max = limits.up_speed_m_s if self.target[2] >= self.pos[2] else limits.down_speed_m_s
-        p_z, v_z, a_z = _approach(self.pos[2:], self.vel[2:], self.target[2:], vz_max, limits.acc_m_s2, dt)
-        self.pos = np.concatenate([p_xy, p_z])
-        self.vel = np.concatenate([v_xy, v_z])
-        self.acc = np.concatenate([a_xy, a_z])
+        pos, vel, target = self.pos.tolist(), self.vel.tolist(), self.target.tolist()
+        p_xy, v_xy, a_xy = _approach(pos[:2], vel[:2], target[:2], limits.xy_speed_m_s, limits.acc_m_s2, dt)
+        vz_max = limits.up_speed_m_s if target[2] >= pos[2] else limits.down_speed_m_s
+        p_z, v_z, a_z = _approach(pos[2:], vel[2:], target[2:], vz_max, limits.acc_m_s2, dt)
+        self.pos = np.array(p_xy + p_z)
+        self.vel = np.array(v_xy + v_z)
+        self.acc = np.array(a_xy + a_z)
 
     def arrived(self, tol_m: float = 0.01) -> bool:
         return bool(np.linalg.norm(self.target - self.pos) < tol_m and np.linalg.norm(self.vel) < 1e-3)
