@@ -6,7 +6,9 @@ autopilot's (or vehicle's) LOCAL_POSITION_NED ``time_boot_ms`` on a UDP socket b
 start and the end of the window only (the socket is drained, not decoded, so that the reader does not take a
 share of the 2 cores from the processes it measures; the kernel drops what piles up in between). Prints
 simulated seconds per wall second for both, the ratio, and the lockstep round trips per second (one per 4 ms
-HIL_SENSOR). Target: >= 10x real time for the loop (2,500 round trips/s); 20x stretch. No assertion; exit 0
+HIL_SENSOR). Target: >= 10x real time for the loop (2,500 round trips/s); 20x stretch. The loop runs twice:
+as started (the scheduler places the two processes) and with both pinned to one CPU, as with ``taskset -c 0``:
+lockstep is a strict ping-pong, and on a VM a wake-up across CPUs costs more than the work it wakes. No assertion; exit 0
 unless something broke. The vehicle is armed and hovering at 1 m (the control law and the mixer run every
 step, as in flight), commanded over MAVLink once the first position arrives.
 
@@ -90,14 +92,22 @@ def run_one(args: list[str], seconds: float, warmup: float) -> float:
             stop_process(p)
 
 
-def run_loop(seconds: float, warmup: float, state: str) -> float:
+def run_loop(seconds: float, warmup: float, state: str, cpu: int | None = None) -> float:
+    """The two-process loop; with ``cpu`` both processes are pinned to that one CPU (``taskset -c``)."""
     g, gb, port = _free(socket.SOCK_DGRAM), _free(socket.SOCK_DGRAM), _free(socket.SOCK_STREAM)
+
+    def pin() -> None:
+        if cpu is not None:
+            os.sched_setaffinity(0, {cpu})
+
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock, tempfile.TemporaryFile() as log:
         sock.bind(("127.0.0.1", g))
         bridge = subprocess.Popen([str(BIN), "hil", "--autopilot", f"tcpin://127.0.0.1:{port}", "--out",
-                                   f"udpout://127.0.0.1:{gb}", "--speed", "0"], stdout=log, stderr=subprocess.STDOUT)
+                                   f"udpout://127.0.0.1:{gb}", "--speed", "0"], stdout=log, stderr=subprocess.STDOUT,
+                                  preexec_fn=pin)
         ap = subprocess.Popen([str(BIN), "autopilot", "--sim", f"tcpout://127.0.0.1:{port}", "--out",
-                               f"udpout://127.0.0.1:{g}", "--state", state], stdout=log, stderr=subprocess.STDOUT)
+                               f"udpout://127.0.0.1:{g}", "--state", state], stdout=log, stderr=subprocess.STDOUT,
+                              preexec_fn=pin)
         try:
             return _measure(sock, seconds, warmup, [bridge, ap])
         finally:
@@ -113,9 +123,14 @@ def main() -> int:
     a = ap.parse_args()
     one = run_one([], a.seconds, a.warmup)
     loop = run_loop(a.seconds, a.warmup, a.state)
+    cpus = sorted(os.sched_getaffinity(0))
+    pinned = run_loop(a.seconds, a.warmup, a.state, cpu=cpus[0]) if len(cpus) > 1 else None
     print(f"one-process sim-vehicle --speed 0:        {one:6.1f} x real time")
     print(f"two-process hil + autopilot --speed 0:   {loop:6.1f} x real time  "
           f"({loop / STEP_S:,.0f} lockstep round trips/s; target >= 10x = 2,500/s, stretch 20x)")
+    if pinned is not None:
+        print(f"  the same, both on CPU {cpus[0]} (taskset):     {pinned:6.1f} x real time  "
+              f"({pinned / STEP_S:,.0f} round trips/s; no cross-CPU wake-up per message)")
     print(f"ratio loop / one-process:                {loop / one:6.2f}")
     return 0
 
