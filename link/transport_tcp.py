@@ -91,6 +91,10 @@ class TcpInTransport(Transport):
         logger.info("%s: client %s connected", self.url, peer)
         try:
             await _pump(reader, peer, self._deliver)
+        except asyncio.CancelledError:
+            # close() cancels the client tasks. Ending normally matters: Python 3.11's start_server callback
+            # reads a cancelled handler's exception and logs "Exception in callback ..." with a traceback.
+            pass
         finally:
             self._clients.pop(peer, None)
             self._tasks.discard(task)

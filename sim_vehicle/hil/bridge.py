@@ -146,6 +146,7 @@ class Bridge:
         self.state_interval_usec = STATE_DEFAULT_INTERVAL_USEC
         self._conn_first_usec: int | None = None
         self._last_sensor_wall_s = 0.0
+        self._silent_since_wall_s = 0.0  # the HIL_SENSOR the controller stopped answering at (wall s)
         self._silent_reported = False
         self._next_heartbeat_s = -math.inf
         self._fc_handlers = {"HIL_ACTUATOR_CONTROLS": self._on_controls, "HEARTBEAT": self._on_fc_heartbeat,
@@ -224,6 +225,7 @@ class Bridge:
             self.stats.silences += 1
             if not self._silent_reported:
                 self._silent_reported = True
+                self._silent_since_wall_s = self._last_sensor_wall_s
                 log.warning("flight controller silent: no HIL_ACTUATOR_CONTROLS for %.1f s since HIL_SENSOR "
                             "time_usec=%d; waiting, with one HIL_SENSOR per %.0f s (a new connection is accepted)",
                             wall_s - self._last_sensor_wall_s, self.time_usec, SILENT_S)
@@ -273,7 +275,7 @@ class Bridge:
         self.awaiting = False
         if self._silent_reported:
             self._silent_reported = False
-            log.warning("flight controller answering again after %.1f s", wall_s - self._last_sensor_wall_s)
+            log.warning("flight controller answering again after %.1f s", wall_s - self._silent_since_wall_s)
         return BridgeOutput()
 
     @staticmethod

@@ -218,8 +218,9 @@ def test_gcs_experiment_connect_flies_two_laws_through_the_loop(spawn: Callable[
 
     start = load_flight(doc["laws"]["astrl"]["file"]).pos_enu_m[0]
     assert np.hypot(start[0], start[1]) < 0.3, start  # returned home (RTL) after the first law
-    bridge.stop()
+    bridge.stop()  # with the controller still connected
     assert "0 refused and 0 clamped controls" in bridge.log(), bridge.log()[-1500:]
+    assert "Traceback" not in bridge.log() and "Exception in callback" not in bridge.log(), bridge.log()[-3000:]
 
 
 # ---------------------------------------------------------------------------------------------- lockstep

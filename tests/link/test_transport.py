@@ -437,3 +437,22 @@ def test_serial_recv_raises_when_the_device_goes_away() -> None:
                     os.close(fd)
 
     asyncio.run(main())
+
+
+def test_tcpin_close_with_a_client_connected_logs_no_asyncio_error(caplog: pytest.LogCaptureFixture) -> None:
+    """close() cancels the client tasks; Python 3.11's start_server callback logged each cancelled one as
+    "Exception in callback ..." with a traceback (the bridge, stopped while a flight controller is connected)."""
+
+    async def main() -> None:
+        t = await bounded(open_transport("tcpin://127.0.0.1:0"))
+        host, port = t.local_address  # type: ignore[misc]
+        _r, w = await bounded(asyncio.open_connection(host, port))
+        await asyncio.sleep(0.1)
+        assert len(t.clients) == 1  # type: ignore[attr-defined]
+        await t.close()
+        await asyncio.sleep(0.1)
+        w.close()
+
+    with caplog.at_level("ERROR", logger="asyncio"):
+        asyncio.run(main())
+    assert "Exception in callback" not in caplog.text

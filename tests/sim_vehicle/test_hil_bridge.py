@@ -269,8 +269,10 @@ def test_silent_controller_reported_and_nudged(caplog: pytest.LogCaptureFixture)
     out = b.poll(1.0)
     assert b.ready and "flight controller silent" in caplog.text and b.stats.silences == 1
     assert any(f.msg.get_type() == "STATUSTEXT" for f in Codec(sysid=9, compid=9).decode(b"".join(out.to_gcs)))
-    b.step(1.0)
+    b.step(1.0)  # the nudge
     b.poll(1.5)
     assert not b.ready
-    fc.reply(wall_s=1.6)
-    assert b.ready and "answering again" in caplog.text
+    b.poll(2.0)  # a second nudge: still silent
+    b.step(2.0)
+    fc.reply(wall_s=3.6)
+    assert b.ready and "answering again after 3.6 s" in caplog.text  # since the sensor it stopped at, not a nudge
