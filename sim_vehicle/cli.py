@@ -84,6 +84,22 @@ def _url(text: str) -> str:
     return text
 
 
+def _url_of(*schemes: str):  # noqa: ANN202 - an argparse type
+    """An argparse type: a link URL whose scheme is one of ``schemes``."""
+
+    def check(text: str) -> str:
+        from link.transport import parse_url
+
+        url = _url(text)
+        scheme = parse_url(url).scheme
+        if scheme not in schemes:
+            raise argparse.ArgumentTypeError(f"{text!r}: a {scheme}:// link cannot be used here; use "
+                                             + " or ".join(f"{s}://" for s in schemes))
+        return url
+
+    return check
+
+
 def _one_law(text: str) -> str:
     if text not in LAW_NAMES:
         raise argparse.ArgumentTypeError(f"unknown law {text!r}; choose from {', '.join(LAW_NAMES)}")

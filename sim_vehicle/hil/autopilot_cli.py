@@ -12,7 +12,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add the ``autopilot`` subcommand to the subparsers ``sub``; it runs :func:`run`."""
     from controllers.presets import PRESET_NAMES
     from sim_vehicle.airframes import AIRFRAMES
-    from sim_vehicle.cli import _home, _one_law, _seed, _url
+    from sim_vehicle.cli import _home, _one_law, _seed, _url, _url_of
     from sim_vehicle.hil.remote_plant import SOURCES
 
     p = sub.add_parser("autopilot", help="our autopilot alone: a PX4-style HIL client of a simulator (TCP 4560)",
@@ -20,7 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                        "surface) flying a simulator through PX4's simulator MAVLink API: our `sim-vehicle hil`, "
                        "jMAVSim or Gazebo. It connects to the simulator (retrying every 0.5 s), answers every "
                        "HIL_SENSOR with HIL_ACTUATOR_CONTROLS and serves ground stations like `sim-vehicle`.")
-    p.add_argument("--sim", type=_url, default="tcpout://127.0.0.1:4560", metavar="URL",
+    p.add_argument("--sim", type=_url_of("tcpout", "serial"), default="tcpout://127.0.0.1:4560", metavar="URL",
                    help="simulator link: tcpout://HOST:PORT (default tcpout://127.0.0.1:4560) or "
                    "serial://DEVICE:BAUD (board-style: ground-station traffic also flows over it)")
     p.add_argument("--airframe", choices=tuple(AIRFRAMES), default="mambo",

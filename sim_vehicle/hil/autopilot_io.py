@@ -15,6 +15,7 @@ one write per answer), with no task switch in between; the serial link and the g
 from __future__ import annotations
 
 import asyncio
+import os
 import contextlib
 import logging
 import socket
@@ -131,13 +132,22 @@ class AutopilotRunner:
         """tcpout: connect, serve until the simulator goes, retry every RETRY_S."""
         ep = parse_url(self.sim_url)
         loop = asyncio.get_running_loop()
+        last_error: str | None = None
         while not self._stop.is_set():
             try:
                 tr, proto = await asyncio.wait_for(
                     loop.create_connection(lambda: _SimProtocol(self), ep.host, ep.port), CONNECT_TIMEOUT_S)
-            except (OSError, TimeoutError):
+            except (OSError, TimeoutError) as exc:
+                error = ("timed out" if isinstance(exc, TimeoutError)
+                         else os.strerror(exc.errno) if isinstance(exc.errno, int) and exc.errno > 0
+                         else exc.strerror or str(exc))  # getaddrinfo's errors are negative
+                if error != last_error:  # once per kind of failure, not every 0.5 s
+                    last_error = error
+                    log.warning("waiting for a simulator on %s (%s; retrying every %.1f s)", self.sim_url, error,
+                                RETRY_S)
                 await asyncio.sleep(RETRY_S)
                 continue
+            last_error = None
             if tr.get_extra_info("sockname") == tr.get_extra_info("peername"):
                 tr.close()  # TCP simultaneous open onto our own ephemeral port: not a simulator
                 await asyncio.sleep(RETRY_S)
@@ -204,8 +214,6 @@ class AutopilotRunner:
         log.warning("sim-vehicle autopilot up: airframe %s, law %s, state %s, simulator %s, ground stations %s",
                     a.name, self.client.vehicle.autopilot.law, self.client.plant.source, self.sim_url,
                     ", ".join(self.outputs))
-        if not self._connected_now():
-            log.warning("waiting for a simulator on %s (retrying every 0.5 s)", self.sim_url)
         self._check_sim()
         link = self._sim_reader() if self.sim is not None else self._tcp_link()
         tasks = [asyncio.create_task(link), asyncio.create_task(self._watch())]

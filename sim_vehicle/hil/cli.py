@@ -10,12 +10,12 @@ import sys
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add the ``hil`` subcommand to the subparsers ``sub``; it runs :func:`run`."""
     from sim_vehicle.airframes import AIRFRAMES
-    from sim_vehicle.cli import _home, _seed, _speed, _url
+    from sim_vehicle.cli import _home, _seed, _speed, _url, _url_of
 
     p = sub.add_parser("hil", help="HIL bridge: our plant as the simulator of PX4's simulator API (TCP 4560)",
                        description="Our quadrotor plant and sensor models on PX4's simulator MAVLink API: a flight "
                        "controller (PX4 SITL, a board in HITL, our autopilot) connects and flies it in lockstep.")
-    p.add_argument("--autopilot", type=_url, default="tcpin://0.0.0.0:4560", metavar="URL",
+    p.add_argument("--autopilot", type=_url_of("tcpin", "serial"), default="tcpin://0.0.0.0:4560", metavar="URL",
                    help="flight-controller link: tcpin://HOST:PORT (default tcpin://0.0.0.0:4560, PX4 SITL connects) "
                    "or serial://DEVICE:BAUD (a board in HITL; then non-HIL traffic is routed to the --out links)")
     p.add_argument("--airframe", choices=tuple(AIRFRAMES), default="mambo",

@@ -76,6 +76,12 @@ def test_plots_are_pngs(tmp_path: Path) -> None:
         (["reproduce", "sim1", "--preset", "fast"], "invalid choice: 'fast'"),
         (["reproduce", "sim1", "--json", "/nonexistent-dir/out.json"], "cannot write JSON"),
         (["reproduce"], "the following arguments are required: scenario"),
+        (["hil", "--autopilot", "udpin://127.0.0.1:4560"], "a udpin:// link cannot be used here; use tcpin:// or "
+         "serial://"),  # PX4 connects to its simulator over TCP (HIL.md)
+        (["hil", "--autopilot", "tcpout://127.0.0.1:4560"], "a tcpout:// link cannot be used here"),
+        (["autopilot", "--sim", "tcpin://127.0.0.1:4560"], "a tcpin:// link cannot be used here; use tcpout:// or "
+         "serial://"),
+        (["autopilot", "--sim", "udpout://127.0.0.1:4560"], "a udpout:// link cannot be used here"),
     ],
 )
 def test_bad_arguments_give_one_line_and_exit_2(args: list[str], needle: str) -> None:
