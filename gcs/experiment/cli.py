@@ -18,6 +18,8 @@ from typing import Any
 LAW_NAMES = ("csmc", "tsta", "astrl", "pid")
 DEFAULT_LAWS = "csmc,tsta,astrl"
 PROG = "gcs experiment"
+DEFAULT_SPEED = 10.0  # x real time, the vehicles gcs experiment starts
+DEFAULT_SEED = 0
 
 
 def parse_laws(text: str) -> tuple[str, ...]:
@@ -103,9 +105,10 @@ def register(sub: Any) -> None:
                    help="gust speed range, m/s, from 225° (toward +x,+y) (default 3:5)")
     p.add_argument("--duration", type=_positive("duration"), default=25.0, metavar="S",
                    help="gust duration, s of vehicle time (default 25)")
-    p.add_argument("--speed", type=_positive("speed"), default=10.0, metavar="X",
-                   help="vehicle speed, x real time (default 10; 1 = real time)")
-    p.add_argument("--seed", type=parse_seed, default=0, metavar="N", help="vehicle seed (default 0)")
+    p.add_argument("--speed", type=_positive("speed"), default=None, metavar="X",
+                   help="vehicle speed, x real time (default 10; 1 = real time; not with --connect)")
+    p.add_argument("--seed", type=parse_seed, default=None, metavar="N",
+                   help="vehicle seed (default 0; not with --connect)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="directory for <law>.mcap (default experiments/<UTC time>/)")
     p.add_argument("--json", type=Path, default=None, metavar="PATH", help="write the results as JSON")
@@ -122,7 +125,14 @@ def _fail(message: str) -> int:
 
 
 def _check_outputs(args: argparse.Namespace) -> str | None:
-    """Create --out (and --plot); None if fine, else the one-line reason."""
+    """Check option combinations and create --out (and --plot); None if fine, else the one-line reason."""
+    if args.connect is not None:
+        given = [opt for opt, v in (("--speed", args.speed), ("--seed", args.seed)) if v is not None]
+        if given:
+            return (f"{' and '.join(given)} {'sets' if len(given) == 1 else 'set'} the vehicles gcs experiment "
+                    "starts; with --connect the running vehicle keeps its own (set it where you start the vehicle)")
+    args.speed = DEFAULT_SPEED if args.speed is None else args.speed
+    args.seed = DEFAULT_SEED if args.seed is None else args.seed
     if args.out is None:
         args.out = Path("experiments") / datetime.now(UTC).strftime("%Y-%m-%dT%H-%M-%SZ")
     for opt, d in (("--out", args.out), ("--plot", args.plot)):
@@ -150,7 +160,12 @@ def run(args: argparse.Namespace) -> int:
         from gcs.experiment.runner import stop_all
 
         stop_all()
-        print(f"{PROG}: interrupted; vehicles stopped, recordings closed in {args.out}", file=sys.stderr)
+        if args.connect is None:
+            print(f"{PROG}: interrupted; vehicles stopped, recordings closed in {args.out}", file=sys.stderr)
+        else:
+            print(f"{PROG}: interrupted; the vehicle at {args.connect} was left as it is (if it is flying it "
+                  f"holds its position: land it from a ground station), its telemetry rates set back; "
+                  f"recordings closed in {args.out}", file=sys.stderr)
         return 130
 
 

@@ -58,6 +58,7 @@ GUST_MARGIN_S = 0.5  # vehicle s held after the gust's end (WIND_COV runs at 10 
 CONNECT_TIMEOUT_S = 30.0  # wall s (the vehicle process loads its compiled kernels first)
 LAW_CONFIRM_S = 3.0  # wall s for CTL[37] to show the new law
 HOME_TIMEOUT_S = 10.0  # wall s for HOME_POSITION
+RESTORE_INTERRUPTED_S = 2.0  # wall s to set a connected vehicle's streams back after Ctrl+C
 
 PHASES = ("start", "connect", "law", "arm", "takeoff", "goto", "settle", "gust", "land")
 
@@ -66,7 +67,8 @@ _HOME_POSITION_ID = 242
 #: Streams that repeat what others carry, turned off for the flight (SET_MESSAGE_INTERVAL −1) so that the
 #: link stays within what the Python recorder takes at 10x: ATTITUDE_TARGET (the desired attitude is in
 #: CTL[34..36]), ATTITUDE_QUATERNION (= ATTITUDE), NAMED_VALUE_FLOAT U1..U4 (= CTL[0..3]), SERVO_OUTPUT_RAW,
-#: GPS_RAW_INT, VFR_HUD. With ``--connect`` they are set back to their defaults after each law.
+#: GPS_RAW_INT, VFR_HUD. With ``--connect`` they are set back to their defaults after each law, also after
+#: Ctrl+C.
 QUIET_STREAMS: dict[str, int] = {"ATTITUDE_TARGET": 83, "ATTITUDE_QUATERNION": 31, "NAMED_VALUE_FLOAT": 251,
                                  "SERVO_OUTPUT_RAW": 36, "GPS_RAW_INT": 24, "VFR_HUD": 74}
 
@@ -289,9 +291,10 @@ async def fly_law(cfg: Config, law: str, progress: ProgressLike, results: list[L
         if v is not None:
             if result.status != "ok":
                 v.record_event("experiment", {"law": law, "phase": result.status, "error": result.error})
-            if cfg.connect is not None and result.status != "interrupted":
+            if cfg.connect is not None:  # not our vehicle: its streams back as we found them, also on Ctrl+C
                 with contextlib.suppress(Exception):
-                    await asyncio.wait_for(quiet_streams(v, off=False), 5.0)
+                    await asyncio.wait_for(quiet_streams(v, off=False),
+                                           RESTORE_INTERRUPTED_S if result.status == "interrupted" else 5.0)
             await v.close()
         if rec is not None:
             rec.close()

@@ -191,6 +191,8 @@ def test_plots_are_pngs(run: Run) -> None:
     ["--speed", "fast"],
     ["--seed", "-1"],
     ["--connect", "bogus://x"],
+    ["--connect", "udpin://127.0.0.1:9", "--speed", "3"],  # not silently ignored
+    ["--connect", "udpin://127.0.0.1:9", "--seed", "1"],
     ["--out", "{file}/sub"],
     ["--json", "{tmp}/missing/r.json"],
 ])
@@ -325,3 +327,55 @@ def test_ctrl_c_stops_the_vehicle_and_leaves_a_readable_file(tmp_path: Path) -> 
     assert report.recovered is False  # closed cleanly: a finished MCAP
     assert 4.0 < report.hover.window_s[1] - report.hover.window_s[0] < 30.0
     assert not (out / "tsta.mcap").exists()
+
+
+@pytest.mark.timeout(90)
+def test_ctrl_c_with_connect_leaves_the_vehicle_flying_with_its_streams_back(running_vehicle: int,
+                                                                             tmp_path: Path) -> None:
+    """Not our vehicle: Ctrl+C does not stop or land it, but sets back the telemetry rates the experiment
+    turned off, and says so."""
+    import socket
+
+    from pymavlink.dialects.v20 import common as mav2
+
+    proc = subprocess.Popen([str(GCS), "experiment", "--connect", f"udpin://127.0.0.1:{running_vehicle}",
+                             "--laws", "astrl", "--duration", "60", "--out", str(tmp_path / "o")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: queue.Queue[str] = queue.Queue()
+    threading.Thread(target=_reader, args=(proc.stderr, lines), daemon=True).start()
+    seen: list[str] = []
+    try:
+        deadline = time.monotonic() + 60
+        while not any("[astrl] gust" in s for s in seen):
+            assert time.monotonic() < deadline, seen
+            line = lines.get(timeout=max(0.1, deadline - time.monotonic()))
+            assert line, f"gcs experiment ended early: {seen}"
+            seen.append(line)
+        proc.send_signal(signal.SIGINT)
+        rc = proc.wait(timeout=15)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=5)
+    time.sleep(0.3)
+    while not lines.empty():
+        seen.append(lines.get())
+    err = "".join(seen)
+    assert rc == 130, err
+    assert "was left as it is" in err and "telemetry rates set back" in err and "vehicles stopped" not in err
+    # the vehicle (still running: the fixture's) streams ATTITUDE_QUATERNION again and is still armed
+    parser = mav2.MAVLink(None)
+    got: set[str] = set()
+    armed = None
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", running_vehicle))
+        s.settimeout(0.5)
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline and not ("ATTITUDE_QUATERNION" in got and armed is not None):
+            with contextlib.suppress(TimeoutError):
+                for m in parser.parse_buffer(s.recv(65536)) or []:
+                    got.add(m.get_type())
+                    if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1:
+                        armed = bool(m.base_mode & mav2.MAV_MODE_FLAG_SAFETY_ARMED)
+    assert "ATTITUDE_QUATERNION" in got, sorted(got)
+    assert armed is True
