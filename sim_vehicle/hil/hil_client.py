@@ -146,6 +146,13 @@ class HilClient:
                         "clock follows", last, t_usec)
             self.plant.time_usec = None
             self.vehicle.telemetry.restart(t_usec * 1e-6)
+            ap = self.vehicle.autopilot
+            # A new world: the vehicle it flew is gone (a new one rests at home). Flying on would take off
+            # again by itself from a set-point in the air; disarm and say so, loud, to the ground station.
+            ap.say("Simulator restarted: clock went back", mav.MAV_SEVERITY_CRITICAL)
+            if ap.armed:
+                log.warning("disarming: the simulator restarted while armed")
+                ap._disarm()
         self._last_usec = t_usec
 
     def _serve(self, frame: Frame, wall_s: float, out: HilOutput) -> None:

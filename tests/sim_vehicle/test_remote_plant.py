@@ -208,3 +208,32 @@ def test_the_estimators_declination_follows_home_and_a_rehome() -> None:
     p.on_state(hil_state_quaternion(4000, b.plant.x, np.zeros(3), np.zeros(3), zurich))
     assert p.rehomed is not None
     assert math.degrees(p.est.c.declination_rad) == pytest.approx(3.55, abs=0.01)
+
+
+def test_a_simulator_restart_in_flight_disarms_and_says_so() -> None:
+    """Simulation time going back is a new simulator (a new world, its vehicle at rest at home): the autopilot
+    disarms instead of taking off again by itself, and tells the ground station (STATUSTEXT CRITICAL)."""
+    c = _client()
+    ap = c.vehicle.autopilot
+
+    def fly(b: Bridge, steps: int, on_step=None) -> list:  # noqa: ANN001
+        b.fc_connected("mem")
+        b.receive_fc(b"".join(c.connected()), 0.0)
+        frames = []
+        for k in range(1, steps + 1):
+            r = c.receive_sim(b"".join(b.step(0.0).to_fc), 0.0)
+            frames += Codec(sysid=255, compid=190).decode(b"".join(r.to_gcs))
+            b.receive_fc(b"".join(r.to_sim), 0.0)
+            if on_step:
+                on_step(k)
+        return frames
+
+    first = Bridge(BridgeConfig(seed=1))
+    fly(first, 250 * 4, lambda k: k == 100 and (ap.arm(True, False), ap.start_takeoff(1.0)))
+    assert ap.armed and ap.in_air and first.plant.x[2] > 0.8
+    second = Bridge(BridgeConfig(seed=2))  # restarted: its clock starts at 0 again
+    frames = fly(second, 250 * 2)
+    assert c.stats.time_jumps == 1 and not ap.armed and ap.landed_state == 1  # MAV_LANDED_STATE_ON_GROUND
+    texts = [(f.msg.severity, f.msg.text) for f in frames if f.name == "STATUSTEXT"]
+    assert (mav.MAV_SEVERITY_CRITICAL, "Simulator restarted: clock went back") in texts
+    assert second.plant.x[2] < 0.05  # the new world's vehicle stays on the ground
