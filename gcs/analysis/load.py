@@ -24,6 +24,7 @@ from gcs.recorder.reader import TopicMessages, Wrap, columns, read_filtered
 from gcs.recorder.writer import EVENTS_TOPIC, RAW_TOPIC, RX_PREFIX, TX_PREFIX
 
 LPOS_TOPIC = RX_PREFIX + "LOCAL_POSITION_NED"
+RESTART_BACK_MS = 1000.0  # time_boot_ms going back by more than this is a restart of the vehicle's clock
 TX_TOPICS = frozenset({TX_PREFIX + "MISSION_ITEM_INT", TX_PREFIX + "MISSION_COUNT"})
 
 
@@ -47,6 +48,10 @@ class Flight:
         pos_t_s: vehicle time of each position sample, s, shape (S,).
         pos_log_ns: log (receive) time of each position sample, Unix ns, shape (S,).
         pos_enu_m: positions, ENU m (e = y, n = x, u = −z of LOCAL_POSITION_NED), shape (S, 3).
+        clock_restarts: how often the vehicle's ``time_boot_ms`` went back by more than RESTART_BACK_MS in
+            receive order (a reboot, a restarted simulator). Then only what was received after the last restart
+            is kept of the vehicle's messages (``/mavlink/*``; events and the uploaded mission stay whole).
+        restart_log_ns: log time of the first position sample after the last restart (None without one).
     """
 
     path: str
@@ -60,6 +65,8 @@ class Flight:
     pos_t_s: np.ndarray
     pos_log_ns: np.ndarray
     pos_enu_m: np.ndarray
+    clock_restarts: int = 0
+    restart_log_ns: int | None = None
     _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     def vehicle_messages(self, name: str) -> TopicMessages:
@@ -107,13 +114,21 @@ def load_flight(path: str | PathLike[str], *, wrap: Wrap | None = None) -> Fligh
         raise NoPositionError(f"{path}: no position data (no LOCAL_POSITION_NED messages)")
     source = (int(lpos[0][2]["_sysid"]), int(lpos[0][2]["_compid"]))
     lpos = [m for m in lpos if (m[2]["_sysid"], m[2]["_compid"]) == source]
+    topics, restarts, cut_ns = rec.topics, 0, None
+    boot_ms = np.array([m[2]["time_boot_ms"] for m in lpos], dtype=float)  # in receive order
+    back = np.flatnonzero(np.diff(boot_ms) < -RESTART_BACK_MS)
+    if back.size:  # the vehicle's clock restarted (a reboot, a new simulator): keep what follows the last one
+        restarts, cut_ns = int(back.size), int(lpos[int(back[-1]) + 1][0])
+        topics = {k: ([m for m in v if m[0] >= cut_ns] if k.startswith(RX_PREFIX) else v) for k, v in topics.items()}
+        lpos = [m for m in lpos if m[0] >= cut_ns]
     c = columns(lpos, ["time_boot_ms", "log_time_ns", "x", "y", "z"])
     t_boot = c["time_boot_ms"].astype(float) / 1000.0
     order = np.argsort(t_boot, kind="stable")
     pos = np.stack([c["y"], c["x"], -c["z"]], axis=1).astype(float)[order]
     return Flight(path=str(path), recovered=rec.recovered, messages=rec.messages, bytes_read=rec.bytes_read,
-                  file_bytes=rec.file_bytes, topics=rec.topics, source=source, t0_boot_s=float(t_boot[0]),
-                  pos_t_s=t_boot[order] - t_boot[0], pos_log_ns=c["log_time_ns"][order], pos_enu_m=pos)
+                  file_bytes=rec.file_bytes, topics=topics, source=source, t0_boot_s=float(t_boot[0]),
+                  pos_t_s=t_boot[order] - t_boot[0], pos_log_ns=c["log_time_ns"][order], pos_enu_m=pos,
+                  clock_restarts=restarts, restart_log_ns=cut_ns)
 
 
 def wind_columns(flight: Flight) -> tuple[np.ndarray, np.ndarray] | None:

@@ -32,10 +32,12 @@ class FileReport:
     tracking: list[Leg]
     link: LinkReport
     summary: Summary
+    clock_restarts: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """One element of the JSON ``files`` list (NaN/±inf are left to the JSON writer)."""
-        return {"path": self.path, "recovered": self.recovered, "messages": self.messages,
+        return {"path": self.path, "recovered": self.recovered, "clock_restarts": self.clock_restarts,
+                "messages": self.messages,
                 "bytes_read": self.bytes_read, "file_bytes": self.file_bytes, "hover": self.hover.to_dict(),
                 "controller": None if self.controller is None else self.controller.to_dict(),
                 "tracking": tracking_dict(self.tracking), "link": self.link.to_dict(),
@@ -59,7 +61,7 @@ def analyse_flight(flight: Flight, *, objective: Sequence[float] | None = None,
     return FileReport(path=flight.path, recovered=flight.recovered, messages=flight.messages,
                       bytes_read=flight.bytes_read, file_bytes=flight.file_bytes, hover=hs,
                       controller=analyse_controller(flight, w), tracking=legs(flight), link=link_report(flight),
-                      summary=summary(flight))
+                      summary=summary(flight), clock_restarts=flight.clock_restarts)
 
 
 def analyse_file(path: str | PathLike[str], *, objective: Sequence[float] | None = None,
@@ -102,6 +104,9 @@ def _text_header(r: FileReport) -> list[str]:
         lines.append(f"recovered: truncated file, read as a stream: {r.messages:,} messages from the first "
                      f"{r.bytes_read:,} of {r.file_bytes:,} bytes ({pct:.0f} %), {r.summary.duration_s:.1f} s of "
                      "vehicle time")
+    if r.clock_restarts:
+        lines.append(f"clock restarted: the vehicle's time went back {r.clock_restarts} time(s) (a reboot or a "
+                     "restarted simulator); what follows is from after the last restart only")
     s = r.summary
     lines.append(f"duration: {s.duration_s:.1f} s vehicle time, {s.log_duration_s:.1f} s wall time")
     return lines
@@ -124,9 +129,12 @@ def _text_controller(c: ControllerReport | None) -> list[str]:
     if c.chatter_index is not None:
         lines.append("  chattering index [U1 U2 U3 U4] (total variation per s): "
                      + ", ".join(f"{v:.4g}" for v in c.chatter_index))
-    slopes = ", ".join(f"{ch} {_f(c.slopes[ch], '.3g')}" for ch in CHANNELS)
-    srcs = "/".join(sorted({s for s in c.slope_source.values() if s})) or "not in the log"
-    lines.append(f"  sliding slopes c [1/s] (from {srcs}): {slopes}")
+    srcs = "/".join(sorted({s for s in c.slope_source.values() if s}))
+    if not srcs:  # PID has no sliding surface; or neither the params nor a consistent CTL array were logged
+        lines.append("  sliding slopes c [1/s]: not in the log" + (" (PID has none)" if c.law == "pid" else ""))
+    else:
+        slopes = ", ".join(f"{ch} {_f(c.slopes[ch], '.3g')}" for ch in CHANNELS)
+        lines.append(f"  sliding slopes c [1/s] (from {srcs}): {slopes}")
     return lines
 
 

@@ -34,11 +34,15 @@ class SynthFlight:
     mission_local_ned: list[tuple[float, float, float]] = field(default_factory=list)  # ENU points
     mission_current: Callable[[float], int] | None = None
     wind_compid: int = 1  # the component that sends WIND_COV (25: the HIL bridge)
+    restart_s: float | None = None  # the vehicle's clock restarts (from 0) at this time (a reboot)
 
 
 def _msgs(f: SynthFlight, k: int) -> list[MAVLinkMessage]:
     t = k / RATE_HZ
-    ms, us = BOOT0_MS + k * 1000 // RATE_HZ, (BOOT0_MS + k * 1000 // RATE_HZ) * 1000
+    ms = BOOT0_MS + k * 1000 // RATE_HZ
+    if f.restart_s is not None and t >= f.restart_s:
+        ms = (k - round(f.restart_s * RATE_HZ)) * 1000 // RATE_HZ
+    us = ms * 1000
     e, n, u = (float(v) for v in f.pos(np.array([t]))[0])
     out: list[MAVLinkMessage] = [mav.MAVLink_local_position_ned_message(ms, n, e, -u, 0.0, 0.0, 0.0),
                                  mav.MAVLink_attitude_message(ms, 0.1, -0.2, 0.3, 0.0, 0.0, 0.0)]

@@ -15,6 +15,7 @@ import pytest
 from gcs.analysis import NoPositionError, WindowError, analyse_file, load_flight, score_hover
 from gcs.analysis.cli import parse_objective, parse_window
 from gcs.analysis.link import lost_count
+from gcs.analysis.report import render_text
 from gcs.analysis.tracking import segment_distance
 from gcs.recorder import Recorder
 from gcs.recorder.reader import read_filtered, read_recording, read_topics
@@ -243,7 +244,8 @@ def test_json_structure_matches_the_api(offset_log: Path, tmp_path: Path) -> Non
     doc = json.loads(r.stdout)
     assert list(doc) == ["files"] and len(doc["files"]) == 2
     f = doc["files"][0]
-    assert list(f) == ["path", "recovered", "messages", "bytes_read", "file_bytes", "hover", "controller",
+    assert list(f) == ["path", "recovered", "clock_restarts", "messages", "bytes_read", "file_bytes", "hover",
+                       "controller",
                        "tracking", "link", "summary"]
     assert set(f["hover"]) == {"objective_enu_m", "window_s", "rms_3d_m", "rms_m", "mean_abs_m", "max_abs_m",
                                "steady_state_m", "time_to_within_0p1_s", "fraction_within_0p1"}
@@ -276,3 +278,19 @@ def test_gust_window_from_wind_sent_by_another_component(tmp_path: Path) -> None
     path = write_flight(tmp_path / "hil.mcap", SynthFlight(pos=constant((0.05, 0.0, 0.0)), wind_compid=25))
     h = score_hover(path)
     np.testing.assert_allclose(h["window_s"], GUST_WINDOW, atol=1e-9)
+
+
+def test_a_clock_restart_mid_file_scores_the_part_after_it(tmp_path: Path) -> None:
+    """The vehicle's clock goes back mid-recording (a reboot, a restarted HIL simulator): the two time bases
+    would interleave; what was received after the last restart is analysed, and the report says so."""
+    def pos(t: np.ndarray) -> np.ndarray:
+        return np.where((t < 5.0)[:, None], [[0.5, 0.0, 0.0]], [[0.02, 0.0, 0.0]]) + np.array(OBJ)
+
+    path = write_flight(tmp_path / "reboot.mcap", SynthFlight(pos=pos, restart_s=5.0, objectives=[OBJ]))
+    report = analyse_file(path)
+    assert report.clock_restarts == 1 and report.to_dict()["clock_restarts"] == 1
+    np.testing.assert_allclose(report.hover.window_s, (GUST_WINDOW[0] - 5.0, GUST_WINDOW[1] - 5.0), atol=0.05)
+    assert report.hover.rms_3d_m == pytest.approx(0.02, abs=1e-3)  # none of the 0.5 m before the restart
+    assert report.summary.duration_s == pytest.approx(35.0, abs=0.1)
+    assert "clock restarted" in render_text(report)
+    assert analyse_file(write_flight(tmp_path / "plain.mcap", SynthFlight(pos=constant((0, 0, 0))))).clock_restarts == 0
