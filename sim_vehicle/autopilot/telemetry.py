@@ -233,8 +233,9 @@ class Telemetry:
 
     def wind_cov(self) -> MAVLinkMessage:
         w = enu_to_ned(self.plant.wind_m_s)  # the true wind at the vehicle, NED, m/s (toward)
+        alt_amsl = float(self.ap.home[2]) + float(self.plant.x[2])  # wind_alt is AMSL (MAVLink common.xml)
         return mav.MAVLink_wind_cov_message(self.usec, float(w[0]), float(w[1]), float(w[2]), 0.0, 0.0,
-                                            float(self.plant.x[2]), 0.0, 0.0)
+                                            alt_amsl, 0.0, 0.0)
 
     def servo_output(self) -> MAVLinkMessage:
         omega = np.sqrt(np.maximum(self.plant.w_sq, 0.0))

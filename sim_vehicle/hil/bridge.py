@@ -202,7 +202,8 @@ class Bridge:
         iv = self.state_interval_usec
         if iv > 0 and t // iv > (t - STEP_USEC) // iv:  # phase-locked to simulation time
             fc.append(hil_state_quaternion(t, x, self.accel_enu_m_s2, self.plant.wind_m_s, self.config.home))
-        gcs = [wind_cov(t, self.plant.wind_m_s, float(x[2]))] if self.steps % WIND_EVERY == 0 else []
+        gcs = ([wind_cov(t, self.plant.wind_m_s, float(self.config.home[2]) + float(x[2]))]
+               if self.steps % WIND_EVERY == 0 else [])
         if self._conn_first_usec is None:
             self._conn_first_usec = t
         self.awaiting = True

@@ -96,8 +96,9 @@ def hil_state_quaternion(time_usec: int, x: np.ndarray, accel_enu_m_s2: np.ndarr
         _i16(-fz * k))
 
 
-def wind_cov(time_usec: int, wind_enu_m_s: np.ndarray, height_m: float) -> MAVLinkMessage:
-    """WIND_COV (231): the true wind, NED m/s toward, at ``height_m`` above home (as the vehicle sends it)."""
+def wind_cov(time_usec: int, wind_enu_m_s: np.ndarray, alt_amsl_m: float) -> MAVLinkMessage:
+    """WIND_COV (231): the true wind, NED m/s toward, at ``alt_amsl_m`` (m above mean sea level, as MAVLink
+    defines ``wind_alt``; the vehicle sends the same)."""
     w = enu_to_ned(wind_enu_m_s)
     return mav.MAVLink_wind_cov_message(time_usec, float(w[0]), float(w[1]), float(w[2]), 0.0, 0.0,
-                                        float(height_m), 0.0, 0.0)
+                                        float(alt_amsl_m), 0.0, 0.0)

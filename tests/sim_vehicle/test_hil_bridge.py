@@ -276,3 +276,15 @@ def test_silent_controller_reported_and_nudged(caplog: pytest.LogCaptureFixture)
     b.step(2.0)
     fc.reply(wall_s=3.6)
     assert b.ready and "answering again after 3.6 s" in caplog.text  # since the sensor it stopped at, not a nudge
+
+
+def test_wind_cov_altitude_is_amsl() -> None:
+    """MAVLink's WIND_COV.wind_alt is AMSL: home altitude + height (it was the height above home)."""
+    b = Bridge(BridgeConfig(home=(37.2939, 126.9754, 60.0)))
+    fc = FC(b)
+    winds = []
+    for _ in range(30):
+        winds += [f.msg for f in Codec(sysid=9, compid=9).decode(b"".join(b.step(0.0).to_gcs))
+                  if f.name == "WIND_COV"]
+        fc.reply()
+    assert winds and all(abs(w.wind_alt - (60.0 + b.plant.x[2])) < 0.05 for w in winds)

@@ -237,3 +237,10 @@ def test_a_simulator_restart_in_flight_disarms_and_says_so() -> None:
     texts = [(f.msg.severity, f.msg.text) for f in frames if f.name == "STATUSTEXT"]
     assert (mav.MAV_SEVERITY_CRITICAL, "Simulator restarted: clock went back") in texts
     assert second.plant.x[2] < 0.05  # the new world's vehicle stays on the ground
+
+
+def test_one_process_wind_cov_altitude_is_amsl() -> None:
+    v = Vehicle(VehicleConfig())
+    rx = Codec(sysid=255, compid=190)
+    winds = [f.msg for _ in range(60) for f in rx.decode(b"".join(v.tick(0.0))) if f.name == "WIND_COV"]
+    assert winds and all(abs(w.wind_alt - DEFAULT_HOME[2]) < 0.05 for w in winds)  # on the ground at home
