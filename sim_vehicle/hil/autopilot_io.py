@@ -31,6 +31,7 @@ log = logging.getLogger(__name__)
 DEFAULT_SIM = "tcpout://127.0.0.1:4560"
 DEFAULT_OUTPUTS = ("udpout://127.0.0.1:14550", "udpout://127.0.0.1:14540")
 WATCH_S = 0.05  # wall s between checks of the simulator connection
+SIM_SILENT_S = 1.0  # wall s without simulator bytes on a live connection before the autopilot says so
 GARBAGE_REPORT_S = 5.0  # wall s between reports of new garbage on the simulator link
 RETRY_S = 0.5  # wall s between connection attempts (PX4 retries too)
 CONNECT_TIMEOUT_S = 2.0
@@ -77,6 +78,8 @@ class AutopilotRunner:
         self._up = False
         self._stop = asyncio.Event()
         self._garbage_seen = 0
+        self._last_sim_data_s: float | None = None  # wall s of the last bytes from the simulator
+        self._silent_reported = False
 
     # ------------------------------------------------------------------ sending
     def _to_sim(self, frames: list[bytes]) -> None:
@@ -112,6 +115,7 @@ class AutopilotRunner:
             log.warning("simulator connected on %s (local %s): asking for HIL_STATE_QUATERNION every 5000 us",
                         self.sim_url, local)
             self._to_sim(self.client.connected())
+            self._last_sim_data_s, self._silent_reported = time.monotonic(), False
         else:
             log.warning("simulator on %s went away at time_usec=%s: the autopilot is paused; reconnecting every "
                         "0.5 s", self.sim_url, self.client.plant.time_usec)
@@ -120,7 +124,12 @@ class AutopilotRunner:
         if not self._up:
             self._check_sim()
         client = self.client
-        out = client.receive_sim(data, time.monotonic(), defer_report=True)
+        now = time.monotonic()
+        self._last_sim_data_s = now
+        if self._silent_reported:
+            self._silent_reported = False
+            log.warning("simulator sending again")
+        out = client.receive_sim(data, now, defer_report=True)
         self._to_sim(out.to_sim)  # the answer first: the simulator steps while we report
         rep = client.report()
         if rep.to_sim:
@@ -192,6 +201,12 @@ class AutopilotRunner:
         while not self._stop.is_set():
             self._check_sim()
             now = time.monotonic()
+            if (self._connected_now() and not self._silent_reported and self._last_sim_data_s is not None
+                    and now - self._last_sim_data_s >= SIM_SILENT_S):
+                self._silent_reported = True  # a paused simulator, or it serves another controller now
+                log.warning("simulator connected but silent for %.1f s (paused? serving another controller?): "
+                            "the autopilot waits, its clock stopped at time_usec=%s", now - self._last_sim_data_s,
+                            self.client.plant.time_usec)
             if now >= next_report:
                 next_report = now + GARBAGE_REPORT_S
                 g = self.client.garbage

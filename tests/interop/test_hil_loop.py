@@ -536,6 +536,8 @@ def test_simulator_disconnects_and_returns_and_garbage_is_ignored(spawn: Callabl
             assert [m.time_usec for m in replies] == [base + 4000 * k for k in range(1, 41)]
             assert {(m.mode, m.flags) for m in replies} == {(1, 1)}  # disarmed, lockstep
             assert all(max(m.controls) == 0.0 for m in replies)
+            if conn_no == 1:  # connected, but nothing comes (a paused simulator, or one serving another controller)
+                ap.wait_log("simulator connected but silent", timeout=5)
             conn.close()
             if conn_no == 1:
                 ap.wait_log("went away", timeout=5)
