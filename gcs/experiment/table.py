@@ -20,6 +20,7 @@ from gcs.experiment.runner import GUST_MARGIN_S, PRESET, SETTLE_TIMEOUT_S, Confi
 from gcs.experiment.telemetry import SETTLE_HOLD_S, SETTLE_RADIUS_M, SETTLE_SPEED_M_S, SPEED_AVERAGE_S
 
 GUST_WINDOW_SLACK_S = 0.5  # s: a scored window further than this from --duration gets a warning
+LINK_LOSS_WARN = 0.01  # a law whose recording lost more than this fraction of the vehicle's messages gets a warning
 COLUMNS = ("rms_3d_m", "mean_abs_m[e n u]", "max_abs_m", "steady_state_m", "time_to_within_0p1_s",
            "fraction_within_0p1")
 
@@ -47,6 +48,9 @@ def score_results(results: list[LawResult], duration_s: float) -> dict[str, tupl
         src = [x for x in report.link.sources if (x["sysid"], x["compid"]) == flight.source]
         if src:
             r.link = {k: src[0][k] for k in ("received", "lost", "loss_fraction")}
+            if float(src[0]["loss_fraction"]) > LINK_LOSS_WARN:
+                r.warnings.append(f"{100 * float(src[0]['loss_fraction']):.1f} % of the vehicle's messages were "
+                                  "lost (a loaded machine? try a lower --speed): the score has gaps")
         w0, w1 = report.hover.window_s
         if abs((w1 - w0) - duration_s) > GUST_WINDOW_SLACK_S:
             r.warnings.append(f"the gust window is {w1 - w0:.2f} s of vehicle time, not {duration_s:g} s "

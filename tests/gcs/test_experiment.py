@@ -379,3 +379,19 @@ def test_ctrl_c_with_connect_leaves_the_vehicle_flying_with_its_streams_back(run
                         armed = bool(m.base_mode & mav2.MAV_MODE_FLAG_SAFETY_ARMED)
     assert "ATTITUDE_QUATERNION" in got, sorted(got)
     assert armed is True
+
+
+def test_scoring_warns_of_a_lossy_link(tmp_path: Path) -> None:
+    """A recording that lost more than 1 % of the vehicle's messages gets a warning in the table and the JSON."""
+    from gcs.experiment.runner import LawResult
+    from gcs.experiment.table import score_results
+    from tests.gcs.analyse_logs import SynthFlight, constant, write_flight
+
+    clean = LawResult(law="astrl", file=write_flight(tmp_path / "a.mcap", SynthFlight(pos=constant((0, 0, 0)))),
+                      status="ok")
+    lossy = LawResult(law="tsta", file=write_flight(tmp_path / "t.mcap", SynthFlight(pos=constant((0, 0, 0)),
+                                                                                      drop_every=10)), status="ok")
+    score_results([clean, lossy], 20.0)
+    assert not any("lost" in w for w in clean.warnings)
+    assert lossy.link is not None and lossy.link["loss_fraction"] > 0.05
+    assert any("of the vehicle's messages were lost" in w for w in lossy.warnings), lossy.warnings
