@@ -35,27 +35,30 @@ class ParamMissionMixin:
 
     # ------------------------------------------------------------------ parameters
 
-    async def get_param(self, name: str) -> float:
-        """The parameter's value (integers as exact floats). Raises ParamError if unknown or unanswered."""
-        params = self._require_params()
+    async def get_param(self, name: str, *, component: int | None = None) -> float:
+        """The parameter's value (integers as exact floats). Raises ParamError if unknown or unanswered.
+
+        ``component``: the MAVLink component to ask (default the autopilot, 1; e.g. 25 for the HIL bridge's
+        ``SIM_WIND_*``, see ``wind_component``)."""
+        params = self._require_params(component)
         try:
             out = params.read(name, self._loop.time())
         except ValueError as exc:
             raise ParamError(str(exc)) from None
-        ev = await self._param_wait(name, "read", out)
+        ev = await self._param_wait(name, "read", out, params.target_component)
         if isinstance(ev, ParamValue):
             return ev.value
         raise ParamError(f"parameter {name!r}: {self._param_reason(ev)}")
 
-    async def set_param(self, name: str, value: float) -> None:
-        """Set a parameter in its own type (read first if unknown; INT32 bytewise).
+    async def set_param(self, name: str, value: float, *, component: int | None = None) -> None:
+        """Set a parameter in its own type (read first if unknown; INT32 bytewise); ``component`` as get_param.
 
         Raises:
             ParamError: unknown name, value refused, or no answer.
         """
-        params = self._require_params()
+        params = self._require_params(component)
         if name not in params.types:
-            await self.get_param(name)
+            await self.get_param(name, component=component)
         ptype = params.types[name]
         if ptype != REAL32 and not (math.isfinite(value) and float(value).is_integer()):
             raise ParamError(f"parameter {name!r} is an integer, got {value!r}")
@@ -63,25 +66,28 @@ class ParamMissionMixin:
             out = params.set(name, value, ptype, self._loop.time())
         except ValueError as exc:
             raise ParamError(f"parameter {name!r}: {exc}") from None
-        ev = await self._param_wait(name, "set", out)
+        ev = await self._param_wait(name, "set", out, params.target_component)
         if isinstance(ev, ParamSetDone) and ev.ok:
             return
         raise ParamError(f"set {name!r} = {value!r}: {self._param_reason(ev)}")
 
-    async def get_all_params(self) -> dict[str, float]:
-        """Every parameter of the vehicle (PARAM_REQUEST_LIST, missing indices re-read), name -> value.
+    async def get_all_params(self, *, component: int | None = None) -> dict[str, float]:
+        """Every parameter of the vehicle (PARAM_REQUEST_LIST, missing indices re-read), name -> value;
+        ``component`` as get_param.
 
         Raises ParamError if the list does not complete.
         """
-        params = self._require_params()
-        ev = await self._param_wait("", "list", params.request_list(self._loop.time()))
+        params = self._require_params(component)
+        ev = await self._param_wait("", "list", params.request_list(self._loop.time()), params.target_component)
         if isinstance(ev, ParamListDone):
             return dict(ev.values)
         raise ParamError(f"parameter list: {self._param_reason(ev)}")
 
-    def param_type(self, name: str) -> int | None:
+    def param_type(self, name: str, *, component: int | None = None) -> int | None:
         """MAV_PARAM_TYPE of a parameter we have heard of, else None."""
-        return None if self._params is None else self._params.types.get(name)
+        if self._params is None:
+            return None
+        return self._require_params(component).types.get(name)
 
     # ------------------------------------------------------------------ missions
 
@@ -105,14 +111,23 @@ class ParamMissionMixin:
             raise MissionError(f"mission clear failed: {self._mission_reason(ev)}")
 
 
-    def _require_params(self) -> ParamClient:
+    def _require_params(self, component: int | None = None) -> ParamClient:
         if self._params is None:
             raise ParamError("not connected")
-        return self._params
+        if component is None or component == self._params.target_component:
+            return self._params
+        if not 1 <= component <= 255:
+            raise ParamError(f"component must be 1..255, got {component}")
+        client = self._other_params.get(component)
+        if client is None:  # another component of the vehicle's system (the HIL bridge: 25)
+            client = ParamClient(sysid=self._params.sysid, compid=self._params.compid,
+                                 target_system=self._params.target_system, target_component=component)
+            self._other_params[component] = client
+        return client
 
-    async def _param_wait(self, name: str, op: str, out: Output) -> object:
+    async def _param_wait(self, name: str, op: str, out: Output, component: int) -> object:
         fut: asyncio.Future[object] = self._loop.create_future()
-        entry = (name, op, fut)
+        entry = (name, op, fut, component)
         self._param_waiters.append(entry)
         try:
             self._send(out)
@@ -160,12 +175,12 @@ class ParamMissionMixin:
         return repr(ev)
 
 
-    def _on_param_event(self, ev: object) -> None:
+    def _on_param_event(self, ev: object, component: int) -> None:
         name = getattr(ev, "name", "")
         if isinstance(ev, ParamValue) and name == "CTL_LAW":
             self._state.law = int(ev.value)
-        for want, op, fut in self._param_waiters:
-            if want != name or fut.done():
+        for want, op, fut, comp in self._param_waiters:
+            if want != name or comp != component or fut.done():
                 continue
             if op == "read" and isinstance(ev, (ParamValue, _ParamErrorEvent)):
                 fut.set_result(ev)

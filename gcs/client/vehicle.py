@@ -107,7 +107,8 @@ class Vehicle(ActionsMixin, ParamMissionMixin):
         self._cmd_waiters: dict[tuple[int, int], asyncio.Future[CommandResult]] = {}
         self._cmd_sent_s: dict[tuple[int, int], float | None] = {}
         self._params: ParamClient | None = None
-        self._param_waiters: list[tuple[str, str, asyncio.Future[object]]] = []
+        self._other_params: dict[int, ParamClient] = {}  # other components' parameters (compid -> client)
+        self._param_waiters: list[tuple[str, str, asyncio.Future[object], int]] = []
         self._mission: MissionClient | None = None
         self._mission_waiter: asyncio.Future[object] | None = None
         self._wind_compid: int | None = None
@@ -165,7 +166,7 @@ class Vehicle(ActionsMixin, ParamMissionMixin):
                 if q.full():
                     q.get_nowait()
                 q.put_nowait(_CLOSED)
-        waiters: list[asyncio.Future[object]] = [f for _, _, f in self._param_waiters]
+        waiters: list[asyncio.Future[object]] = [f for _, _, f, _ in self._param_waiters]
         waiters += [*self._cmd_waiters.values(), *([self._mission_waiter] if self._mission_waiter else [])]
         for fut in waiters:
             if not fut.done():
@@ -180,6 +181,12 @@ class Vehicle(ActionsMixin, ParamMissionMixin):
     @recorder.setter
     def recorder(self, recorder: RecorderLike | None) -> None:
         self._recorder = recorder
+
+    @property
+    def wind_component(self) -> int | None:
+        """The component of the vehicle's system that streams WIND_COV (it takes the gust command and the
+        ``SIM_WIND_*`` parameters): 1 for ``sim-vehicle``, 25 for the HIL bridge; None before any WIND_COV."""
+        return self._wind_compid
 
     async def __aenter__(self) -> Vehicle:
         return self
@@ -289,14 +296,14 @@ class Vehicle(ActionsMixin, ParamMissionMixin):
             self._commands[compid] = client
         return client
 
-    def _dispatch(self, events: list[object], now_s: float) -> None:
+    def _dispatch(self, events: list[object], now_s: float, source: object = None) -> None:
         for ev in events:
             if isinstance(ev, (CommandResult, _CmdTimeout)):
                 self._on_command_event(ev, now_s)
             elif isinstance(ev, CommandProgress):
                 log.debug("command %d in progress: %d%%", ev.command, ev.progress)
             elif isinstance(ev, (ParamValue, ParamSetDone, ParamListDone, _ParamErrorEvent, ParamTimeout)):
-                self._on_param_event(ev)
+                self._on_param_event(ev, int(getattr(source, "target_component", mav.MAV_COMP_ID_AUTOPILOT1)))
             elif isinstance(ev, (MissionUploadDone, MissionDownloadDone, MissionClearDone, MissionTimeout)):
                 if self._mission_waiter is not None and not self._mission_waiter.done():
                     self._mission_waiter.set_result(ev)
@@ -346,6 +353,7 @@ class Vehicle(ActionsMixin, ParamMissionMixin):
         out: list[CommandClient | ParamClient | MissionClient] = list(self._commands.values())
         if self._params is not None:
             out.append(self._params)
+        out.extend(self._other_params.values())
         if self._mission is not None:
             out.append(self._mission)
         return out
@@ -390,7 +398,7 @@ class Vehicle(ActionsMixin, ParamMissionMixin):
         for svc in self._services():
             out = svc.handle(frame, now)
             self._send(out)
-            self._dispatch(out.events, now)
+            self._dispatch(out.events, now, svc)
         for q in self._message_queues.get(frame.name, ()):  # newest wins: drop the oldest
             if q.full():
                 q.get_nowait()
@@ -409,7 +417,7 @@ class Vehicle(ActionsMixin, ParamMissionMixin):
                 try:
                     out = svc.poll(now)
                     self._send(out)
-                    self._dispatch(out.events, now)
+                    self._dispatch(out.events, now, svc)
                 except Exception:
                     log.exception("error polling %s", type(svc).__name__)
             if self._recorder is not None:

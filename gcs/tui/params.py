@@ -1,4 +1,6 @@
-"""The params screen: every parameter of the vehicle, a search box, edit with validation.
+"""The params screen: every parameter of the vehicle, a search box, edit with validation. Under HIL the
+parameters of the component that streams WIND_COV (the bridge, compid 25: `SIM_WIND_*`) are listed too,
+with their component in the `comp` column, and set there.
 
 The list comes from PARAM_REQUEST_LIST when the screen opens (``r`` reloads). Enter on a row opens a form;
 the value is checked here (a finite number; an integer for integer types) and then by the vehicle, whose
@@ -17,6 +19,8 @@ from gcs.tui.forms import Field, FormScreen
 from gcs.tui.models import parse_number
 from gcs.tui.session import Session
 from link.dialect import mav
+
+AUTOPILOT_COMPID = mav.MAV_COMP_ID_AUTOPILOT1  # 1
 
 #: MAV_PARAM_TYPE values that hold floats.
 FLOAT_TYPES = (mav.MAV_PARAM_TYPE_REAL32, mav.MAV_PARAM_TYPE_REAL64)
@@ -75,6 +79,7 @@ class ParamsScreen(Screen[None]):
         super().__init__()
         self.session = session
         self.values: dict[str, float] = {}
+        self.component_of: dict[str, int] = {}  # name -> the component that owns it (1 autopilot, 25 HIL bridge)
 
     def compose(self) -> ComposeResult:
         yield Header()
@@ -86,7 +91,7 @@ class ParamsScreen(Screen[None]):
     def on_mount(self) -> None:
         self.sub_title = "params"
         table = self.query_one("#params", DataTable)
-        table.add_columns("name", "value", "type")
+        table.add_columns("name", "value", "type", "comp")
         table.border_title = "Parameters (Enter: edit)"
         table.focus()
         self.action_reload()
@@ -103,12 +108,26 @@ class ParamsScreen(Screen[None]):
 
         async def load() -> None:
             try:
-                self.values = await v.get_all_params()
+                values = await v.get_all_params()
             except GcsError as exc:
                 self.say(f"parameter list failed: {exc}")
                 return
+            owner = dict.fromkeys(values, AUTOPILOT_COMPID)
+            note = ""
+            wind = v.wind_component  # under HIL the simulator's bridge has the SIM_WIND_* parameters
+            if wind is not None and wind != AUTOPILOT_COMPID:
+                try:
+                    more = await v.get_all_params(component=wind)
+                except GcsError as exc:
+                    note = f" (component {wind}'s list failed: {exc})"
+                else:
+                    for name, value in more.items():
+                        if name not in values:  # the autopilot's wins a name both have
+                            values[name], owner[name] = value, wind
+                    note = f" ({len(more)} of component {wind})"
+            self.values, self.component_of = values, owner
             self.redraw()
-            self.say(f"{len(self.values)} parameters")
+            self.say(f"{len(self.values)} parameters{note}")
 
         self.run_worker(load(), group="params", exclusive=True, exit_on_error=False)
 
@@ -119,8 +138,9 @@ class ParamsScreen(Screen[None]):
         table.clear()
         for name in sorted(self.values):
             if matches(name, query):
-                ptype = v.param_type(name) if v is not None else None
-                table.add_row(name, format_value(self.values[name], ptype), type_name(ptype), key=name)
+                comp = self.component_of.get(name, AUTOPILOT_COMPID)
+                ptype = v.param_type(name, component=comp) if v is not None else None
+                table.add_row(name, format_value(self.values[name], ptype), type_name(ptype), str(comp), key=name)
 
     def on_input_changed(self, event: Input.Changed) -> None:
         if event.input.id == "search":
@@ -140,7 +160,7 @@ class ParamsScreen(Screen[None]):
         event.stop()
         name = str(event.row_key.value)
         v = self.session.vehicle
-        ptype = v.param_type(name) if v is not None else None
+        ptype = v.param_type(name, component=self.component_of.get(name)) if v is not None else None
         form = FormScreen(f"{name} ({type_name(ptype)})",
                           [Field("value", "value", format_value(self.values.get(name, 0.0), ptype))],
                           lambda texts: parse_param_value(texts["value"], ptype), buttons=[("set", "Set")])
@@ -158,7 +178,7 @@ class ParamsScreen(Screen[None]):
 
         async def set_it() -> None:
             try:
-                await v.set_param(name, value)
+                await v.set_param(name, value, component=self.component_of.get(name))
             except GcsError as exc:
                 self.say(f"FAILED: {exc}")
                 return

@@ -551,3 +551,59 @@ def test_simulator_disconnects_and_returns_and_garbage_is_ignored(spawn: Callabl
     garbage = int(line.split(" garbage frames")[0].rsplit(" ", 1)[1])
     assert garbage >= 10, line  # 5 noise runs + 5 broken frames per connection, at least
     assert "80 HIL_SENSOR answered" in line and "2 connections" in line, line
+
+
+# ---------------------------------------------------------------------------------------------- TUI params
+
+def test_tui_params_screen_lists_and_sets_the_bridges_wind_parameters(spawn: Callable[..., Proc]) -> None:
+    """In the loop the SIM_WIND_* parameters belong to the bridge (compid 25), not the autopilot: the TUI's
+    params screen lists both components and sets a bridge parameter on the bridge."""
+    from textual.widgets import DataTable, Input, Static
+
+    from gcs.tui import GcsApp
+    from gcs.tui.flight import FlightScreen
+    from gcs.tui.forms import FormScreen
+    from gcs.tui.params import ParamsScreen
+
+    g = free_port()
+    start_loop(spawn, bridge_out=g, ap_out=g, speed="2")
+    app = GcsApp(url=f"udpin://127.0.0.1:{g}")
+
+    async def until(pilot, cond, timeout_s: float, what: str) -> None:  # noqa: ANN001
+        deadline = time.monotonic() + timeout_s
+        while not cond():
+            assert time.monotonic() < deadline, f"timed out waiting for {what}"
+            await pilot.pause(0.1)
+
+    async def main() -> None:
+        async with app.run_test(size=(100, 30)) as pilot:
+            flight = app.screen
+            assert isinstance(flight, FlightScreen)
+            await until(pilot, lambda: flight.vehicle is not None and flight.vehicle.wind_component == 25, 30.0,
+                        "connected, WIND_COV from the bridge")
+            await pilot.press("p")
+            await until(pilot, lambda: isinstance(app.screen, ParamsScreen), 5.0, "params screen")
+            params = app.screen
+            message = lambda: str(params.query_one("#message", Static).render())  # noqa: E731
+            await until(pilot, lambda: "of component 25)" in message(), 30.0, "both parameter lists")
+            assert params.component_of["SIM_WIND_SPD"] == 25 and params.component_of["CTL_LAW"] == 1
+            table = params.query_one("#params", DataTable)
+            params.query_one("#search", Input).value = "SIM_WIND_SPD"
+            await until(pilot, lambda: table.row_count == 1, 5.0, "one row")
+            assert table.get_row_at(0)[0] == "SIM_WIND_SPD" and table.get_row_at(0)[3] == "25"
+            table.focus()
+            await pilot.press("enter")
+            await until(pilot, lambda: isinstance(app.screen, FormScreen), 5.0, "value form")
+            app.screen.query_one("#field-value", Input).value = "2"
+            app.screen.query_one("#field-value", Input).focus()
+            await pilot.press("enter")
+            await until(pilot, lambda: "confirmed" in message(), 10.0, "set confirmed")
+            v = flight.vehicle
+            assert v is not None
+            await until(pilot, lambda: v.state.wind is not None and abs(v.state.wind.speed_m_s - 2.0) < 0.05,
+                        10.0, "the bridge's wind at 2 m/s")
+            assert await asyncio.wait_for(v.get_param("SIM_WIND_SPD", component=25), 5.0) == 2.0
+            await pilot.press("escape")
+            await pilot.press("ctrl+q")
+
+    asyncio.run(asyncio.wait_for(main(), 90))
