@@ -37,6 +37,7 @@ from link.codec import Codec, Frame
 from link.command import CommandRequest, CommandServer
 from link.dialect import MAVLinkMessage, mav
 from link.frames import DEFAULT_HOME
+from link.ftp import FtpResponder
 from link.params import ParamChanged, ParamServer
 from sim_vehicle.airframes import AIRFRAMES
 from sim_vehicle.errors import SimParamError
@@ -137,6 +138,7 @@ class Bridge:
         self._garbage_before = 0
         self.commands = CommandServer(sysid=1, compid=BRIDGE_COMPID)
         self.params = ParamServer(wind_param_specs(), sysid=1, compid=BRIDGE_COMPID)
+        self.ftp = FtpResponder(sysid=1, compid=BRIDGE_COMPID)  # NAKs: MAVProxy's param fetch falls back at once
         self.stats = BridgeStats()
         self.phase = Phase.NO_FC
         self.steps = 0
@@ -302,6 +304,7 @@ class Bridge:
         self._fc_tx = Codec(sysid=sysid, compid=BRIDGE_COMPID)
         self.commands.sysid = sysid
         self.params.sysid = sysid
+        self.ftp.sysid = sysid
 
     def _on_fc_command(self, frame: Frame, wall_s: float) -> BridgeOutput:
         m = frame.msg
@@ -345,6 +348,8 @@ class Bridge:
                 for ev in res.events:
                     if isinstance(ev, ParamChanged):
                         apply_wind_param(self.plant, ev.name, self.params.get)
+            elif frame.name == "FILE_TRANSFER_PROTOCOL":
+                msgs.extend(self.ftp.handle(frame, wall_s).messages)
             out.to_gcs.extend(self._gcs_tx.encode(m) for m in msgs)
         return out
 

@@ -607,3 +607,23 @@ def test_tui_params_screen_lists_and_sets_the_bridges_wind_parameters(spawn: Cal
             await pilot.press("ctrl+q")
 
     asyncio.run(asyncio.wait_for(main(), 90))
+
+
+def test_mavproxy_reaches_the_bridges_wind_parameters(spawn: Callable[..., Proc], tmp_path: Path) -> None:
+    """MAVProxy: `set target_component 25` then `param fetch` lists the bridge's SIM_WIND_* at once (its MAVFTP
+    request is refused, not left to time out) and `param set` changes the bridge's wind."""
+    from tests.interop.mavproxy_driver import MavProxy
+
+    g = free_port()
+    start_loop(spawn, bridge_out=g, ap_out=g, speed="2")
+    mp = MavProxy(g, tmp_path / "mavproxy")
+    try:
+        mp.expect(r"Received \d+ parameters", 30.0, "the autopilot's parameters")
+        mp.send("set target_component 25")
+        t0 = time.monotonic()
+        mp.command("param fetch", r"Received [1-9]\d* parameters", 8.0, "the bridge's parameters")
+        assert time.monotonic() - t0 < 6.0  # no 11 s MAVFTP timeout first
+        mp.send("param set SIM_WIND_SPD 1.5")  # MAVProxy prints nothing when it is accepted
+        mp.poll("param show SIM_WIND_SPD", r"SIM_WIND_SPD\s+([\d.]+)", lambda m: float(m.group(1)) == 1.5, 5.0)
+    finally:
+        mp.close()

@@ -288,3 +288,19 @@ def test_wind_cov_altitude_is_amsl() -> None:
                   if f.name == "WIND_COV"]
         fc.reply()
     assert winds and all(abs(w.wind_alt - (60.0 + b.plant.x[2])) < 0.05 for w in winds)
+
+
+def test_ftp_to_the_bridge_is_refused_at_once_and_to_the_autopilot_left_alone() -> None:
+    """MAVProxy fetches params over MAVFTP first (an 11 s wait if nobody answers): the bridge NAKs FTP addressed
+    to compid 25 like the vehicle does, and never answers FTP meant for another component."""
+    from link.ftp import OP_NAK, OP_OPEN_FILE_RO, FtpHeader, build_payload, parse_payload
+
+    b = Bridge(BridgeConfig())
+    gcs = Codec(sysid=255, compid=190)
+    req = build_payload(FtpHeader(seq=1, session=0, opcode=OP_OPEN_FILE_RO, size=15, req_opcode=0,
+                                  burst_complete=0, offset=0, data=b"@PARAM/param.pck"[:15]))
+    to_bridge = mav.MAVLink_file_transfer_protocol_message(0, 1, 25, req)
+    (reply,) = [f.msg for f in gcs.decode(b"".join(b.receive_gcs(gcs.encode(to_bridge), 0.0).to_gcs))]
+    assert reply.get_type() == "FILE_TRANSFER_PROTOCOL" and parse_payload(reply.payload).opcode == OP_NAK
+    to_autopilot = mav.MAVLink_file_transfer_protocol_message(0, 1, 1, req)
+    assert b.receive_gcs(gcs.encode(to_autopilot), 0.0).to_gcs == []
