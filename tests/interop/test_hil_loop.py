@@ -625,5 +625,9 @@ def test_mavproxy_reaches_the_bridges_wind_parameters(spawn: Callable[..., Proc]
         assert time.monotonic() - t0 < 6.0  # no 11 s MAVFTP timeout first
         mp.send("param set SIM_WIND_SPD 1.5")  # MAVProxy prints nothing when it is accepted
         mp.poll("param show SIM_WIND_SPD", r"SIM_WIND_SPD\s+([\d.]+)", lambda m: float(m.group(1)) == 1.5, 5.0)
+        wind_x = r"wind_x\s*:\s*([-\d.]+)"  # steady 1.5 m/s from the north (SIM_WIND_DIR 0): toward −x
+        mp.poll("status WIND_COV", wind_x, lambda m: abs(float(m.group(1)) + 1.5) < 0.05, 10.0)
+        mp.command("long USER_1 3 5 225 25", r"COMMAND_ACK.*USER_1.*ACCEPTED", 5.0, "the gust, to the bridge")
+        mp.poll("status WIND_COV", wind_x, lambda m: float(m.group(1)) > 0.3, 10.0)  # + 3..5 m/s toward NE
     finally:
         mp.close()
