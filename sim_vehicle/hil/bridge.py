@@ -58,6 +58,7 @@ STATE_DEFAULT_INTERVAL_USEC = 20_000  # HIL_STATE_QUATERNION before (or at inter
 BRIDGE_COMPID = mav.MAV_COMP_ID_USER1  # 25: the bridge's own component toward ground stations
 HEARTBEAT_S = 1.0  # wall s between the bridge's HEARTBEATs
 SILENT_S = 1.0  # wall s without a reply in lockstep before the controller is reported silent
+HARD_TOUCHDOWN_M_S = 2.0  # m/s: touching down faster is reported (a normal landing descends at 0.7 m/s)
 _WARN_FIRST = 5  # bad-input warnings logged one by one, then every 1000th
 
 
@@ -99,6 +100,7 @@ class BridgeStats:
     silences: int = 0
     routed_to_gcs: int = 0
     routed_to_fc: int = 0
+    hard_touchdowns: int = 0  # hit the ground faster than HARD_TOUCHDOWN_M_S
 
 
 @dataclass
@@ -206,6 +208,10 @@ class Bridge:
             fc.append(hil_state_quaternion(t, x, self.accel_enu_m_s2, self.plant.wind_m_s, self.config.home))
         gcs = ([wind_cov(t, self.plant.wind_m_s, float(self.config.home[2]) + float(x[2]))]
                if self.steps % WIND_EVERY == 0 else [])
+        if v0[2] < -HARD_TOUCHDOWN_M_S and x[2] <= 0.0 and x[8] == 0.0:  # the ground stopped a fast descent
+            self.stats.hard_touchdowns += 1
+            log.warning("hit the ground at %.1f m/s (time_usec=%d): a crash for a real vehicle", -v0[2], t)
+            gcs.append(_statustext(f"HIL: hit the ground at {-v0[2]:.1f} m/s", mav.MAV_SEVERITY_CRITICAL))
         if self._conn_first_usec is None:
             self._conn_first_usec = t
         self.awaiting = True

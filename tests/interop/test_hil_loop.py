@@ -221,6 +221,7 @@ def test_gcs_experiment_connect_flies_two_laws_through_the_loop(spawn: Callable[
     bridge.stop()  # with the controller still connected
     assert "0 refused and 0 clamped controls" in bridge.log(), bridge.log()[-1500:]
     assert "Traceback" not in bridge.log() and "Exception in callback" not in bridge.log(), bridge.log()[-3000:]
+    assert "hit the ground" not in bridge.log()  # two landings at 0.7 m/s: not reported as crashes
 
 
 # ---------------------------------------------------------------------------------------------- lockstep

@@ -304,3 +304,21 @@ def test_ftp_to_the_bridge_is_refused_at_once_and_to_the_autopilot_left_alone() 
     assert reply.get_type() == "FILE_TRANSFER_PROTOCOL" and parse_payload(reply.payload).opcode == OP_NAK
     to_autopilot = mav.MAVLink_file_transfer_protocol_message(0, 1, 1, req)
     assert b.receive_gcs(gcs.encode(to_autopilot), 0.0).to_gcs == []
+
+
+def test_a_fall_is_reported_when_it_hits_the_ground(caplog: pytest.LogCaptureFixture) -> None:
+    """A controller that stops the motors at 2 m (our autopilot restarted mid-flight, disarmed): the plant
+    falls and the ground stops it; the bridge says how hard, to its log and to ground stations."""
+    b = Bridge(BridgeConfig())
+    fc = FC(b)
+    b.plant.x[2] = 2.0  # in the air, motors off
+    texts = []
+    for _ in range(250):
+        fc.reply((0.0, 0.0, 0.0, 0.0), mode=1)
+        out = b.step(0.0)
+        texts += [f.msg.text for f in Codec(sysid=9, compid=9).decode(b"".join(out.to_gcs)) if f.name == "STATUSTEXT"]
+    assert b.plant.x[2] == 0.0 and b.stats.hard_touchdowns == 1
+    (text,) = texts
+    speed = float(text.removeprefix("HIL: hit the ground at ").removesuffix(" m/s"))
+    assert 5.0 < speed < 6.3, text  # free fall from 2 m: √(2·g·2 m) = 6.3 m/s, less the drag
+    assert "hit the ground at" in caplog.text
