@@ -264,6 +264,29 @@ def test_connect_flies_every_law_on_one_running_vehicle(running_vehicle: int, tm
         assert report.controller is not None and report.controller.law == law
 
 
+def _experiment_until(args: list[str], text: str, timeout_s: float = 60.0,
+                      ) -> tuple[subprocess.Popen[str], queue.Queue[str], list[str]]:
+    """Start ``gcs experiment ARGS`` and read its stderr until a line holds ``text`` (bounded): the process,
+    the queue its stderr lines keep arriving on, and the lines read so far."""
+    proc = subprocess.Popen([str(GCS), "experiment", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    lines: queue.Queue[str] = queue.Queue()
+    threading.Thread(target=_reader, args=(proc.stderr, lines), daemon=True).start()
+    seen: list[str] = []
+    try:
+        deadline = time.monotonic() + timeout_s
+        while not any(text in s for s in seen):
+            assert time.monotonic() < deadline, seen
+            line = lines.get(timeout=max(0.1, deadline - time.monotonic()))
+            assert line, f"gcs experiment ended early: {seen}"
+            seen.append(line)
+    except BaseException:
+        proc.kill()
+        proc.wait(timeout=5)
+        raise
+    return proc, lines, seen
+
+
 def _reader(stream: object, q: queue.Queue[str]) -> None:
     for line in stream:  # type: ignore[attr-defined]
         q.put(line)
@@ -273,18 +296,9 @@ def _reader(stream: object, q: queue.Queue[str]) -> None:
 @pytest.mark.timeout(90)
 def test_ctrl_c_stops_the_vehicle_and_leaves_a_readable_file(tmp_path: Path) -> None:
     out = tmp_path / "o"
-    proc = subprocess.Popen([str(GCS), "experiment", "--laws", "astrl,tsta", "--duration", "60", "--speed", "10",
-                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines: queue.Queue[str] = queue.Queue()
-    threading.Thread(target=_reader, args=(proc.stderr, lines), daemon=True).start()
-    seen: list[str] = []
+    proc, lines, seen = _experiment_until(["--laws", "astrl,tsta", "--duration", "60", "--speed", "10",
+                                           "--out", str(out)], "[astrl] gust")
     try:
-        deadline = time.monotonic() + 60
-        while not any("[astrl] gust" in s for s in seen):
-            assert time.monotonic() < deadline, seen
-            line = lines.get(timeout=max(0.1, deadline - time.monotonic()))
-            assert line, f"gcs experiment ended early: {seen}"
-            seen.append(line)
         (sim_pid,) = _started_pids("".join(seen))
         ppid = int(Path(f"/proc/{sim_pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
         assert ppid == proc.pid and _pid_alive(sim_pid)  # our experiment's own vehicle, flying
@@ -338,19 +352,9 @@ def test_ctrl_c_with_connect_leaves_the_vehicle_flying_with_its_streams_back(run
 
     from pymavlink.dialects.v20 import common as mav2
 
-    proc = subprocess.Popen([str(GCS), "experiment", "--connect", f"udpin://127.0.0.1:{running_vehicle}",
-                             "--laws", "astrl", "--duration", "60", "--out", str(tmp_path / "o")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines: queue.Queue[str] = queue.Queue()
-    threading.Thread(target=_reader, args=(proc.stderr, lines), daemon=True).start()
-    seen: list[str] = []
+    proc, lines, seen = _experiment_until(["--connect", f"udpin://127.0.0.1:{running_vehicle}", "--laws", "astrl",
+                                           "--duration", "60", "--out", str(tmp_path / "o")], "[astrl] gust")
     try:
-        deadline = time.monotonic() + 60
-        while not any("[astrl] gust" in s for s in seen):
-            assert time.monotonic() < deadline, seen
-            line = lines.get(timeout=max(0.1, deadline - time.monotonic()))
-            assert line, f"gcs experiment ended early: {seen}"
-            seen.append(line)
         proc.send_signal(signal.SIGINT)
         rc = proc.wait(timeout=15)
     finally:
