@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from asyncio import CancelledError
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -156,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
         if problem is not None:
             return _fail(problem)
         return _run(args)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, CancelledError):  # SIGINT: asyncio.run's or run_experiment's handler
         from gcs.experiment.runner import stop_all
 
         stop_all()

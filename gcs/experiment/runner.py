@@ -35,11 +35,14 @@ import asyncio
 import contextlib
 import logging
 import math
+import os
+import signal
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
 from gcs.experiment.telemetry import (
+    INTERRUPT,
     FlightError,
     Telemetry,
 )
@@ -305,10 +308,32 @@ async def fly_law(cfg: Config, law: str, progress: ProgressLike, results: list[L
 
 
 async def run_experiment(cfg: Config, progress: ProgressLike, results: list[LawResult]) -> list[LawResult]:
-    """Every law in turn (``results`` is filled as they go, so a caller still has them after Ctrl+C)."""
+    """Every law in turn (``results`` is filled as they go, so a caller still has them after Ctrl+C).
+
+    SIGINT (in the main thread) cancels this task and sets ``INTERRUPT``; it then ends in
+    asyncio.CancelledError, which ``gcs experiment`` reports as interrupted (exit 130). A second SIGINT
+    stops the vehicles and exits at once."""
+    loop = asyncio.get_running_loop()
+    task = asyncio.current_task()
+    INTERRUPT.clear()
+
+    def on_sigint() -> None:
+        if INTERRUPT.is_set():
+            stop_all()
+            os._exit(130)
+        INTERRUPT.set()
+        if task is not None:
+            task.cancel()
+
+    handled = False
+    with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):  # not the main thread / no signals
+        loop.add_signal_handler(signal.SIGINT, on_sigint)
+        handled = True
     try:
         for law in cfg.laws:
             await fly_law(cfg, law, progress, results)
     finally:
         stop_all()
+        if handled:
+            loop.remove_signal_handler(signal.SIGINT)
     return results

@@ -26,6 +26,28 @@ class FlightError(Exception):
         self.reason = reason
 
 
+class Interrupt:
+    """Ctrl+C, as seen by the waits. ``run_experiment``'s SIGINT handler sets it and cancels the flight's task;
+    but Python 3.11's ``asyncio.wait_for`` loses a cancellation that lands just as its awaitable completes — at
+    ~50 telemetry samples a second of waiting it did, now and then, and the experiment flew on to the end — so
+    every telemetry wait also checks this and raises CancelledError itself."""
+
+    def __init__(self) -> None:
+        self._set = False
+
+    def set(self) -> None:
+        self._set = True
+
+    def clear(self) -> None:
+        self._set = False
+
+    def is_set(self) -> bool:
+        return self._set
+
+
+INTERRUPT = Interrupt()
+
+
 class Telemetry:
     """Follows every LOCAL_POSITION_NED of the vehicle: vehicle time, position, speed, the settle rule."""
 
@@ -132,6 +154,8 @@ class Telemetry:
         except TimeoutError:
             why = self._dead() or "vehicle stopped or link lost"
             raise FlightError(phase, f"no position telemetry for {self._stall_s:g} s ({why})") from None
+        if INTERRUPT.is_set():  # a Ctrl+C whose cancellation wait_for swallowed (see Interrupt)
+            raise asyncio.CancelledError
 
     async def wait_until(self, phase: str, cond: Callable[[], bool], timeout_s: float, what: str) -> float:
         """Wait until ``cond()`` holds after a sample; at most ``timeout_s`` of vehicle time. Returns the

@@ -14,6 +14,7 @@ Loopback only, free ports, every wait bounded, every process stopped.
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import json
 import math
@@ -399,3 +400,31 @@ def test_scoring_warns_of_a_lossy_link(tmp_path: Path) -> None:
     assert not any("lost" in w for w in clean.warnings)
     assert lossy.link is not None and lossy.link["loss_fraction"] > 0.05
     assert any("of the vehicle's messages were lost" in w for w in lossy.warnings), lossy.warnings
+
+
+def test_a_swallowed_cancellation_still_stops_the_telemetry_waits() -> None:
+    """Ctrl+C sets INTERRUPT besides cancelling the task: a wait whose cancellation asyncio.wait_for lost
+    (Python 3.11, when it lands as a telemetry sample arrives) still ends, with CancelledError."""
+    from types import SimpleNamespace
+
+    from gcs.experiment.telemetry import INTERRUPT, Telemetry
+
+    class FakeVehicle:
+        async def messages(self, name: str):  # noqa: ANN201
+            k = 0
+            while True:
+                k += 1
+                yield SimpleNamespace(time_boot_ms=k * 20, x=0.0, y=0.0, z=0.0, vx=0.0, vy=0.0, vz=0.0)
+                await asyncio.sleep(0.001)
+
+    async def main() -> None:
+        tel = Telemetry(FakeVehicle())
+        try:
+            asyncio.get_running_loop().call_later(0.2, INTERRUPT.set)  # no task.cancel(): as if it were lost
+            with pytest.raises(asyncio.CancelledError):
+                await asyncio.wait_for(tel.wait_until("settle", lambda: False, 1e9, "never"), 5.0)
+        finally:
+            INTERRUPT.clear()
+            await tel.close()
+
+    asyncio.run(main())
