@@ -8,9 +8,9 @@ Two filters, run on every HIL_SENSOR (IMU, magnetometer, barometer) and every HI
   average: during sustained accelerations roll and pitch are pulled toward the thrust axis, a known limit
   of this filter), the magnetometer's horizontal heading pulls yaw toward the configured declination; an
   integral term learns the gyro bias.
-* **position and velocity**: one Kalman filter per ENU axis, state (p, v), driven by the accelerometer
-  rotated into the world (+ g), corrected by GPS position (σ from the fix's eph/epv) and velocity, and on
-  the vertical axis by the barometer's ISA altitude.
+* **position and velocity**: one Kalman filter per ENU axis, state (p, v) — (p, v, accelerometer bias) on
+  the vertical axis — driven by the accelerometer rotated into the world (+ g), corrected by GPS position (σ
+  from the fix's eph/epv) and velocity, and on the vertical axis by the barometer's ISA altitude.
 
 ``state_enu()`` returns our 12-state (ENU position, ZYX Euler angles of FLU in ENU, velocity, Euler-angle
 rates). Units: s, m, m/s, m/s², rad, rad/s, gauss. Everything is plain floats (no numpy) to stay cheap at
@@ -27,6 +27,7 @@ import numpy as np
 from link.frames import DEFAULT_HOME, euler_enu_to_ned, euler_ned_to_enu, quaternion_from_euler
 
 G0 = 9.80665
+BIAS_SIGMA0 = 0.05  # m/s², initial σ of the vertical accelerometer-bias estimate
 
 
 def declination_rad(home: tuple[float, float, float]) -> float:
@@ -52,6 +53,8 @@ class EstimatorConfig:
     accel_gate_m_s2: float = 1.5  # accelerometer used for tilt only when ||f| − g| below this
     declination_rad: float = DEFAULT_DECLINATION_RAD
     accel_sigma_m_s2: float = 0.35  # process noise on the acceleration input (noise + attitude error · g)
+    accel_bias_sigma_m_s2: float = 0.02  # the accelerometer bias (σ, time constant: the sensor model's figures)
+    accel_bias_tau_s: float = 300.0
     gps_vel_sigma_m_s: float = 0.1
     baro_sigma_m: float = 0.15
     min_gps_sigma_m: float = 0.05
@@ -116,6 +119,62 @@ class _Axis:
         self.p11 = p11 - k1 * p11
 
 
+class _AxisWithBias:
+    """Kalman filter on the vertical axis: state (p, v, b) — position, velocity and the accelerometer's bias
+    along it — with input a (the true acceleration is a − b); symmetric covariance (6 entries).
+
+    With (p, v) only, the accelerometer's bias (the sensor model's drifts, σ 0.02 m/s²) left a steady vertical
+    velocity offset: 4.5 cm/s and a 2 cm height error in a hover (seed 0); with the bias state < 0.4 cm/s.
+    The horizontal axes keep (p, v): there the accelerometer's error is mostly the attitude filter's tilt error
+    times g, which changes with every manoeuvre, and a bias state per horizontal axis made the hover worse
+    (rms 0.146–0.191 m against 0.112–0.137 m, seeds 0–3)."""
+
+    __slots__ = ("p", "v", "b", "p00", "p01", "p02", "p11", "p12", "p22")
+
+    def __init__(self) -> None:
+        self.p = self.v = self.b = 0.0
+        self.p00, self.p01, self.p02, self.p11, self.p12, self.p22 = 1.0, 0.0, 0.0, 1.0, 0.0, BIAS_SIGMA0**2
+
+    def reset(self, p: float, v: float, sp: float = 0.05, sv: float = 0.05) -> None:
+        self.p, self.v = p, v
+        self.p00, self.p01, self.p02, self.p11, self.p12 = sp * sp, 0.0, 0.0, sv * sv, 0.0
+
+    def predict(self, a: float, dt: float, q_v: float, q_b: float = 0.0) -> None:
+        u = a - self.b
+        self.p += (self.v + 0.5 * u * dt) * dt
+        self.v += u * dt
+        h = 0.5 * dt * dt
+        p00, p01, p02, p11, p12, p22 = self.p00, self.p01, self.p02, self.p11, self.p12, self.p22
+        r02 = p02 + dt * p12 - h * p22
+        r12 = p12 - dt * p22
+        r01 = p01 + dt * p11 - h * p12
+        r11 = p11 - dt * p12
+        self.p00 = (p00 + dt * p01 - h * p02) + dt * r01 - h * r02 + 0.25 * q_v * dt * dt
+        self.p01 = r01 - dt * r02 + 0.5 * q_v * dt
+        self.p02 = r02
+        self.p11 = r11 - dt * r12 + q_v
+        self.p12 = r12
+        self.p22 = p22 + q_b
+
+    def _update(self, y: float, c0: float, c1: float, c2: float, s: float) -> None:
+        k0, k1, k2 = c0 / s, c1 / s, c2 / s
+        self.p += k0 * y
+        self.v += k1 * y
+        self.b += k2 * y
+        self.p00 -= k0 * c0
+        self.p01 -= k0 * c1
+        self.p02 -= k0 * c2
+        self.p11 -= k1 * c1
+        self.p12 -= k1 * c2
+        self.p22 -= k2 * c2
+
+    def update_p(self, z: float, r: float) -> None:
+        self._update(z - self.p, self.p00, self.p01, self.p02, self.p00 + r)
+
+    def update_v(self, z: float, r: float) -> None:
+        self._update(z - self.v, self.p01, self.p11, self.p12, self.p11 + r)
+
+
 class Estimator:
     """Attitude (Mahony) + per-axis position/velocity Kalman filters. ``ready`` once attitude and a GPS fix
     have initialised it."""
@@ -125,7 +184,7 @@ class Estimator:
         self.q = (1.0, 0.0, 0.0, 0.0)  # body FRD → NED
         self.bias = [0.0, 0.0, 0.0]  # gyro bias, FRD rad/s
         self.rate_frd = (0.0, 0.0, 0.0)  # bias-corrected body rates
-        self.axes = (_Axis(), _Axis(), _Axis())  # E, N, U
+        self.axes: tuple[_Axis, _Axis, _AxisWithBias] = (_Axis(), _Axis(), _AxisWithBias())  # E, N, U
         self.att_ready = False
         self.pos_ready = False
 
@@ -204,7 +263,7 @@ class Estimator:
         e_, n_, u_ = self.axes
         e_.predict(ae_, dt, q_v)
         n_.predict(an_, dt, q_v)
-        u_.predict(-ad_, dt, q_v)
+        u_.predict(-ad_, dt, q_v, 2.0 * c.accel_bias_sigma_m_s2**2 / c.accel_bias_tau_s * dt)  # Gauss–Markov
         if baro_up_m is not None and math.isfinite(baro_up_m):
             u_.update_p(baro_up_m, c.baro_sigma_m**2)
 

@@ -140,3 +140,28 @@ def test_hover_cost_of_the_estimator_against_ground_truth() -> None:
     assert truth_true < 0.06 and abs(truth_rep - truth_true) < 0.005
     assert est_true < 0.16  # it flies on its own estimate, at a price (README: about 2.5x the truth's error)
     assert est_true > truth_true
+
+
+@pytest.mark.timeout(120)
+def test_estimated_vertical_velocity_has_no_steady_offset_in_a_hover() -> None:
+    """The vertical filter estimates the accelerometer's bias: hovering at 1 m on the estimator alone, the
+    reported climb rate averages within 1 cm/s of the truth (a (p, v) filter was 4.5 cm/s off here, seed 0, and
+    held the vehicle 5 cm low)."""
+    b = Bridge(BridgeConfig(seed=0))
+    c = build(argparse.Namespace(home=None, airframe="mambo", state="estimator", law="astrl", preset="default",
+                                 seed=0, sim="tcpout://127.0.0.1:4560"))
+    b.fc_connected("mem")
+    b.receive_fc(b"".join(c.connected()), 0.0)
+    ap = c.vehicle.autopilot
+    armed, vz_err, z_true = False, [], []
+    while c.plant.t_s < 30.0:
+        r = c.receive_sim(b"".join(b.step(0.0).to_fc), 0.0)
+        b.receive_fc(b"".join(r.to_sim), 0.0)
+        if not armed and c.plant.using != "none" and c.plant.t_s >= 0.5:
+            assert ap.arm(True, False) == 0 and ap.start_takeoff(1.0) == 0
+            armed = True
+        if c.plant.t_s > 10.0:
+            vz_err.append(c.plant.x[8] - b.plant.x[8])
+            z_true.append(b.plant.x[2])
+    assert abs(float(np.mean(vz_err))) < 0.01, np.mean(vz_err)
+    assert abs(float(np.mean(z_true)) - 1.0) < 0.02, np.mean(z_true)
