@@ -43,7 +43,8 @@ def _fly_vehicle() -> None:
         v.tick(0.0)
 
 
-def main() -> None:
+def main() -> float:
+    """Compile (and cache) every numba kernel; the seconds it took."""
     t0 = time.perf_counter()
     clear_cache()
     import numpy as np
@@ -60,8 +61,8 @@ def main() -> None:
     simulate(exp1(), preset("default", "astrl"), duration_s=0.05)
     simulate_batch(exp1(), preset("default", "astrl"), [0, 1], duration_s=0.05, chunk_steps=3)
     _fly_vehicle()
-    print(f"numba kernels compiled and cached in {time.perf_counter() - t0:.1f} s")
+    return time.perf_counter() - t0
 
 
-if __name__ == "__main__":
-    main()
+if __name__ == "__main__":  # python -m sim_vehicle.precompile (make)
+    print(f"numba kernels compiled and cached in {main():.1f} s")

@@ -11,18 +11,14 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import math
 import time
 from collections.abc import AsyncIterator
 from types import TracebackType
 from typing import Any, Protocol
 
 from gcs.client.actions import ActionsMixin
+from gcs.client.commands import GCS_COMPID, GCS_SYSID, CommandMixin
 from gcs.client.errors import (
-    CommandDenied,
-    CommandFailed,
-    CommandTimeout,
-    CommandUnsupported,
     ConnectTimeout,
     GcsError,
 )
@@ -49,26 +45,14 @@ from link.transport import Transport, open_transport
 
 log = logging.getLogger(__name__)
 
-GCS_SYSID = 255
-GCS_COMPID = 190
 #: s between service polls.
 POLL_PERIOD_S = 0.05
 #: s between our HEARTBEATs (wall clock).
 HEARTBEAT_PERIOD_S = 1.0
-#: s, the overall bound on one command (CommandClient resends 3 times after 0.5 s each).
-COMMAND_BOUND_S = 3.0
 #: Raw-message queue depth per ``messages()`` subscriber (oldest dropped).
 MESSAGE_QUEUE = 256
 
 _CLOSED = object()  # ends the messages() streams
-
-_RESULT_ERRORS: dict[int, type[CommandDenied | CommandFailed | CommandUnsupported]] = {
-    mav.MAV_RESULT_DENIED: CommandDenied,
-    mav.MAV_RESULT_TEMPORARILY_REJECTED: CommandDenied,
-    mav.MAV_RESULT_UNSUPPORTED: CommandUnsupported,
-    mav.MAV_RESULT_FAILED: CommandFailed,
-}
-
 
 class RecorderLike(Protocol):
     """What the client needs of ``gcs.recorder.Recorder`` (kept as a protocol: the client does not import it)."""
@@ -79,18 +63,13 @@ class RecorderLike(Protocol):
     def maybe_flush(self, log_time_ns: int) -> None: ...
 
 
-def _result_name(result: int) -> str:
-    entry = mav.enums["MAV_RESULT"].get(result)
-    return str(entry.name) if entry is not None else str(result)
-
-
 def _is_autopilot_heartbeat(frame: Frame) -> bool:
     m = frame.msg
     return (frame.name == "HEARTBEAT" and frame.src_component == mav.MAV_COMP_ID_AUTOPILOT1
             and int(m.autopilot) != mav.MAV_AUTOPILOT_INVALID and int(m.type) != mav.MAV_TYPE_GCS)
 
 
-class Vehicle(ActionsMixin, ParamMissionMixin):
+class Vehicle(ActionsMixin, CommandMixin, ParamMissionMixin):
     """A connected vehicle: ``await Vehicle.connect(url)``, then ``await close()`` (or ``async with``)."""
 
     def __init__(self, transport: Transport, recorder: RecorderLike | None = None) -> None:
@@ -245,56 +224,7 @@ class Vehicle(ActionsMixin, ParamMissionMixin):
         finally:
             self._message_queues[name].remove(q)
 
-    async def command(self, command: int, *params: float, use_int: bool = False, frame: int = 0,
-                      component: int | None = None) -> CommandResult:
-        """Send any command and wait for its final ACK.
-
-        Params are padded with NaN to 7 (for ``use_int``, the x/y integers params[4]/[5] with 0).
-        ``component`` is the target component (default the autopilot, 1).
-
-        Raises:
-            CommandDenied, CommandFailed, CommandUnsupported: the ACK's result.
-            CommandTimeout: no ACK after every retry (about ``COMMAND_BOUND_S``).
-        """
-        compid = mav.MAV_COMP_ID_AUTOPILOT1 if component is None else component
-        client = self._command_client(compid)
-        key = (compid, command)
-        if key in self._cmd_waiters:
-            raise CommandFailed(f"command {command} already in progress", command=command)
-        p: list[float] = list(params)
-        if use_int:
-            p += [0] * (6 - len(p))  # x, y: integers on the wire
-        p += [math.nan] * (7 - len(p))
-        fut: asyncio.Future[CommandResult] = self._loop.create_future()
-        self._cmd_waiters[key] = fut
-        self._cmd_sent_s[key] = self._loop.time()
-        try:
-            self._send(client.send(command, p, self._loop.time(), use_int=use_int, frame=frame))
-            try:
-                result = await asyncio.wait_for(asyncio.shield(fut), COMMAND_BOUND_S + 1.0)
-            except TimeoutError:
-                self.record_event("command", {"command": command, "params": p, "component": compid,
-                                              "result": "TIMEOUT"})
-                raise CommandTimeout(f"no COMMAND_ACK for command {command}", command=command) from None
-        finally:
-            self._cmd_waiters.pop(key, None)
-            self._cmd_sent_s.pop(key, None)
-        self.record_event("command", {"command": command, "params": p, "component": compid,
-                                      "result": _result_name(result.result)})
-        if result.result == mav.MAV_RESULT_ACCEPTED:
-            return result
-        err = _RESULT_ERRORS.get(result.result, CommandFailed)
-        raise err(f"command {command} {_result_name(result.result)}", command=command, result=result.result)
-
     # ------------------------------------------------------------------ internals: services
-
-    def _command_client(self, compid: int) -> CommandClient:
-        client = self._commands.get(compid)
-        if client is None:
-            client = CommandClient(sysid=GCS_SYSID, compid=GCS_COMPID, target_system=self.sysid,
-                                   target_component=compid)
-            self._commands[compid] = client
-        return client
 
     def _dispatch(self, events: list[object], now_s: float, source: object = None) -> None:
         for ev in events:
@@ -307,20 +237,6 @@ class Vehicle(ActionsMixin, ParamMissionMixin):
             elif isinstance(ev, (MissionUploadDone, MissionDownloadDone, MissionClearDone, MissionTimeout)):
                 if self._mission_waiter is not None and not self._mission_waiter.done():
                     self._mission_waiter.set_result(ev)
-
-    def _on_command_event(self, ev: CommandResult | _CmdTimeout, now_s: float) -> None:
-        for key, fut in self._cmd_waiters.items():
-            if key[1] != ev.command or fut.done():
-                continue
-            if isinstance(ev, CommandResult):
-                sent = self._cmd_sent_s.get(key)
-                if sent is not None:
-                    self._health.rtt_s = now_s - sent
-                fut.set_result(ev)
-            else:
-                fut.set_exception(CommandTimeout(f"no COMMAND_ACK for command {ev.command}",
-                                                 command=ev.command))
-            return
 
     def record_event(self, kind: str, data: dict[str, object]) -> None:
         """Write an entry to ``/gcs/events`` when recording (e.g. kind "objective" with enu_m)."""

@@ -67,7 +67,8 @@ class Progress:
             self._line(text)
 
     def _line(self, text: str) -> None:
-        print(f"{PREFIX}: {text}", file=self.stream, flush=True)
+        self.stream.write(f"{PREFIX}: {text}\n")
+        self.stream.flush()
 
     # -- live table -------------------------------------------------------------------------------
     def _render(self) -> Any:

@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.interop.proc_util import stop_process
+
 BIN = Path(sys.executable).parent / "sim-vehicle"
 SPEED = "4"
 
@@ -34,14 +36,7 @@ class VehicleProc:
     log_path: Path
 
     def stop(self) -> int:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=3)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=3)
-        return int(self.proc.returncode)
+        return stop_process(self.proc)
 
     def log(self) -> str:
         return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""

@@ -23,6 +23,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from tests.interop.proc_util import stop_process
+
 VENV_BIN = Path(sys.executable).parent
 MAVPROXY = VENV_BIN / "mavproxy.py"
 MAVLOGDUMP = VENV_BIN / "mavlogdump.py"
@@ -182,12 +184,7 @@ class MavProxy:
                 self.exited_by_itself = True
         except subprocess.TimeoutExpired:
             self.exited_by_itself = False
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=3)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=3)
+            stop_process(self.proc)
         self._reader.join(timeout=2)
         self._pull(0)
         return self.proc.returncode

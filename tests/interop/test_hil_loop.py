@@ -31,6 +31,7 @@ from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
 from tests.interop.conftest import BIN, free_port  # noqa: E402
+from tests.interop.proc_util import stop_process
 
 pytestmark = pytest.mark.timeout(150)
 UP_TIMEOUT_S = 30.0
@@ -55,14 +56,8 @@ class Proc:
     def stop(self) -> int:
         if self.proc.poll() is None:
             with contextlib.suppress(ProcessLookupError):
-                os.kill(self.proc.pid, signal.SIGCONT)
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=3)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=3)
-        return int(self.proc.returncode)
+                os.kill(self.proc.pid, signal.SIGCONT)  # a SIGSTOPped one cannot take SIGTERM
+        return stop_process(self.proc)
 
 
 @pytest.fixture

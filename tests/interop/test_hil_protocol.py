@@ -25,6 +25,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from tests.interop.conftest import BIN, free_port  # noqa: E402
+from tests.interop.proc_util import stop_process
 
 pytestmark = pytest.mark.timeout(90)
 ISA_60M_HPA = 1006.0571  # ISA pressure at the default home's 60 m
@@ -41,13 +42,7 @@ class Hil:
         return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
 
     def stop(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=3)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=3)
+        stop_process(self.proc)
 
 
 @pytest.fixture
