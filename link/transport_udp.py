@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import socket
 
 from link.errors import TransportError
 from link.transport import Transport
@@ -18,6 +19,24 @@ from link.transport import Transport
 logger = logging.getLogger(__name__)
 
 _CLOSE_TIMEOUT_S = 1.0
+#: bytes of kernel receive buffer we ask for: ~1.5 s of the vehicle's stream at --speed 20 (Linux's default,
+#: 208 KiB, holds 0.3 s). Root gets it whatever net.core.rmem_max says (SO_RCVBUFFORCE); others up to that cap.
+RECV_BUFFER_BYTES = 4 * 1024 * 1024
+
+
+def _grow_receive_buffer(sock: socket.socket | None, url: str) -> None:
+    """Ask the kernel for RECV_BUFFER_BYTES of receive buffer (a burst waits there while we are busy)."""
+    if sock is None:
+        return
+    force = getattr(socket, "SO_RCVBUFFORCE", None)
+    for opt in ([force] if force is not None else []) + [socket.SO_RCVBUF]:
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, opt, RECV_BUFFER_BYTES)
+            break
+        except OSError:
+            continue
+    got = sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+    logger.debug("%s: receive buffer %d bytes", url, got)
 
 
 class _Protocol(asyncio.DatagramProtocol):
@@ -56,6 +75,7 @@ class _UdpTransport(Transport):
         except OSError as exc:
             raise TransportError(f"{self.url}: cannot open UDP socket: {exc}") from exc
         self._lost = loop.create_future()  # set by connection_lost, which can only follow a success
+        _grow_receive_buffer(self._transport.get_extra_info("socket"), self.url)
 
     def _on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
         self._deliver(data, addr)

@@ -23,9 +23,10 @@ from gcs.client.errors import (
 )
 from gcs.client.health import LinkHealth
 from gcs.client.state import Geodetic, Home, MissionProgress, State, StatusText, Wind
+from gcs.client.threaded import ThreadedVehicle
 from gcs.client.vehicle import Vehicle
 from link.mission import MissionItem
 
 __all__ = ["LAWS", "CommandDenied", "CommandError", "CommandFailed", "CommandTimeout", "CommandUnsupported",
            "ConnectTimeout", "Geodetic", "GcsError", "Home", "LinkHealth", "MissionError", "MissionItem",
-           "MissionProgress", "ParamError", "State", "StatusText", "Vehicle", "Wind"]
+           "MissionProgress", "ParamError", "State", "StatusText", "ThreadedVehicle", "Vehicle", "Wind"]

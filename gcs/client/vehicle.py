@@ -95,6 +95,7 @@ class Vehicle(ActionsMixin, CommandMixin, ParamMissionMixin):
         self._message_queues: dict[str, list[asyncio.Queue[object]]] = {}
         self._tasks: list[asyncio.Task[None]] = []
         self._closed = False
+        self._record_failed = False  # a recorder error was logged (once per recorder)
         self._next_heartbeat_s = 0.0  # loop time of our next HEARTBEAT
 
     # ------------------------------------------------------------------ lifecycle
@@ -160,6 +161,7 @@ class Vehicle(ActionsMixin, CommandMixin, ParamMissionMixin):
     @recorder.setter
     def recorder(self, recorder: RecorderLike | None) -> None:
         self._recorder = recorder
+        self._record_failed = False
 
     @property
     def wind_component(self) -> int | None:
@@ -240,15 +242,27 @@ class Vehicle(ActionsMixin, CommandMixin, ParamMissionMixin):
 
     def record_event(self, kind: str, data: dict[str, object]) -> None:
         """Write an entry to ``/gcs/events`` when recording (e.g. kind "objective" with enu_m)."""
-        if self._recorder is not None:
-            self._recorder.event(kind, data, time.time_ns())
+        rec = self._recorder
+        if rec is not None:
+            self._record(rec.event, kind, data, time.time_ns())
+
+    def _record(self, write: Any, *args: Any) -> None:
+        """Call a recorder method; a recorder that fails (closed under us by another thread, disk full)
+        is logged once and never stops the link."""
+        try:
+            write(*args)
+        except Exception as exc:
+            if not self._record_failed:
+                self._record_failed = True
+                log.warning("recording failed (link goes on): %s: %s", type(exc).__name__, exc)
 
     def _send(self, out: Output) -> None:
         for msg in out.messages:
             raw = self._codec.encode(msg)
             self._transport.send(raw)
-            if self._recorder is not None:
-                self._recorder.record_tx(msg, raw, time.time_ns())
+            rec = self._recorder
+            if rec is not None:
+                self._record(rec.record_tx, msg, raw, time.time_ns())
             if msg.get_type() in ("COMMAND_LONG", "COMMAND_INT"):
                 key = (int(msg.target_component), int(msg.command))
                 if key in self._cmd_sent_s and int(getattr(msg, "confirmation", 0)) > 0:
@@ -284,9 +298,11 @@ class Vehicle(ActionsMixin, CommandMixin, ParamMissionMixin):
             self._health.on_datagram(len(data), now)
             decode = self._codec.decode_datagram if self._transport.datagram else self._codec.decode
             changed = False
+            rec = self._recorder
+            log_ns = time.time_ns() if rec is not None else 0
             for frame in decode(data):
-                if self._recorder is not None:
-                    self._recorder.record_rx(frame, time.time_ns())
+                if rec is not None:
+                    self._record(rec.record_rx, frame, log_ns)
                 try:
                     changed |= self._on_frame(frame, addr, now)
                 except Exception:  # one bad message must not stop the link
@@ -336,8 +352,9 @@ class Vehicle(ActionsMixin, CommandMixin, ParamMissionMixin):
                     self._dispatch(out.events, now, svc)
                 except Exception:
                     log.exception("error polling %s", type(svc).__name__)
-            if self._recorder is not None:
-                self._recorder.maybe_flush(time.time_ns())
+            rec = self._recorder
+            if rec is not None:
+                self._record(rec.maybe_flush, time.time_ns())
             if self._health.check(now):
                 log.warning("link to system %d lost (no heartbeat for %.1f s)", self.sysid, now - (
                     self._health.last_heartbeat_s or now))

@@ -30,6 +30,15 @@ Durability: chunks of at most ``chunk_size`` bytes (64 KiB), and every ``flush_i
 (0.5 s) the open chunk is closed and the file flushed (on a record call, or :meth:`Recorder.maybe_flush`
 from a timer), so a killed recorder loses at most about that much.
 A path is opened and written in place from the first message; the summary is written by :meth:`close`.
+
+Memory stays flat however long the recording: the mcap writer keeps one chunk index (with an offset per
+channel) for every chunk until ``finish()`` writes the summary, about 13 bytes per message at our chunk rate —
+an all-day recording would run out of memory. Here the writer's list of chunk indexes is replaced by
+:class:`SpilledList`, which pickles each index to an anonymous temporary file as it is made and reads them
+back once, in :meth:`close`; the file's summary is unchanged.
+
+Threads: every public method takes the recorder's lock, so a client's link thread can record while a user
+interface on another thread writes events and scores, starts or stops the recording.
 """
 
 from __future__ import annotations
@@ -37,6 +46,11 @@ from __future__ import annotations
 import base64
 import logging
 import os
+import pickle
+import tempfile
+import threading
+import functools
+from collections.abc import Callable, Iterator
 from types import TracebackType
 from typing import IO, Any
 
@@ -93,6 +107,59 @@ def frame_header(raw: bytes) -> tuple[int, int, int, int]:
     raise RecorderError(f"not a MAVLink frame: {raw[:10]!r}")
 
 
+class SpilledList:
+    """An append-only list kept in an anonymous temporary file (pickled items), iterated once at the end.
+
+    Stands in for the mcap writer's in-memory list of chunk indexes (``append`` and iteration are all it
+    uses), so that memory does not grow with the length of the recording.
+    """
+
+    def __init__(self) -> None:
+        self._file = tempfile.TemporaryFile(prefix="gcs-recorder-index-")  # noqa: SIM115 - closed in close()
+        self._count = 0
+
+    def append(self, item: object) -> None:
+        pickle.dump(item, self._file, protocol=pickle.HIGHEST_PROTOCOL)
+        self._count += 1
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __iter__(self) -> Iterator[object]:
+        self._file.flush()
+        self._file.seek(0)
+        for _ in range(self._count):
+            yield pickle.load(self._file)
+        self._file.seek(0, os.SEEK_END)
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def _locked(method: Callable[..., None]) -> Callable[..., None]:
+    """Run a record method under the recorder's lock."""
+    @functools.wraps(method)
+    def wrapper(self: Recorder, *args: Any, **kwargs: Any) -> None:
+        with self._lock:
+            method(self, *args, **kwargs)
+    return wrapper
+
+
+def _spill_chunk_indexes(writer: Writer) -> SpilledList | None:
+    """Swap the writer's chunk-index list for a SpilledList; None (and a warning) if this mcap lacks it."""
+    attr = "_Writer__chunk_indices"
+    current = getattr(writer, attr, None)
+    if not isinstance(current, list):
+        log.warning("mcap %s keeps its chunk indexes differently: recorder memory grows with the recording",
+                    getattr(__import__("mcap"), "__version__", "?"))
+        return None
+    spilled = SpilledList()
+    for item in current:
+        spilled.append(item)
+    setattr(writer, attr, spilled)
+    return spilled
+
+
 class Recorder:
     """Writes one MCAP file. Use as a context manager; every record call takes an explicit ``log_time_ns``.
 
@@ -115,7 +182,9 @@ class Recorder:
             self._owns_stream = False
         self._writer = Writer(self._stream, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(profile=PROFILE, library="astrl-flight gcs.recorder")
+        self._index = _spill_chunk_indexes(self._writer)
         self._stream.flush()
+        self._lock = threading.RLock()
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._flush_interval_ns = flush_interval_ns
@@ -135,27 +204,42 @@ class Recorder:
 
     def close(self) -> None:
         """Write the summary and footer; close the file if the recorder opened it. Idempotent."""
-        if self._closed:
-            return
-        self._closed = True
-        self._writer.finish()
-        self._stream.flush()
-        if self._owns_stream:
-            self._stream.close()
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            try:
+                self._writer.finish()
+                self._stream.flush()
+            finally:
+                if self._index is not None:
+                    self._index.close()
+                if self._owns_stream:
+                    self._stream.close()
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
 
     def flush(self) -> None:
         """End the open chunk and flush the stream now."""
-        self._writer.flush()
+        with self._lock:
+            if not self._closed:
+                self._writer.flush()
 
     def maybe_flush(self, log_time_ns: int) -> None:
         """Flush if ``flush_interval_ns`` of log time has passed since the last flush. Record calls do this
         themselves; call it from a periodic timer too, so a link gone quiet does not leave a chunk open."""
-        last = self._last_flush_ns
-        if last is None or log_time_ns - last >= self._flush_interval_ns or log_time_ns < last:
-            self._writer.flush()
-            self._last_flush_ns = log_time_ns
+        with self._lock:
+            last = self._last_flush_ns
+            if self._closed:
+                return
+            if last is None or log_time_ns - last >= self._flush_interval_ns or log_time_ns < last:
+                self._writer.flush()
+                self._last_flush_ns = log_time_ns
 
     # -- records ---------------------------------------------------------------------------------
+    @_locked
     def record_rx(self, frame: Frame, log_time_ns: int, publish_time_ns: int | None = None) -> None:
         """A received frame: ``/mavlink/<NAME>``, ``/mavlink/raw`` (dir rx) and the Foxglove topics."""
         msg = frame.msg
@@ -169,6 +253,7 @@ class Recorder:
         if self._foxglove:
             self._write_foxglove(frame.src_system, msg, log_time_ns)
 
+    @_locked
     def record_tx(self, msg: MAVLinkMessage, raw: bytes, log_time_ns: int,
                   publish_time_ns: int | None = None) -> None:
         """A frame this ground station sent (``raw`` = its bytes): ``/gcs/tx/<NAME>`` and ``/mavlink/raw``."""
@@ -180,6 +265,7 @@ class Recorder:
         self._write(self._mavlink_channel(TX_PREFIX, msg), log_time_ns, publish_time_ns, dumps(obj))
         self._write_raw("tx", raw, header, log_time_ns)
 
+    @_locked
     def record_raw(self, direction: str, raw: bytes, log_time_ns: int) -> None:
         """Only ``/mavlink/raw``: a frame with no decoded message (a message id the dialect does not know,
         e.g. from a converted tlog). ``direction`` is ``"rx"`` or ``"tx"``."""
@@ -187,11 +273,13 @@ class Recorder:
             raise RecorderError(f"direction must be 'rx' or 'tx', got {direction!r}")
         self._write_raw(direction, raw, frame_header(raw), log_time_ns)
 
+    @_locked
     def event(self, kind: str, data: dict[str, Any], log_time_ns: int) -> None:
         """A ground-station event on ``/gcs/events``: ``{"kind": kind, "data": data}``."""
         ch = self._channel(EVENTS_TOPIC, "gcs.Event", _EVENT_SCHEMA_BYTES)
         self._write(ch, log_time_ns, log_time_ns, dumps({"kind": str(kind), "data": dict(data)}))
 
+    @_locked
     def hover_score(self, score: dict[str, Any], log_time_ns: int) -> None:
         """A hover score dict (``HoverScore.to_dict()``) on ``/gcs/hover_score``."""
         ch = self._channel(HOVER_SCORE_TOPIC, "gcs.HoverScore", _HOVER_SCHEMA_BYTES)

@@ -1,9 +1,13 @@
 """The flight screen: status panel, track plot, live hover score, event log, and the command keys.
 
-The link is an async worker (``connect_link``) that connects, then holds the ``Vehicle`` open until the
-screen goes away; a second worker feeds every LOCAL_POSITION_NED and WIND_COV into the track and the live
-hover score. Widgets are refreshed from the latest state by a 10 Hz timer, never per message. Every
-command key starts its own worker that writes the vehicle's answer (or the error) to the event log.
+The link runs on a thread of its own (``gcs.client.ThreadedVehicle``): reading the socket, decoding, the
+MAVLink services (ACKs, parameters, missions), the state and the recorder never wait for this screen to
+render, so a slow redraw on a busy machine costs no frame, no ACK and no heartbeat. An async worker
+(``connect_link``) connects, then holds the vehicle open until the screen goes away, feeding every
+LOCAL_POSITION_NED and WIND_COV into the track and the live hover score. Widgets are refreshed from the
+latest state by timers, never per message; a redraw that takes long stretches the timers' period (at most
+``MAX_SLOWDOWN`` times) instead of queueing up behind itself. Every command key starts its own worker that
+writes the vehicle's answer (or the error) to the event log.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ import asyncio
 import contextlib
 import logging
 import math
+import time
 from collections.abc import Awaitable, Callable
 from pathlib import Path
 
@@ -23,8 +28,10 @@ from textual.screen import Screen
 from textual.widgets import Footer, Header, Log, Sparkline, Static
 
 from gcs.client import ConnectTimeout, GcsError, StatusText, Vehicle
+from gcs.client.threaded import ThreadedVehicle
 from gcs.tui.forms import Field, FormScreen
 from gcs.tui.models import parse_number, parse_triple
+from gcs.tui.pacing import RedrawPacer
 from gcs.tui.session import Session
 from gcs.tui.status import LAW_NAMES, hover_lines, next_law, status_lines
 from gcs.tui.track import TrackPlot, TrackView
@@ -42,6 +49,15 @@ CONNECT_TIMEOUT_S = 10.0
 GUST_PRESET = (3.0, 5.0, 225.0, 25.0)
 #: STATUSTEXT severity names (MAV_SEVERITY 0..7).
 SEVERITY = ("EMERG", "ALERT", "CRIT", "ERROR", "WARN", "NOTICE", "INFO", "DEBUG")
+
+
+_CONTROL = {c: f"\\x{c:02x}" for c in (*range(0x20), 0x7F, *range(0x80, 0xA0))}
+
+
+def printable(text: str) -> str:
+    """``text`` with control characters (terminal escapes among them) shown as ``\\xNN``: a vehicle's
+    STATUSTEXT must not move the cursor or recolour the terminal."""
+    return text.translate(_CONTROL)
 
 
 def _gust_fields(lo: float, hi: float, from_deg: float, dur: float) -> dict[str, str]:
@@ -141,11 +157,31 @@ class FlightScreen(Screen[None]):
         self.query_one("#track", TrackPlot).border_title = "Track 30 s"
         self.query_one("#side", Vertical).border_title = "Hover score"
         self.query_one("#events", Log).border_title = "Events"
-        self.set_interval(1.0 / REFRESH_HZ, self.refresh_status)
-        self.set_interval(1.0 / PLOT_HZ, self.refresh_plot)
+        self.status_pacer = self._paced(self.refresh_status, REFRESH_HZ)
+        self.plot_pacer = self._paced(self.refresh_plot, PLOT_HZ)
         if self.record is not None:
             self._start_recording()
         self.connect_link()
+
+    def _paced(self, redraw: Callable[[], None], hz: float) -> RedrawPacer:
+        """Run ``redraw`` about ``hz`` times a second, less often while redrawing is costly (RedrawPacer)."""
+        pacer = RedrawPacer(1.0 / hz)
+        due = time.monotonic() + pacer.base_period_s
+
+        def run() -> None:
+            nonlocal due
+            started = time.monotonic()
+            try:
+                redraw()
+            finally:
+                ended = time.monotonic()
+                delay = pacer.next_delay(due, started, ended)
+                due = ended + delay
+                if self.is_attached:
+                    self.set_timer(delay, run)
+
+        self.set_timer(pacer.base_period_s, run)
+        return pacer
 
     def on_screen_resume(self) -> None:
         """Back from the mission or params screen: show the newest events (written while hidden)."""
@@ -165,14 +201,14 @@ class FlightScreen(Screen[None]):
     @work(exclusive=True, group="link")
     async def connect_link(self) -> None:
         """Connect (retrying on timeouts) unless given a vehicle, then feed the models until cancelled."""
-        vehicle: Vehicle | None = self._given_vehicle
+        vehicle: Vehicle | ThreadedVehicle | None = self._given_vehicle
         try:
             if vehicle is None:
                 self.event(f"connecting to {self.url}…")
             while vehicle is None:
                 try:
-                    vehicle = await Vehicle.connect(self.url, timeout_s=CONNECT_TIMEOUT_S,
-                                                   recorder=self.session.recorder)
+                    vehicle = await ThreadedVehicle.connect(self.url, timeout_s=CONNECT_TIMEOUT_S,
+                                                           recorder=self.session.recorder)
                 except ConnectTimeout as exc:
                     self.event(f"{exc}; retrying")
             self.session.vehicle = vehicle
@@ -188,14 +224,14 @@ class FlightScreen(Screen[None]):
                 vehicle.recorder = None
                 await vehicle.close()
 
-    async def _feed_positions(self, v: Vehicle) -> None:
+    async def _feed_positions(self, v: Vehicle | ThreadedVehicle) -> None:
         async for m in v.messages("LOCAL_POSITION_NED"):
             t = m.time_boot_ms / 1000.0
             e, n, u = float(m.y), float(m.x), -float(m.z)
             self.session.track.add(t, e, n)
             self.session.hover.add_position(t, e, n, u)
 
-    async def _feed_wind(self, v: Vehicle) -> None:
+    async def _feed_wind(self, v: Vehicle | ThreadedVehicle) -> None:
         async for m in v.messages("WIND_COV"):
             self.session.hover.add_wind(m.time_usec / 1e6, math.hypot(m.wind_x, m.wind_y))
 
@@ -248,7 +284,7 @@ class FlightScreen(Screen[None]):
                     break
         for st in entries[start:]:
             sev = SEVERITY[st.severity] if 0 <= st.severity < len(SEVERITY) else str(st.severity)
-            self.event(f"[{sev}] {st.text}")
+            self.event(f"[{sev}] {printable(st.text)}")
         if entries:
             self._last_statustext = entries[-1]
 

@@ -7,7 +7,7 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-from gcs.client import Vehicle
+from gcs.client import ThreadedVehicle, Vehicle
 from gcs.recorder import Recorder
 from gcs.tui.models import DEFAULT_OBJECTIVE, LiveHover, MissionPlan, TrackHistory
 
@@ -24,7 +24,7 @@ class Session:
     """The vehicle (None until connected), the recorder (None when not recording) and the models."""
 
     def __init__(self, record: Path | None = None) -> None:
-        self.vehicle: Vehicle | None = None
+        self.vehicle: Vehicle | ThreadedVehicle | None = None
         self.recorder: Recorder | None = None
         self.record_path: Path | None = None
         self._first_record = record
