@@ -3,6 +3,10 @@
 All on loopback, one vehicle process at a time (``sim-vehicle --out udpout://127.0.0.1:PORT``, PORT a free
 port picked by binding port 0), the client on ``udpin://127.0.0.1:PORT``. Prints:
 
+  0. at ``--speed 0``, one vehicle with two outputs: our client WITH recorder on one, and a bare pymavlink
+     receiver (``mavutil.mavlink_connection("udpin:…")`` + ``recv_msg()`` in a subprocess of its own, as a
+     user's script would be) on the other, both fed the same stream in the same window: the messages
+     each took per second, and the ratio recorded / bare (the target is >= 0.8);
   1. at ``--speed 0`` (as fast as the vehicle goes), for a ``--seconds`` (15) wall window after a 1 s
      warm-up: the client WITH recorder (messages/s recorded = ``/mavlink/*`` messages read back from the
      file with ``read_topics``, ``/mavlink/raw`` excluded, log time inside the window, / window), its
@@ -65,13 +69,82 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def start_vehicle(port: int, speed: float) -> tuple[subprocess.Popen[bytes], object]:
+def start_vehicle(port: int, speed: float, *more_ports: int) -> tuple[subprocess.Popen[bytes], object]:
     log = tempfile.TemporaryFile()
+    outs = [a for p in (port, *more_ports) for a in ("--out", f"udpout://127.0.0.1:{p}")]
     proc = subprocess.Popen(
-        [str(BIN), "--out", f"udpout://127.0.0.1:{port}", "--speed", f"{speed:g}"],
+        [str(BIN), *outs, "--speed", f"{speed:g}"],
         stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
     )
     return proc, log
+
+
+#: The bare receiver: pymavlink's mavutil, one recv_msg() per message; prints "<time_ns> <count>" every
+#: 0.1 s and when stdin closes.
+BARE_RECEIVER = r"""
+import sys, time, threading
+from pymavlink import mavutil
+m = mavutil.mavlink_connection(sys.argv[1], source_system=254)
+count, stop = 0, threading.Event()
+threading.Thread(target=lambda: (sys.stdin.read(), stop.set()), daemon=True).start()
+next_report = time.monotonic()
+while not stop.is_set():
+    msg = m.recv_msg()
+    if msg is None:
+        m.select(0.05)
+    elif msg.get_type() != "BAD_DATA":
+        count += 1
+    if time.monotonic() >= next_report:
+        print(time.time_ns(), count, flush=True)
+        next_report += 0.1
+print(time.time_ns(), count, flush=True)
+"""
+
+
+def _count_at(samples: list[tuple[int, int]], t_ns: int) -> float:
+    """The bare receiver's message count at ``t_ns``, interpolated between its 0.1-s reports."""
+    for (ta, ca), (tb, cb) in zip(samples, samples[1:], strict=False):
+        if ta <= t_ns <= tb:
+            return ca + (cb - ca) * (t_ns - ta) / max(tb - ta, 1)
+    raise BenchError("the bare receiver's reports do not cover the window")
+
+
+async def side_by_side(wall_s: float) -> tuple[Run, float]:
+    """One vehicle at --speed 0 sending to our recording client and to the bare receiver at once: (our
+    Run, the bare receiver's messages/s over the same window)."""
+    port, bare_port = free_port(), free_port()
+    bare = subprocess.Popen([sys.executable, "-c", BARE_RECEIVER, f"udpin:127.0.0.1:{bare_port}"],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "ingest.mcap"
+            proc, log = start_vehicle(port, 0.0, bare_port)
+            try:
+                with Recorder(path) as rec:
+                    v = await Vehicle.connect(f"udpin://127.0.0.1:{port}", timeout_s=CONNECT_TIMEOUT_S,
+                                              recorder=rec)
+                    try:
+                        await asyncio.sleep(WARMUP_S)
+                        l0, t0_ns, m0 = v.link, time.time_ns(), time.monotonic()
+                        await asyncio.sleep(wall_s)
+                        l1, t1_ns, m1 = v.link, time.time_ns(), time.monotonic()
+                    finally:
+                        stop_vehicle(proc)
+                        await asyncio.wait_for(v.close(), 10.0)
+            finally:
+                stop_vehicle(proc)
+                log.close()  # type: ignore[attr-defined]
+            r = Run(wall_s=m1 - m0, received=l1.received_frames - l0.received_frames,
+                    gaps=l1.lost_frames - l0.lost_frames)
+            r.recorded, r.att_lost, r.sim_s = count_file(path, t0_ns, t1_ns)
+        out, _ = bare.communicate("", timeout=10.0)
+    finally:
+        if bare.poll() is None:
+            bare.kill()
+            bare.wait()
+    samples = [(int(a), int(b)) for a, b in (line.split() for line in out.splitlines() if line.strip())]
+    bare_rate = (_count_at(samples, t1_ns) - _count_at(samples, t0_ns)) / ((t1_ns - t0_ns) / 1e9)
+    return r, bare_rate
 
 
 def stop_vehicle(proc: subprocess.Popen[bytes]) -> None:
@@ -179,6 +252,11 @@ async def amain(args: argparse.Namespace) -> int:
     t_start = time.monotonic()
     print(f"ingest_speed: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}; sim-vehicle -> "
           "gcs.client.Vehicle (-> Recorder) on loopback", flush=True)
+    print(f"--speed 0, one vehicle, two receivers, {args.seconds:g} s wall window:", flush=True)
+    ours, bare_rate = await side_by_side(args.seconds)
+    print(f"  ours (client + recorder): {ours.rate():7.0f} msg/s recorded, {ours.gaps} seq gaps; "
+          f"bare pymavlink receiver: {bare_rate:7.0f} msg/s; ratio ours / bare: "
+          f"{ours.rate() / bare_rate if bare_rate > 0 else float('nan'):.2f}", flush=True)
     print(f"--speed 0, {args.seconds:g} s wall window (after {WARMUP_S:g} s warm-up):", flush=True)
     rec = await run_once(0.0, args.seconds, record=True)
     print(f"  with recorder   : {rec.rate():7.0f} msg/s recorded ({rec.recorded} /mavlink/* messages in "

@@ -44,12 +44,12 @@ interface on another thread writes events and scores, starts or stops the record
 from __future__ import annotations
 
 import base64
+import functools
 import logging
 import os
 import pickle
 import tempfile
 import threading
-import functools
 from collections.abc import Callable, Iterator
 from types import TracebackType
 from typing import IO, Any
@@ -57,6 +57,7 @@ from typing import IO, Any
 from mcap.writer import CompressionType, Writer
 
 from gcs.recorder import foxglove as fg
+from gcs.recorder.mcap_fast import FastWriter
 from gcs.recorder.schemas import (
     EVENT_SCHEMA,
     HOVER_SCORE_SCHEMA,
@@ -180,7 +181,7 @@ class Recorder:
         else:
             self._stream = path_or_stream
             self._owns_stream = False
-        self._writer = Writer(self._stream, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._writer = FastWriter(self._stream, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(profile=PROFILE, library="astrl-flight gcs.recorder")
         self._index = _spill_chunk_indexes(self._writer)
         self._stream.flush()

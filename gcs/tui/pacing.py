@@ -30,6 +30,7 @@ class RedrawPacer:
     busy_fraction: float = BUSY_FRACTION
     cost_s: float = 0.0
     period_s: float = field(init=False)
+    peak_slowdown: float = field(init=False, default=1.0)  # the largest slowdown so far
 
     def __post_init__(self) -> None:
         if not self.base_period_s > 0:
@@ -49,4 +50,5 @@ class RedrawPacer:
         self.cost_s += SMOOTHING * (late + work - self.cost_s)
         want = self.cost_s / self.busy_fraction
         self.period_s = min(max(want, self.base_period_s), self.base_period_s * self.max_slowdown)
+        self.peak_slowdown = max(self.peak_slowdown, self.slowdown)
         return max(self.period_s - work, 0.0)

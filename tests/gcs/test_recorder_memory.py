@@ -76,3 +76,31 @@ def test_records_from_two_threads_and_close_from_a_third(tmp_path: Path) -> None
     topics = read_topics(path)
     assert sum(len(v) for k, v in topics.items() if k.startswith("/mavlink/") and k != "/mavlink/raw") == 6000
     assert len(topics["/mavlink/raw"]) == 6000 and len(topics["/gcs/events"]) == 60
+
+
+def test_fast_writer_writes_the_same_bytes_as_mcaps_writer() -> None:
+    import io
+    import random
+
+    from mcap.writer import CompressionType, Writer
+
+    from gcs.recorder.mcap_fast import FastWriter
+
+    rng = random.Random(7)
+    files = []
+    for cls in (Writer, FastWriter):
+        out = io.BytesIO()
+        w = cls(out, chunk_size=4096, compression=CompressionType.ZSTD)
+        w.start(profile="", library="test")
+        sid = w.register_schema(name="s", encoding="jsonschema", data=b"{}")
+        chans = [w.register_channel(topic=f"/t{i}", message_encoding="json", schema_id=sid) for i in range(5)]
+        rng.seed(7)
+        for i in range(5000):
+            t = 1_000_000 + i * 1000 - rng.randrange(0, 3000)  # log times slightly out of order
+            w.add_message(channel_id=rng.choice(chans), log_time=t, publish_time=t // 2,
+                          data=bytes(rng.randrange(256) for _ in range(rng.randrange(0, 300))), sequence=i)
+            if i % 777 == 0:
+                w.flush()
+        w.finish()
+        files.append(out.getvalue())
+    assert len(files[0]) > 100_000 and files[0] == files[1]
