@@ -17,12 +17,10 @@ Phases of one law (each announced to the progress display and written to ``/gcs/
 ``land``     NAV_LAND (with ``--connect``: RTL, so the next law takes off from home as a fresh vehicle
              does); done when landed state ON_GROUND and disarmed (``COM_DISARM_LAND``)
 
-**Settled**: for ``SETTLE_HOLD_S`` (2 s) of vehicle time at every LOCAL_POSITION_NED sample, the position
-averaged over the last ``SPEED_AVERAGE_S`` (1 s) within ``SETTLE_RADIUS_M`` (0.1 m, 3-D) of the objective
-and the velocity averaged over the same 1 s below ``SETTLE_SPEED_M_S`` (0.1 m/s) (the averages remove the
-1 cm sensor noise, which made a hover 7–9 cm off the objective flicker in and out of the radius; CSMC's
-switching keeps its instantaneous speed at 0.1–0.3 m/s in a calm hover: a limit cycle of a few cm that the
-average removes); at most ``SETTLE_TIMEOUT_S`` of vehicle time after the goto was accepted.
+**Settled**: :mod:`gcs.experiment.settle` (the position and the velocity averaged over 1 s of vehicle time,
+time-weighted so that lost samples leave no holes, within 0.1 m (3-D) of the objective and below 0.1 m/s, for
+2 s; a window counts only when its samples cover at least half of it); at most ``SETTLE_TIMEOUT_S`` of
+vehicle time after the goto was accepted.
 
 Every wait is bounded in vehicle time (``time_boot_ms`` of LOCAL_POSITION_NED) and, against a vehicle
 that stopped or a lost link, by ``STALL_S`` of wall time without a position sample. A bound that expires

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs.experiment.runner import GUST_MARGIN_S, PRESET, SETTLE_TIMEOUT_S, Config, LawResult
-from gcs.experiment.telemetry import SETTLE_HOLD_S, SETTLE_RADIUS_M, SETTLE_SPEED_M_S, SPEED_AVERAGE_S
+from gcs.experiment.settle import AVERAGE_S, HOLD_S, MIN_COVERAGE, RADIUS_M, SAMPLE_SPAN_S, SPEED_M_S
 
 GUST_WINDOW_SLACK_S = 0.5  # s: a scored window further than this from --duration gets a warning
 LINK_LOSS_WARN = 0.01  # a law whose recording lost more than this fraction of the vehicle's messages gets a warning
@@ -112,9 +112,9 @@ def document(cfg: Config, results: list[LawResult]) -> dict[str, Any]:
         "seed": None if cfg.connect else cfg.seed,
         "preset": None if cfg.connect else PRESET,
         "connect": cfg.connect,
-        "settle": {"radius_m": SETTLE_RADIUS_M, "speed_m_s": SETTLE_SPEED_M_S,
-                   "speed_average_s": SPEED_AVERAGE_S, "hold_s": SETTLE_HOLD_S,
-                   "timeout_s": SETTLE_TIMEOUT_S, "gust_margin_s": GUST_MARGIN_S},
+        "settle": {"radius_m": RADIUS_M, "speed_m_s": SPEED_M_S, "speed_average_s": AVERAGE_S, "hold_s": HOLD_S,
+                   "timeout_s": SETTLE_TIMEOUT_S, "gust_margin_s": GUST_MARGIN_S,
+                   "min_coverage": MIN_COVERAGE, "sample_span_s": SAMPLE_SPAN_S},
         "out": str(cfg.out),
         "laws": laws,
         "best_law": best_law(results),

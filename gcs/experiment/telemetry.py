@@ -1,19 +1,16 @@
-"""Following the vehicle's LOCAL_POSITION_NED during an experiment: vehicle time, position, the 1-s means of
-position and velocity, and the settle rule (see :mod:`gcs.experiment.runner` for the phases)."""
+"""Following the vehicle's LOCAL_POSITION_NED during an experiment: vehicle time, position, and the settle
+rule of :mod:`gcs.experiment.settle` fed with every sample (see :mod:`gcs.experiment.runner` for the phases)."""
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
 import math
-from collections import deque
 from collections.abc import Callable
 from typing import Any
 
-SETTLE_RADIUS_M = 0.1
-SETTLE_SPEED_M_S = 0.1
-SETTLE_HOLD_S = 2.0
-SPEED_AVERAGE_S = 1.0
+from gcs.experiment.settle import SettleRule
+
 STALL_S = 5.0  # wall s without a position sample
 
 
@@ -58,14 +55,8 @@ class Telemetry:
         self._dead = dead
         self.t_s: float | None = None  # vehicle boot s of the latest sample
         self.pos_enu: tuple[float, float, float] | None = None
-        self.speed_m_s = math.nan  # |velocity averaged over SPEED_AVERAGE_S|, m/s
-        self._vel: deque[tuple[float, float, float, float]] = deque()
-        self._vsum = [0.0, 0.0, 0.0]
-        self._pos: deque[tuple[float, float, float, float]] = deque()
-        self._psum = [0.0, 0.0, 0.0]
         self.samples = 0
-        self.objective: tuple[float, float, float] | None = None
-        self.inside_since: float | None = None  # vehicle s since when every sample met the settle rule
+        self.rule = SettleRule()
         self._event = asyncio.Event()
         self._task = asyncio.create_task(self._follow(), name="experiment-telemetry")
 
@@ -77,69 +68,41 @@ class Telemetry:
         return math.dist(self.pos_enu, self.objective)
 
     @property
-    def mean_distance_m(self) -> float:
-        """3-D distance of the position averaged over SPEED_AVERAGE_S to the objective (nan without either)."""
-        if self.objective is None or not self._pos:
-            return math.nan
-        n = len(self._pos)
-        return math.dist([v / n for v in self._psum], self.objective)
+    def objective(self) -> tuple[float, float, float] | None:
+        return self.rule.objective
 
-    def _mean_pos(self, t: float) -> None:
-        """Add the latest position to the running mean over SPEED_AVERAGE_S (sensor noise averages out)."""
-        if self._pos and t < self._pos[-1][0]:
-            self._pos.clear()
-            self._psum = [0.0, 0.0, 0.0]
-        assert self.pos_enu is not None
-        self._pos.append((t, *self.pos_enu))
-        for i, x in enumerate(self.pos_enu):
-            self._psum[i] += x
-        while t - self._pos[0][0] > SPEED_AVERAGE_S:
-            old = self._pos.popleft()
-            for i in range(3):
-                self._psum[i] -= old[i + 1]
+    @property
+    def mean_distance_m(self) -> float:
+        """3-D distance of the time-weighted 1-s mean position to the objective (nan without either)."""
+        return self.rule.mean_distance_m
+
+    @property
+    def speed_m_s(self) -> float:
+        """|velocity averaged over the 1-s window|, m/s (nan before a sample)."""
+        return self.rule.mean_speed_m_s
+
+    @property
+    def inside_since(self) -> float | None:
+        """Vehicle s since when the settle rule's hold runs (None outside)."""
+        return self.rule.inside_since
 
     @property
     def settled(self) -> bool:
-        return (self.inside_since is not None and self.t_s is not None
-                and self.t_s - self.inside_since >= SETTLE_HOLD_S)
+        return self.rule.settled
 
     def track(self, objective: tuple[float, float, float]) -> None:
         """Start the settle rule against ``objective`` (ENU m) from the next sample."""
-        self.objective = objective
-        self.inside_since = None
+        self.rule.track(objective)
 
     async def _follow(self) -> None:
         async for m in self._v.messages("LOCAL_POSITION_NED"):
             t = float(m.time_boot_ms) / 1000.0
+            pos = (float(m.y), float(m.x), -float(m.z))
+            self.rule.add(t, pos, (float(m.vy), float(m.vx), -float(m.vz)))  # ENU, as the objective
             self.t_s = t
-            self.pos_enu = (float(m.y), float(m.x), -float(m.z))
-            full = self._average(t, float(m.vx), float(m.vy), float(m.vz))
+            self.pos_enu = pos
             self.samples += 1
-            self._mean_pos(t)
-            if self.objective is not None:
-                ok = (full and self.mean_distance_m <= SETTLE_RADIUS_M
-                      and self.speed_m_s < SETTLE_SPEED_M_S)
-                if not ok:
-                    self.inside_since = None
-                elif self.inside_since is None:
-                    self.inside_since = t
             self._event.set()
-
-    def _average(self, t: float, vx: float, vy: float, vz: float) -> bool:
-        """Add a velocity sample to the running mean over SPEED_AVERAGE_S; True once the span is covered."""
-        if self._vel and t < self._vel[-1][0]:  # time went back (a reboot): start over
-            self._vel.clear()
-            self._vsum = [0.0, 0.0, 0.0]
-        self._vel.append((t, vx, vy, vz))
-        for i, x in enumerate((vx, vy, vz)):
-            self._vsum[i] += x
-        while t - self._vel[0][0] > SPEED_AVERAGE_S:
-            _, *old = self._vel.popleft()
-            for i, x in enumerate(old):
-                self._vsum[i] -= x
-        n = len(self._vel)
-        self.speed_m_s = math.sqrt(sum((x / n) ** 2 for x in self._vsum))
-        return t - self._vel[0][0] >= SPEED_AVERAGE_S - 0.05
 
     async def first_sample(self, phase: str) -> float:
         """Vehicle time of the first sample (waits for it, bounded by the stall time)."""
