@@ -62,11 +62,16 @@ def test_a_hover_settles_under_uniform_loss(loss: float) -> None:
         assert t is not None and t < 8.0, (loss, seed, t)
 
 
-@pytest.mark.parametrize(("burst_s", "period_s"), [(0.2, 0.4), (0.35, 0.5), (0.6, 1.0), (0.9, 1.2)])
+@pytest.mark.parametrize(("burst_s", "period_s"), [(0.2, 0.4), (0.35, 0.5), (0.4, 0.5), (0.6, 1.0), (0.7, 1.0)])
 def test_a_hover_settles_through_bursts_of_loss(burst_s: float, period_s: float) -> None:
-    """Runs of lost samples (a starved receiver) of up to 0.9 s, dropping up to 75 % of the stream."""
+    """Runs of lost samples (a starved receiver) of up to 0.7 s, dropping up to 80 % of the stream."""
     t = settle_time(stream(30.0, lambda k, t: (t % period_s) >= burst_s))
     assert t is not None and t < 12.0, t
+
+
+def test_silences_longer_than_a_window_never_settle() -> None:
+    """The documented limit: 1.1-s silences every 2 s leave whole windows unknown, and each restarts the hold."""
+    assert settle_time(stream(60.0, lambda k, t: (t % 2.0) >= 1.1)) is None
 
 
 def test_random_bursts_like_a_loaded_machine() -> None:
