@@ -175,7 +175,7 @@ def _run(args: argparse.Namespace) -> int:
 
     from gcs.experiment.progress import Progress
     from gcs.experiment.runner import Config, LawResult, run_experiment
-    from gcs.experiment.table import best_law, document, render_table, score_results, write_json
+    from gcs.experiment.table import best_law, document, render_link, render_table, score_results, write_json
 
     cfg = Config(laws=args.laws, objective_enu_m=args.objective, gust_min_m_s=args.gust[0],
                  gust_max_m_s=args.gust[1], duration_s=args.duration, speed=args.speed, seed=args.seed,
@@ -185,6 +185,8 @@ def _run(args: argparse.Namespace) -> int:
         asyncio.run(run_experiment(cfg, progress, results))
     scored = score_results(results, cfg.duration_s)
     print(render_table(results))
+    for line in render_link(results):
+        print(line)
     for r in results:
         for w in r.warnings:
             print(f"warning: {r.law}: {w}")

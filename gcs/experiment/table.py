@@ -37,6 +37,7 @@ def score_results(results: list[LawResult], duration_s: float) -> dict[str, tupl
     scored: dict[str, tuple[Any, Any]] = {}
     for r in results:
         if r.status != "ok":
+            _link_of_failed(r)
             continue
         try:
             flight = load_flight(r.file)
@@ -45,12 +46,7 @@ def score_results(results: list[LawResult], duration_s: float) -> dict[str, tupl
             r.status, r.error = "failed", f"scoring: {' '.join(str(exc).split())}"
             continue
         r.hover = json_safe(report.to_dict()["hover"])
-        src = [x for x in report.link.sources if (x["sysid"], x["compid"]) == flight.source]
-        if src:
-            r.link = {k: src[0][k] for k in ("received", "lost", "loss_fraction")}
-            if float(src[0]["loss_fraction"]) > LINK_LOSS_WARN:
-                r.warnings.append(f"{100 * float(src[0]['loss_fraction']):.1f} % of the vehicle's messages were "
-                                  "lost (a loaded machine? try a lower --speed): the score has gaps")
+        _add_link(r, flight, report.link)
         w0, w1 = report.hover.window_s
         if abs((w1 - w0) - duration_s) > GUST_WINDOW_SLACK_S:
             r.warnings.append(f"the gust window is {w1 - w0:.2f} s of vehicle time, not {duration_s:g} s "
@@ -58,6 +54,80 @@ def score_results(results: list[LawResult], duration_s: float) -> dict[str, tupl
         r.timeline = {k: v - flight.t0_boot_s for k, v in r.timeline.items()}  # -> the file's vehicle time
         scored[r.law] = (flight, report)
     return scored
+
+
+def link_figures(flight: Any, link: Any) -> dict[str, Any] | None:
+    """The vehicle source's link figures of a recording: ``received``, ``lost``, ``loss_fraction`` (as
+    before), ``bursts`` (runs of consecutive lost frames), ``longest_burst`` (frames), ``longest_silence_s``
+    (wall s between two consecutive frames) and ``lossy`` (loss above ``LINK_LOSS_WARN``). From the source
+    entry of ``gcs.analysis``'s link report (``link``); figures that report does not give (yet) are counted
+    here from the recorded sequence numbers in receive order, with its rule (a step 1 < d <= 128 loses d - 1)."""
+    src = [x for x in link.sources if (x["sysid"], x["compid"]) == flight.source]
+    if not src:
+        return None
+    s = src[0]
+    out: dict[str, Any] = {k: s[k] for k in ("received", "lost", "loss_fraction")}
+    missing = [k for k in ("bursts", "longest_burst", "longest_silence_s") if k not in s]
+    local = _count_bursts(flight) if missing else {}
+    for k in ("bursts", "longest_burst", "longest_silence_s"):
+        out[k] = s[k] if k in s else local[k]
+    out["lossy"] = float(out["loss_fraction"]) > LINK_LOSS_WARN
+    return out
+
+
+def _count_bursts(flight: Any) -> dict[str, Any]:
+    """bursts, longest_burst, longest_silence_s of the vehicle source from the recorded ``_seq`` and log times."""
+    import numpy as np
+
+    from gcs.recorder.writer import RAW_TOPIC, RX_PREFIX
+
+    rows = [(m[0], int(m[2].get("_seq", 0))) for topic, msgs in flight.topics.items()
+            if topic.startswith(RX_PREFIX) and topic != RAW_TOPIC for m in msgs
+            if isinstance(m[2], dict) and (m[2].get("_sysid"), m[2].get("_compid")) == flight.source]
+    rows.sort(key=lambda x: x[0])  # stable: the order of equal log times stays as recorded
+    if len(rows) < 2:
+        return {"bursts": 0, "longest_burst": 0, "longest_silence_s": 0.0}
+    log_ns = np.array([x[0] for x in rows], dtype=np.int64)
+    d = np.mod(np.diff(np.array([x[1] for x in rows], dtype=np.int64)), 256)
+    runs = d[(d > 1) & (d <= 128)] - 1
+    return {"bursts": int(runs.size), "longest_burst": int(runs.max()) if runs.size else 0,
+            "longest_silence_s": float(np.diff(log_ns).max() / 1e9)}
+
+
+def _add_link(r: LawResult, flight: Any, link: Any) -> None:
+    r.link = link_figures(flight, link)
+    if r.link is not None and r.link["lossy"]:
+        r.warnings.append(f"{100 * float(r.link['loss_fraction']):.1f} % of the vehicle's messages were "
+                          "lost (a loaded machine? try a lower --speed): the score has gaps")
+
+
+def _link_of_failed(r: LawResult) -> None:
+    """Link figures of a law that did not fly to the end (its recording explains a failed settle)."""
+    from gcs.analysis import AnalysisError, load_flight
+    from gcs.analysis.link import link_report
+    from gcs.recorder.reader import RecordingReadError
+
+    if not r.file.is_file():
+        return
+    try:
+        flight = load_flight(r.file)
+        _add_link(r, flight, link_report(flight))
+    except (AnalysisError, RecordingReadError, OSError, ValueError, KeyError, TypeError):
+        return  # nothing to say about a file that does not load (a law that failed before any position)
+
+
+def render_link(results: list[LawResult]) -> list[str]:
+    """One line per law with link figures: received, lost, bursts, the longest silence."""
+    lines = []
+    for r in results:
+        k = r.link
+        if k is None:
+            continue
+        lines.append(f"link: {r.law}: {k['received']:,} received, {k['lost']:,} lost "
+                     f"({100 * float(k['loss_fraction']):.2f} %) in {k['bursts']:,} bursts "
+                     f"(longest {k['longest_burst']:,}), longest silence {float(k['longest_silence_s']):.2f} s"
+                     + (" LOSSY" if k["lossy"] else ""))
+    return lines
 
 
 def _m(x: float) -> str:

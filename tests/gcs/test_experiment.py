@@ -396,10 +396,27 @@ def test_scoring_warns_of_a_lossy_link(tmp_path: Path) -> None:
                       status="ok")
     lossy = LawResult(law="tsta", file=write_flight(tmp_path / "t.mcap", SynthFlight(pos=constant((0, 0, 0)),
                                                                                       drop_every=10)), status="ok")
-    score_results([clean, lossy], 20.0)
+    failed = LawResult(law="csmc", file=write_flight(tmp_path / "c.mcap", SynthFlight(pos=constant((0, 0, 0)),
+                                                                                       drop_every=4)),
+                       status="failed", error="settle: not settled within 40 s of vehicle time")
+    score_results([clean, lossy, failed], 20.0)
     assert not any("lost" in w for w in clean.warnings)
     assert lossy.link is not None and lossy.link["loss_fraction"] > 0.05
     assert any("of the vehicle's messages were lost" in w for w in lossy.warnings), lossy.warnings
+    # lost frames, bursts and the longest silence per law (every 10th frame dropped: bursts of one)
+    assert clean.link is not None and clean.link["lost"] == 0 and clean.link["bursts"] == 0
+    assert clean.link["lossy"] is False and lossy.link["lossy"] is True
+    assert lossy.link["bursts"] == lossy.link["lost"] > 0 and lossy.link["longest_burst"] == 1
+    for r in (clean, lossy):  # the synthetic recorder writes 50 samples a second of log time
+        assert r.link is not None and r.link["longest_silence_s"] == pytest.approx(0.02, abs=1e-3)
+    # a law that failed still gets its recording's link figures (a settle that failed on a lossy link)
+    assert failed.status == "failed" and failed.hover is None
+    assert failed.link is not None and failed.link["loss_fraction"] > 0.2 and failed.link["lossy"] is True
+    from gcs.experiment.table import render_link
+
+    lines = render_link([clean, lossy, failed])
+    assert len(lines) == 3 and lines[0].startswith("link: astrl: ") and "0 lost (0.00 %) in 0 bursts" in lines[0]
+    assert lines[1].endswith("LOSSY") and "longest silence 0.02 s" in lines[1]
 
 
 def test_a_swallowed_cancellation_still_stops_the_telemetry_waits() -> None:
