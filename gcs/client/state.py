@@ -84,11 +84,15 @@ class State:
     mission: MissionProgress | None = None
     time_boot_ms: int | None = None
     statustext: list[StatusText] = field(default_factory=list)
+    #: Messages whose values were not finite (NaN, ±inf) and so were not applied, per message name (the
+    #: recording keeps them raw). A position, velocity, attitude or wind in the state is always finite.
+    nonfinite: dict[str, int] = field(default_factory=dict)
 
     def snapshot(self) -> State:
         """A copy that later messages do not change."""
         s = copy.copy(self)
         s.statustext = list(self.statustext)
+        s.nonfinite = dict(self.nonfinite)
         return s
 
 
@@ -121,6 +125,15 @@ def apply(state: State, msg: MAVLinkMessage) -> bool:
     return True
 
 
+def _finite(s: State, m: MAVLinkMessage, *values: float) -> bool:
+    """True if every value is finite; else counts ``m`` in ``s.nonfinite``."""
+    if all(math.isfinite(v) for v in values):
+        return True
+    name = str(m.get_type())
+    s.nonfinite[name] = s.nonfinite.get(name, 0) + 1
+    return False
+
+
 def _heartbeat(s: State, m: MAVLinkMessage) -> None:
     s.armed = bool(m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
     if m.base_mode & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
@@ -128,9 +141,12 @@ def _heartbeat(s: State, m: MAVLinkMessage) -> None:
 
 
 def _local_position(s: State, m: MAVLinkMessage) -> None:
-    s.position_ned = (float(m.x), float(m.y), float(m.z))
-    s.position_enu = (float(m.y), float(m.x), -float(m.z))
-    s.velocity_ned = (float(m.vx), float(m.vy), float(m.vz))
+    x, y, z, vx, vy, vz = (float(v) for v in (m.x, m.y, m.z, m.vx, m.vy, m.vz))
+    if not _finite(s, m, x, y, z, vx, vy, vz):  # one bad field: the whole sample is suspect
+        return
+    s.position_ned = (x, y, z)
+    s.position_enu = (y, x, -z)
+    s.velocity_ned = (vx, vy, vz)
 
 
 def _global_position(s: State, m: MAVLinkMessage) -> None:
@@ -142,7 +158,8 @@ def _home(s: State, m: MAVLinkMessage) -> None:
 
 
 def _attitude(s: State, m: MAVLinkMessage) -> None:
-    s.attitude_deg = (math.degrees(m.roll), math.degrees(m.pitch), math.degrees(m.yaw))
+    if _finite(s, m, m.roll, m.pitch, m.yaw):
+        s.attitude_deg = (math.degrees(m.roll), math.degrees(m.pitch), math.degrees(m.yaw))
 
 
 def _battery(s: State, m: MAVLinkMessage) -> None:
@@ -155,7 +172,9 @@ def _extended(s: State, m: MAVLinkMessage) -> None:
 
 
 def _wind(s: State, m: MAVLinkMessage) -> None:
-    s.wind = wind_from_ned(float(m.wind_x), float(m.wind_y), float(m.wind_z))
+    x, y, z = float(m.wind_x), float(m.wind_y), float(m.wind_z)
+    if _finite(s, m, x, y, z):
+        s.wind = wind_from_ned(x, y, z)
 
 
 def _debug_array(s: State, m: MAVLinkMessage) -> None:
@@ -164,7 +183,7 @@ def _debug_array(s: State, m: MAVLinkMessage) -> None:
         return
     data = tuple(float(v) for v in m.data)
     s.ctl = data
-    if len(data) > 37 and math.isfinite(data[37]):
+    if len(data) > 37 and math.isfinite(data[37]) and abs(data[37]) < 2**31:
         s.law = int(round(data[37]))
 
 

@@ -14,6 +14,17 @@ from textual_plotext import PlotextPlot
 
 #: Smallest half-span of the axes, m.
 MIN_HALF_SPAN_M = 1.5
+#: Coordinates beyond this (m) are not plotted: no local track is this far, and the limits stay finite.
+MAX_ABS_M = 1e7
+
+
+def _ok(x: float, y: float) -> bool:
+    return math.isfinite(x) and math.isfinite(y) and abs(x) <= MAX_ABS_M and abs(y) <= MAX_ABS_M
+
+
+def finite_points(points: Sequence[tuple[float, float]]) -> list[tuple[float, float]]:
+    """``points`` without those with a non-finite or absurd coordinate."""
+    return [(float(x), float(y)) for x, y in points if _ok(x, y)]
 
 
 @dataclass(frozen=True)
@@ -30,7 +41,10 @@ class TrackView:
 
 
 def nice_ticks(lo: float, hi: float, count: int = 4) -> list[float]:
-    """Round tick values (1, 2 or 5 × 10^k apart) inside [lo, hi]: about ``count``, at least two."""
+    """Round tick values (1, 2 or 5 × 10^k apart) inside [lo, hi]: about ``count``, at least two.
+    Non-finite limits (or a span that overflows) give no ticks."""
+    if not (math.isfinite(lo) and math.isfinite(hi)) or not math.isfinite(hi - lo):
+        return []
     if not hi > lo:
         return [lo]
     mag = 10.0 ** math.floor(math.log10((hi - lo) / max(count, 1)))
@@ -50,9 +64,11 @@ def plot_limits(points: Sequence[tuple[float, float]], width_cells: int, height_
 
     A braille cell is 2 dots wide and 4 tall and about twice as tall as wide, so a dot is square; the
     plot area is about ``width_cells − 6`` by ``height_cells − 4`` cells (frame, ticks and axis labels).
+    Points with a non-finite or absurd coordinate (beyond ``MAX_ABS_M``) are left out.
     """
-    xs = [p[0] for p in points] or [0.0]
-    ys = [p[1] for p in points] or [0.0]
+    pts = finite_points(points)
+    xs = [p[0] for p in pts] or [0.0]
+    ys = [p[1] for p in pts] or [0.0]
     cx, cy = (min(xs) + max(xs)) / 2, (min(ys) + max(ys)) / 2
     half_x = max((max(xs) - min(xs)) / 2 * 1.15, MIN_HALF_SPAN_M)
     half_y = max((max(ys) - min(ys)) / 2 * 1.15, MIN_HALF_SPAN_M)
@@ -77,10 +93,10 @@ class TrackPlot(PlotextPlot):
         plt = self.plt
         plt.clear_data()
         plt.clear_figure()
-        pts = list(zip(view.east_m, view.north_m, strict=True))
-        pts += list(view.waypoints_en_m)
-        if view.objective_en_m is not None:
-            pts.append(view.objective_en_m)
+        track = finite_points(list(zip(view.east_m, view.north_m, strict=True)))
+        waypoints = finite_points(view.waypoints_en_m)
+        objective = view.objective_en_m if view.objective_en_m is not None and _ok(*view.objective_en_m) else None
+        pts = track + waypoints + ([objective] if objective is not None else [])
         (x0, x1), (y0, y1) = plot_limits(pts, self.size.width, self.size.height)
         plt.xlim(x0, x1)
         plt.ylim(y0, y1)
@@ -90,22 +106,24 @@ class TrackPlot(PlotextPlot):
         plt.yticks(yt, [f"{v:g}" for v in yt])
         plt.xlabel("E m")
         plt.ylabel("N m")
-        if view.waypoints_en_m:
-            wx = [w[0] for w in view.waypoints_en_m]
-            wy = [w[1] for w in view.waypoints_en_m]
+        if waypoints:
+            wx = [w[0] for w in waypoints]
+            wy = [w[1] for w in waypoints]
             plt.plot(wx, wy, marker="dot", color="gray")
-            for i, (x, y) in enumerate(view.waypoints_en_m):
+            for i, (x, y) in enumerate(view.waypoints_en_m):  # numbered as in the mission
+                if not _ok(x, y):
+                    continue
                 style = "bold" if i == view.current_waypoint else "default"
                 plt.text(str(i + 1), x, y, color="yellow", style=style)
         dot = (x1 - x0) / max(2 * (self.size.width - 6), 2)  # m per braille dot
-        if view.east_m:
-            plt.plot(list(view.east_m), list(view.north_m), marker="braille", color="cyan")
-        if view.objective_en_m is not None:  # a braille cross over the track, under the vehicle
-            ox, oy = view.objective_en_m
+        if track:
+            plt.plot([p[0] for p in track], [p[1] for p in track], marker="braille", color="cyan")
+        if objective is not None:  # a braille cross over the track, under the vehicle
+            ox, oy = objective
             plt.plot([ox - 3 * dot, ox + 3 * dot], [oy - 3 * dot, oy + 3 * dot], marker="braille", color="red")
             plt.plot([ox - 3 * dot, ox + 3 * dot], [oy + 3 * dot, oy - 3 * dot], marker="braille", color="red")
-        if view.east_m:  # the vehicle: a braille diamond, drawn at dot resolution like the track
-            vx, vy = view.east_m[-1], view.north_m[-1]
+        if track:  # the vehicle: a braille diamond, drawn at dot resolution like the track
+            vx, vy = track[-1]
             ring = [(vx + dx * dot, vy + dy * dot) for dx, dy in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1),
                                                                     (2, 0), (-2, 0), (0, 2), (0, -2))]
             plt.scatter([r[0] for r in ring], [r[1] for r in ring], marker="braille", color="white")
@@ -117,7 +135,7 @@ class TrackPlot(PlotextPlot):
         """An arrow in the top-left quarter pointing where the wind blows (its speed is in the panel's
         subtitle): a braille shaft from a ``o`` tail to a ``*`` head."""
         speed = math.hypot(*toward)
-        if speed < 0.05:
+        if not (math.isfinite(speed) and speed >= 0.05):
             return
         length = 0.3 * min(xl[1] - xl[0], yl[1] - yl[0])
         cx, cy = xl[0] + 0.2 * (xl[1] - xl[0]), yl[0] + 0.7 * (yl[1] - yl[0])
