@@ -26,6 +26,9 @@ log = logging.getLogger(__name__)
 RATE_WINDOW_S = 2.0
 #: A forward sequence jump above this is a restart or reordering, not loss.
 _MAX_GAP = 128
+#: Peers tracked at most; a new one beyond this evicts the one with the fewest frames (the least recently
+#: seen among those), so spoofed or noisy (sysid, compid) pairs cannot grow memory or push out a real peer.
+MAX_PEERS = 64
 
 
 @dataclass(frozen=True)
@@ -118,10 +121,12 @@ class PeerTracker:
         own_compid: our component id.
     """
 
-    def __init__(self, *, own_sysid: int, own_compid: int) -> None:
+    def __init__(self, *, own_sysid: int, own_compid: int, max_peers: int = MAX_PEERS) -> None:
         self.own_sysid = own_sysid
         self.own_compid = own_compid
+        self.max_peers = max_peers
         self.peers: dict[tuple[int, int], PeerInfo] = {}
+        self.evicted = 0  # peers dropped to stay within max_peers
 
     def handle(self, frame: Frame, now_s: float, address: object | None = None) -> Output:
         """Count ``frame`` for its sender; ``address`` is the transport address it came from, if known.
@@ -135,10 +140,12 @@ class PeerTracker:
         out = Output()
         peer = self.peers.get(key)
         if peer is None:
+            if len(self.peers) >= self.max_peers:
+                self._evict()
             peer = PeerInfo(sysid=key[0], compid=key[1], first_seen_s=now_s, last_seen_s=now_s)
             self.peers[key] = peer
             out.events.append(PeerAppeared(sysid=key[0], compid=key[1]))
-            log.info("new peer %d/%d", *key)
+            log.log(logging.INFO if self.evicted == 0 else logging.DEBUG, "new peer %d/%d", *key)
         peer._record(frame.seq, now_s)
         if address is not None:
             peer.address = address
@@ -147,6 +154,14 @@ class PeerTracker:
             peer.autopilot = int(frame.msg.autopilot)
             peer.last_heartbeat_s = now_s
         return out
+
+    def _evict(self) -> None:
+        victim = min(self.peers.values(), key=lambda p: (p.received, p.last_seen_s))
+        del self.peers[(victim.sysid, victim.compid)]
+        self.evicted += 1
+        if self.evicted == 1:
+            log.warning("more than %d peers on the link: the ones with the fewest frames are forgotten",
+                        self.max_peers)
 
     def gcs_last_heartbeat_s(self) -> float | None:
         """Newest HEARTBEAT time of any peer whose HEARTBEAT says MAV_TYPE_GCS; None if none."""
