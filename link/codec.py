@@ -96,6 +96,12 @@ class Codec:
         unknown message id is counted in ``unknown`` / ``dropped_by_id`` (and skipped whole) when a frame
         marker or the end of the data follows it.
         """
+        return self._decode(data, final=False)
+
+    def _decode(self, data: bytes, *, final: bool) -> list[Frame]:
+        """``decode``; with ``final`` (the end of a datagram: nothing more will follow) a frame that the data
+        ends inside is bad like a failed CRC, and the search resumes at the byte after its marker, so a stray
+        marker byte does not swallow the frames behind it."""
         self.stats.bytes_in += len(data)
         buf = self._buf + data if self._buf else data
         n = len(buf)
@@ -111,16 +117,19 @@ class Codec:
                 i = n if j < 0 else j
                 continue
             if magic == _V2:
-                if n - i < 3:
-                    break
-                flags = buf[i + 2]
-                size = buf[i + 1] + _V2_OVERHEAD + (_SIGNATURE_LEN if flags & _IFLAG_SIGNED else 0)
+                flags = buf[i + 2] if n - i >= 3 else 0
+                size = (buf[i + 1] + _V2_OVERHEAD + (_SIGNATURE_LEN if flags & _IFLAG_SIGNED else 0)
+                        if n - i >= 3 else _V2_OVERHEAD)
             else:
-                if n - i < 2:
-                    break
-                flags, size = 0, buf[i + 1] + _V1_OVERHEAD
+                flags, size = 0, buf[i + 1] + _V1_OVERHEAD if n - i >= 2 else _V1_OVERHEAD
             if n - i < size:
-                break
+                if not final:
+                    break  # the rest of the frame may come in the next chunk
+                if not self._resyncing:
+                    self.stats.bad += 1
+                self._resyncing = True
+                i += 1
+                continue
             raw = bytes(buf[i:i + size])
             try:
                 if flags & ~_IFLAG_SIGNED:
@@ -157,15 +166,13 @@ class Codec:
         return out
 
     def decode_datagram(self, data: bytes) -> list[Frame]:
-        """Decode one UDP datagram. MAVLink frames never span datagrams, so bytes left over from the
-        previous datagram (a truncated frame) are dropped and counted instead of swallowing this one."""
-        if self.pending_bytes:
+        """Decode one UDP datagram. MAVLink frames never span datagrams: a frame the datagram ends inside is
+        counted bad, and the frames behind a stray marker byte are still found (``_decode`` with ``final``)."""
+        if self.pending_bytes:  # left by decode() of a stream chunk: not part of this datagram
             self.stats.bad += 1
             self._reset_rx()
-        frames = self.decode(data)
-        if self.pending_bytes:
-            self.stats.bad += 1
-            self._reset_rx()
+        frames = self._decode(data, final=True)
+        self._resyncing = False  # the next datagram starts afresh
         return frames
 
     @property

@@ -116,3 +116,33 @@ def test_mavlink1_signed_and_unknown_frames() -> None:
     assert [(f.src_system, f.name) for f in got] == [(7, "HEARTBEAT"), (9, "HEARTBEAT")]
     assert got[0].raw[0] == 0xFE and got[1].raw == signed
     assert b.stats.unknown == 1 and b.stats.dropped_by_id == {60000: 1} and b.stats.bad == 0
+
+
+@pytest.mark.parametrize("junk", [b"\xfd", b"\xfd\xff", b"\xfe\xf0", b"\xfd\x10\x00", b"abc\xfd", b"\xfd\xfd\xfe"])
+def test_a_stray_marker_in_a_datagram_does_not_swallow_the_frames_behind_it(junk: bytes) -> None:
+    """Found by the fuzzer: a marker byte whose 'length' ran past the datagram's end hid every frame after it
+    (frames never span datagrams, so that 'frame' can never complete)."""
+    a, b = Codec(sysid=1, compid=1), Codec(sysid=255, compid=190)
+    f = _stream(a, 2)
+    got = b.decode_datagram(junk + f[0] + f[1])
+    assert [m.msg.time_usec for m in got] == [0, 1]
+    assert b.stats.bad >= 1 and b.pending_bytes == 0
+    assert len(b.decode_datagram(f[0][:-3] + junk)) == 0 and b.pending_bytes == 0  # a cut frame: bad, nothing kept
+
+
+def test_fuzzed_datagrams_never_hide_a_valid_frame_appended_to_them() -> None:
+    """Any fuzz datagram followed by a valid frame: that frame is decoded. Not for two kinds, where the bytes
+    are ambiguous to any decoder without the signing key: a signed frame whose signature is shorter than 13
+    bytes (its CRC is valid, so the next 13 bytes are taken as its signature), and a mixed datagram whose
+    last part is an unknown id (no CRC_EXTRA to check) whose length reaches the datagram's end."""
+    from tests.fuzz.datagrams import Fuzzer
+
+    fz, a, b = Fuzzer(3), Codec(sysid=1, compid=1), Codec(sysid=255, compid=190)
+    lost: dict[str, int] = {}
+    for i in range(3000):
+        kind, data = fz.datagram()
+        good = a.encode(mav.MAVLink_hil_actuator_controls_message(10**9 + i, [0.0] * 16, 129, 1))
+        times = [m.msg.time_usec for m in b.decode_datagram(data[:60_000] + good) if m.name == "HIL_ACTUATOR_CONTROLS"]
+        if (10**9 + i) not in times:
+            lost[kind] = lost.get(kind, 0) + 1
+    assert set(lost) <= {"junk_signature", "mixed"} and sum(lost.values()) < 20, lost
