@@ -24,6 +24,47 @@ _CLOSE_TIMEOUT_S = 1.0
 RECV_BUFFER_BYTES = 4 * 1024 * 1024
 
 
+#: datagrams read per wake-up at most (then the loop runs its other callbacks before reading on).
+READ_BATCH = 256
+#: bytes per recvfrom: the largest IPv4 UDP payload, so no datagram is ever cut.
+MAX_DATAGRAM = 65_535
+
+
+def _read_in_batches(transport: asyncio.DatagramTransport, protocol: asyncio.DatagramProtocol,
+                     sock: socket.socket) -> None:
+    """Replace the transport's one-datagram-per-wake-up reader with one that drains up to READ_BATCH.
+
+    asyncio's datagram transport reads one datagram, then goes back to the selector. A thread that has to
+    retake the GIL after every select() (our client's link thread, beside a user interface that keeps the
+    GIL busy rendering) then pays up to the interpreter's switch interval (5 ms) per datagram: at most ~200
+    datagrams a second, while a vehicle at --speed 4 sends over 1,000, and the kernel drops the rest. Reading
+    every queued datagram per wake-up pays that once per batch. This swaps the reader the selector loop
+    registered for the transport's socket (``_remove_reader``/``_add_reader``: the public ``add_reader``
+    refuses a descriptor a transport owns); the transport's own close() removes it by file descriptor. On a
+    loop without them (not a selector loop) asyncio's reader stays.
+    """
+    loop = asyncio.get_running_loop()
+    remove, add = getattr(loop, "_remove_reader", None), getattr(loop, "_add_reader", None)
+    if remove is None or add is None:
+        logger.debug("batched reads unavailable on this loop")
+        return
+    fd = sock.fileno()
+
+    def read_ready() -> None:
+        for _ in range(READ_BATCH):
+            try:
+                data, addr = sock.recvfrom(MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError as exc:
+                protocol.error_received(exc)
+                return
+            protocol.datagram_received(data, addr)
+
+    remove(fd)
+    add(fd, read_ready)
+
+
 def _grow_receive_buffer(sock: socket.socket | None, url: str) -> None:
     """Ask the kernel for RECV_BUFFER_BYTES of receive buffer (a burst waits there while we are busy)."""
     if sock is None:
@@ -65,17 +106,31 @@ class _UdpTransport(Transport):
         self._transport: asyncio.DatagramTransport | None = None
         self._lost: asyncio.Future[None] | None = None
 
-    async def _open(self, **addresses: tuple[str, int]) -> None:
-        """Create the datagram endpoint (``local_addr=`` or ``remote_addr=``)."""
+    async def _open(self, *, local_addr: tuple[str, int] | None = None,
+                    remote_addr: tuple[str, int] | None = None) -> None:
+        """Create the socket (bound to ``local_addr`` or connected to ``remote_addr``) and its endpoint."""
         if self._transport is not None:
             raise TransportError(f"{self.url}: already started")
         loop = asyncio.get_running_loop()
+        host, port = local_addr if local_addr is not None else remote_addr  # type: ignore[misc]
+        sock: socket.socket | None = None
         try:
-            self._transport, _ = await loop.create_datagram_endpoint(lambda: _Protocol(self), **addresses)
+            infos = await loop.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
+            family, kind, proto, _, sockaddr = infos[0]
+            sock = socket.socket(family, kind, proto)
+            sock.setblocking(False)
+            _grow_receive_buffer(sock, self.url)
+            if local_addr is not None:
+                sock.bind(sockaddr)
+            else:
+                sock.connect(sockaddr)  # UDP: no handshake, returns at once
+            self._transport, protocol = await loop.create_datagram_endpoint(lambda: _Protocol(self), sock=sock)
         except OSError as exc:
+            if sock is not None:
+                sock.close()
             raise TransportError(f"{self.url}: cannot open UDP socket: {exc}") from exc
+        _read_in_batches(self._transport, protocol, sock)
         self._lost = loop.create_future()  # set by connection_lost, which can only follow a success
-        _grow_receive_buffer(self._transport.get_extra_info("socket"), self.url)
 
     def _on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
         self._deliver(data, addr)
@@ -121,16 +176,20 @@ class UdpInTransport(_UdpTransport):
     """``udpin://host:port``: bind (port 0: the OS picks) and answer every peer that writes to us.
 
     ``send(data)`` goes to every peer seen so far, ``send(data, addr)`` to that one. Before any peer
-    has written, send(data) has nowhere to go and is counted in ``send_errors``.
+    has written, send(data) has nowhere to go and is counted in ``send_errors``. At most ``MAX_PEERS``
+    addresses are kept: a new one beyond that replaces the one heard from least recently (a flood of
+    datagrams from random source ports must not make every send fan out without bound).
     """
+
+    MAX_PEERS = 16
 
     def __init__(self, url: str) -> None:
         super().__init__(url)
-        self._peers: dict[object, None] = {}  # insertion-ordered set of source addresses
+        self._peers: dict[object, None] = {}  # source addresses, least recently heard first
 
     @property
     def peers(self) -> tuple[object, ...]:
-        """The source addresses that have written to us, in order of first datagram."""
+        """The source addresses that have written to us (at most MAX_PEERS), least recently heard first."""
         return tuple(self._peers)
 
     async def start(self) -> None:
@@ -138,8 +197,17 @@ class UdpInTransport(_UdpTransport):
         logger.info("%s: listening on %s", self.url, self.local_address)
 
     def _on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
-        if addr not in self._peers:
-            self._peers[addr] = None
+        peers = self._peers
+        if addr in peers:
+            if next(reversed(peers)) != addr:  # keep the order by last datagram (cheap when it is the newest)
+                del peers[addr]
+                peers[addr] = None
+        else:
+            if len(peers) >= self.MAX_PEERS:
+                old = next(iter(peers))
+                del peers[old]
+                logger.warning("%s: more than %d peers: forgetting %s", self.url, self.MAX_PEERS, old)
+            peers[addr] = None
             logger.info("%s: new peer %s", self.url, addr)
         self._deliver(data, addr)
 

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 MAX_SLOWDOWN = 5.0
 #: share of the time the redraws may take.
 BUSY_FRACTION = 0.3
+#: the shortest delay, as a share of the base period (never 0: a redraw always leaves the loop some time).
+MIN_DELAY_FRACTION = 0.2
 #: weight of the newest run in the smoothed cost.
 SMOOTHING = 0.3
 
@@ -51,4 +53,4 @@ class RedrawPacer:
         want = self.cost_s / self.busy_fraction
         self.period_s = min(max(want, self.base_period_s), self.base_period_s * self.max_slowdown)
         self.peak_slowdown = max(self.peak_slowdown, self.slowdown)
-        return max(self.period_s - work, 0.0)
+        return max(self.period_s - work, MIN_DELAY_FRACTION * self.base_period_s)

@@ -131,7 +131,13 @@ async def fuzz_client(count: int, seed: int, out_dir: Path) -> FuzzReport:
         t0 = time.monotonic()
         rep.sent = await asyncio.to_thread(send, sim.port, count, seed)
         rep.wall_s = time.monotonic() - t0
-        await asyncio.sleep(1.0)  # the datagrams still queued are handled
+        # the datagrams still queued in the kernel (up to its 4-MiB buffer) are handled: wait until the
+        # bad-frame counter has stood still for 1 s (bounded)
+        last, quiet_since = -1, time.monotonic()
+        while time.monotonic() - quiet_since < 1.0 and time.monotonic() - t0 < rep.wall_s + 120.0:
+            if v._codec.stats.bad != last:
+                last, quiet_since = v._codec.stats.bad, time.monotonic()
+            await asyncio.sleep(0.1)
         stop.set()
         await mon
         rep.rss_after_mb = rss_mb()

@@ -145,6 +145,32 @@ def test_open_transport_rejects_bad_url_and_busy_port() -> None:
 # --- UDP -------------------------------------------------------------------------------------------
 
 
+@pytest.mark.timeout(30)
+def test_udpin_keeps_at_most_max_peers_the_most_recently_heard() -> None:
+    """A flood from many source ports (a fuzzer, a spoofer) must not make every send fan out without bound:
+    beyond MAX_PEERS the peer heard from least recently is forgotten; one that keeps talking stays."""
+    async def main() -> None:
+        server = await bounded(open_transport("udpin://127.0.0.1:0"))
+        assert isinstance(server, UdpInTransport)
+        port = server.local_address[1]  # type: ignore[index]
+        keeper = await bounded(open_transport(f"udpout://127.0.0.1:{port}"))
+        others = [await bounded(open_transport(f"udpout://127.0.0.1:{port}")) for _ in range(2 * server.MAX_PEERS)]
+        try:
+            for i, o in enumerate(others):
+                keeper.send(b"\xfd still here")
+                assert (await recv(server))[1] == keeper.local_address
+                o.send(b"\xfd %d" % i)
+                assert (await recv(server))[1] == o.local_address
+                assert len(server.peers) <= server.MAX_PEERS
+            assert keeper.local_address in server.peers
+            assert server.peers[-1] == others[-1].local_address
+            assert others[0].local_address not in server.peers
+        finally:
+            await close_all(keeper, *others, server)
+
+    asyncio.run(main())
+
+
 @pytest.mark.timeout(20)
 def test_udpin_answers_each_peer_on_the_address_it_wrote_from() -> None:
     async def main() -> None:
