@@ -1,10 +1,12 @@
-"""Link quality from the received topics: loss from ``_seq`` gaps per source (sysid, compid), the rate of
-each message type, and silences.
+"""Link quality from the received topics: loss per source (sysid, compid), the rate of each message type,
+and silences.
 
 Times here are log (receive) times, the ground station's wall clock, because the link lives there; gap
 starts are also given on the vehicle time base. Loss per source: the received messages of all
-``/mavlink/<NAME>`` topics from that source in receive order; a sequence step d = (seq − previous) mod 256
-with 1 < d ≤ 128 counts d − 1 lost, d = 0 or d > 128 (a duplicate or a reordering) counts none.
+``/mavlink/<NAME>`` topics from that source in receive order as recorded (their place in the file, not their
+log times, which may be equal or step back), counted by ``link.loss.LossCounter``: sequence numbers plus the
+time between frames against the source's measured send rate, so a burst longer than the 8-bit sequence
+still counts whole; runs of consecutive losses are bursts.
 """
 
 from __future__ import annotations
@@ -15,61 +17,73 @@ import numpy as np
 
 from gcs.analysis.load import Flight
 from gcs.recorder.writer import RAW_TOPIC, RX_PREFIX
+from link.loss import LossCounter
 
 GAP_S = 0.5
-MAX_STEP = 128
 
 
 @dataclass(frozen=True)
 class LinkReport:
-    """``sources``: [{sysid, compid, received, lost, loss_fraction}]; ``messages``: NAME -> {count,
+    """``sources``: [{sysid, compid, received, lost, loss_fraction, bursts, longest_burst, longest_silence_s,
+    duplicates, late, rate_hz}] (bursts: runs of consecutive lost frames; longest_silence_s: wall s between
+    two frames of the source; rate_hz: its measured send rate, frames/s); ``messages``: NAME -> {count,
     rate_hz} (received per wall-clock s over the file's receive span); ``gaps``: silences of the vehicle's
     source longer than ``gap_threshold_s`` as {t_s (vehicle s at the gap's start), log_s (wall s since the
-    first received message), duration_s (wall s)}; ``span_s``: wall s from first to last received message."""
+    first received message), duration_s (wall s)}; ``span_s``: wall s from first to last received message;
+    ``longest_silence_s``: the vehicle source's longest silence, wall s."""
 
     sources: list[dict[str, float | int]]
     messages: dict[str, dict[str, float | int]]
     gaps: list[dict[str, float]]
     gap_threshold_s: float = GAP_S
     span_s: float = 0.0
+    longest_silence_s: float = 0.0
 
     def to_dict(self) -> dict[str, object]:
         return asdict(self)
 
 
-def lost_count(seq: np.ndarray) -> int:
-    """Messages lost in a receive-ordered sequence-number stream (rule in the module docstring)."""
-    if seq.size < 2:
-        return 0
-    d = np.mod(np.diff(seq.astype(np.int64)), 256)
-    step = d[(d > 1) & (d <= MAX_STEP)]
-    return int(np.sum(step - 1))
+def lost_count(seq: np.ndarray, log_ns: np.ndarray | None = None) -> int:
+    """Frames lost in one source's receive-ordered sequence numbers (``link.loss``); with ``log_ns`` (receive
+    times, ns) a gap longer than the sequence can say is counted from the time it lasted."""
+    t_s = np.zeros(seq.size) if log_ns is None else (log_ns - log_ns[:1]).astype(float) / 1e9
+    c = LossCounter()
+    for q, t in zip(seq.tolist(), t_s.tolist(), strict=True):
+        c.add(q, t)
+    return c.lost
 
 
-def _rx_columns(flight: Flight) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-    """Per received topic name: (log_time_ns, sysid, compid, seq) arrays."""
+def _rx_columns(flight: Flight) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """Per received topic name: (log_time_ns, sysid, compid, seq, file place) arrays."""
     out = {}
     for topic, msgs in flight.topics.items():
         if not topic.startswith(RX_PREFIX) or topic == RAW_TOPIC or not msgs:
             continue
         log = np.fromiter((m[0] for m in msgs), dtype=np.int64, count=len(msgs))
-        hdr = np.array([(m[2].get("_sysid", -1), m[2].get("_compid", -1), m[2].get("_seq", 0)) for m in msgs],
-                       dtype=np.int64)
-        out[topic[len(RX_PREFIX):]] = (log, hdr[:, 0], hdr[:, 1], hdr[:, 2])
+        hdr = np.array([(m[2]["_sysid"], m[2]["_compid"], m[2]["_seq"]) for m in msgs], dtype=np.int64)
+        place = flight.rx_order.get(topic)
+        if place is None or place.size != len(msgs):
+            place = log
+        out[topic[len(RX_PREFIX):]] = (log, hdr[:, 0], hdr[:, 1], hdr[:, 2], place)
     return out
 
 
 def _sources(cols: dict[str, tuple[np.ndarray, ...]]) -> list[dict[str, float | int]]:
-    log = np.concatenate([c[0] for c in cols.values()])
-    sysid, compid, seq = (np.concatenate([c[i] for c in cols.values()]) for i in (1, 2, 3))
-    order = np.argsort(log, kind="stable")
-    sysid, compid, seq = sysid[order], compid[order], seq[order]
+    log, sysid, compid, seq, place = (np.concatenate([c[i] for c in cols.values()]) for i in range(5))
+    order = np.argsort(place, kind="stable")  # receive order as recorded
+    log, sysid, compid, seq = log[order], sysid[order], compid[order], seq[order]
     out = []
     for s, c in sorted(set(zip(sysid.tolist(), compid.tolist(), strict=True))):
-        mine = seq[(sysid == s) & (compid == c)]
-        lost = lost_count(mine)
-        out.append({"sysid": int(s), "compid": int(c), "received": int(mine.size), "lost": lost,
-                    "loss_fraction": lost / (mine.size + lost)})
+        mine = (sysid == s) & (compid == c)
+        counter = LossCounter()
+        t_s = (log[mine] - log[mine][0]).astype(float) / 1e9
+        for q, t in zip(seq[mine].tolist(), t_s.tolist(), strict=True):
+            counter.add(q, t)
+        st = counter.stats()
+        out.append({"sysid": int(s), "compid": int(c), "received": st.received, "lost": st.lost,
+                    "loss_fraction": st.loss_fraction, "bursts": st.bursts, "longest_burst": st.longest_burst,
+                    "longest_silence_s": st.longest_silence_s, "duplicates": st.duplicates, "late": st.late,
+                    "rate_hz": st.rate_hz})
     return out
 
 
@@ -95,4 +109,7 @@ def link_report(flight: Flight) -> LinkReport:
     span = (last - first) / 1e9
     rates = {name: {"count": int(c[0].size), "rate_hz": (c[0].size / span) if span > 0 else 0.0}
              for name, c in sorted(cols.items())}
-    return LinkReport(sources=_sources(cols), messages=rates, gaps=_gaps(flight, cols, first), span_s=span)
+    sources = _sources(cols)
+    vehicle = [x for x in sources if (x["sysid"], x["compid"]) == flight.source]
+    return LinkReport(sources=sources, messages=rates, gaps=_gaps(flight, cols, first), span_s=span,
+                      longest_silence_s=float(vehicle[0]["longest_silence_s"]) if vehicle else 0.0)

@@ -19,12 +19,15 @@ from typing import Any
 
 import numpy as np
 
+from gcs.analysis.clock import RESTART_BACK_MS, clock_segments
 from gcs.analysis.errors import NoPositionError
+from gcs.analysis.validate import clean_topics
 from gcs.recorder.reader import TopicMessages, Wrap, columns, read_filtered
 from gcs.recorder.writer import EVENTS_TOPIC, RAW_TOPIC, RX_PREFIX, TX_PREFIX
 
+__all__ = ["RESTART_BACK_MS", "Flight", "load_flight"]
+
 LPOS_TOPIC = RX_PREFIX + "LOCAL_POSITION_NED"
-RESTART_BACK_MS = 1000.0  # time_boot_ms going back by more than this is a restart of the vehicle's clock
 TX_TOPICS = frozenset({TX_PREFIX + "MISSION_ITEM_INT", TX_PREFIX + "MISSION_COUNT"})
 
 
@@ -48,10 +51,15 @@ class Flight:
         pos_t_s: vehicle time of each position sample, s, shape (S,).
         pos_log_ns: log (receive) time of each position sample, Unix ns, shape (S,).
         pos_enu_m: positions, ENU m (e = y, n = x, u = −z of LOCAL_POSITION_NED), shape (S, 3).
-        clock_restarts: how often the vehicle's ``time_boot_ms`` went back by more than RESTART_BACK_MS in
-            receive order (a reboot, a restarted simulator). Then only what was received after the last restart
-            is kept of the vehicle's messages (``/mavlink/*``; events and the uploaded mission stay whole).
+        clock_restarts: how often the vehicle's ``time_boot_ms`` restarted in receive order (a reboot, a
+            restarted simulator: a sustained restart, ``gcs.analysis.clock``). Then only what was received after
+            the last restart is kept of the vehicle's messages (``/mavlink/*``; events and the uploaded mission
+            stay whole).
         restart_log_ns: log time of the first position sample after the last restart (None without one).
+        rx_order: ``{topic: int64 array}`` aligned with ``topics``: each message's place in the file, i.e. the
+            receive order across topics (``gcs.recorder.reader.Recording.order``).
+        skipped: ``{topic: messages left out}``: undecodable or malformed messages (``gcs.analysis.validate``).
+        bogus_timestamps: position samples dropped for a bogus ``time_boot_ms`` (one sample off the clock).
     """
 
     path: str
@@ -67,6 +75,9 @@ class Flight:
     pos_enu_m: np.ndarray
     clock_restarts: int = 0
     restart_log_ns: int | None = None
+    rx_order: dict[str, np.ndarray] = field(default_factory=dict)
+    skipped: dict[str, int] = field(default_factory=dict)
+    bogus_timestamps: int = 0
     _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     def vehicle_messages(self, name: str) -> TopicMessages:
@@ -109,26 +120,50 @@ def load_flight(path: str | PathLike[str], *, wrap: Wrap | None = None) -> Fligh
         NoPositionError: no LOCAL_POSITION_NED sample.
     """
     rec = read_filtered(path, topics=needed_topic, wrap=wrap)
-    lpos = rec.topics.get(LPOS_TOPIC, [])
+    topics, order, skipped = clean_topics(rec.topics, rec.order)
+    if rec.skipped:
+        skipped["(not JSON objects)"] = rec.skipped
+    lpos = topics.get(LPOS_TOPIC, [])
     if not lpos:
-        raise NoPositionError(f"{path}: no position data (no LOCAL_POSITION_NED messages)")
-    source = (int(lpos[0][2]["_sysid"]), int(lpos[0][2]["_compid"]))
-    lpos = [m for m in lpos if (m[2]["_sysid"], m[2]["_compid"]) == source]
-    topics, restarts, cut_ns = rec.topics, 0, None
-    boot_ms = np.array([m[2]["time_boot_ms"] for m in lpos], dtype=float)  # in receive order
-    back = np.flatnonzero(np.diff(boot_ms) < -RESTART_BACK_MS)
-    if back.size:  # the vehicle's clock restarted (a reboot, a new simulator): keep what follows the last one
-        restarts, cut_ns = int(back.size), int(lpos[int(back[-1]) + 1][0])
-        topics = {k: ([m for m in v if m[0] >= cut_ns] if k.startswith(RX_PREFIX) else v) for k, v in topics.items()}
-        lpos = [m for m in lpos if m[0] >= cut_ns]
-    c = columns(lpos, ["time_boot_ms", "log_time_ns", "x", "y", "z"])
+        what = "no position data (no LOCAL_POSITION_NED messages"
+        raise NoPositionError(f"{path}: {what}{', ' + str(skipped[LPOS_TOPIC]) + ' malformed' if LPOS_TOPIC in skipped else ''})")
+    source = (lpos[0][2]["_sysid"], lpos[0][2]["_compid"])
+    lpos_order = order[LPOS_TOPIC]
+    rank = np.argsort(lpos_order, kind="stable")  # receive order, not log time: a clock step must not reorder
+    mine = [k for k in rank.tolist() if (lpos[k][2]["_sysid"], lpos[k][2]["_compid"]) == source]
+    boot_ms = np.array([float(lpos[k][2]["time_boot_ms"]) for k in mine])
+    seg = clock_segments(boot_ms)
+    restarts, cut_ns = len(seg.restarts), None
+    keep = ~seg.bogus
+    if seg.restarts:  # the vehicle's clock restarted (a reboot, a new simulator): keep what follows the last one
+        first = seg.restarts[-1]
+        cut_order, cut_ns = int(lpos_order[mine[first]]), int(lpos[mine[first]][0])
+        keep[:first] = False
+        topics, order = _after(topics, order, cut_order)
+    picked = [lpos[mine[j]] for j in np.flatnonzero(keep).tolist()]
+    c = columns(picked, ["time_boot_ms", "log_time_ns", "x", "y", "z"])
     t_boot = c["time_boot_ms"].astype(float) / 1000.0
-    order = np.argsort(t_boot, kind="stable")
-    pos = np.stack([c["y"], c["x"], -c["z"]], axis=1).astype(float)[order]
+    order_t = np.argsort(t_boot, kind="stable")
+    pos = np.stack([c["y"], c["x"], -c["z"]], axis=1).astype(float)[order_t]
     return Flight(path=str(path), recovered=rec.recovered, messages=rec.messages, bytes_read=rec.bytes_read,
-                  file_bytes=rec.file_bytes, topics=topics, source=source, t0_boot_s=float(t_boot[0]),
-                  pos_t_s=t_boot[order] - t_boot[0], pos_log_ns=c["log_time_ns"][order], pos_enu_m=pos,
-                  clock_restarts=restarts, restart_log_ns=cut_ns)
+                  file_bytes=rec.file_bytes, topics=topics, source=source, t0_boot_s=float(t_boot[order_t[0]]),
+                  pos_t_s=t_boot[order_t] - t_boot[order_t[0]], pos_log_ns=c["log_time_ns"][order_t], pos_enu_m=pos,
+                  clock_restarts=restarts, restart_log_ns=cut_ns, rx_order=order, skipped=skipped,
+                  bogus_timestamps=int(np.count_nonzero(seg.bogus)))
+
+
+def _after(topics: dict[str, TopicMessages], order: dict[str, np.ndarray], cut: int,
+           ) -> tuple[dict[str, TopicMessages], dict[str, np.ndarray]]:
+    """The received topics' messages from file place ``cut`` on (the others whole)."""
+    out, out_order = dict(topics), dict(order)
+    for k, msgs in topics.items():
+        if k.startswith(RX_PREFIX) and k in order:
+            keep = order[k] >= cut
+            out[k] = [m for m, ok in zip(msgs, keep.tolist(), strict=True) if ok]
+            out_order[k] = order[k][keep]
+            if not out[k]:
+                del out[k], out_order[k]
+    return out, out_order
 
 
 def wind_columns(flight: Flight) -> tuple[np.ndarray, np.ndarray] | None:

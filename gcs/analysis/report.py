@@ -33,6 +33,8 @@ class FileReport:
     link: LinkReport
     summary: Summary
     clock_restarts: int = 0
+    skipped_messages: dict[str, int] | None = None
+    bogus_timestamps: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """One element of the JSON ``files`` list (NaN/±inf are left to the JSON writer)."""
@@ -41,7 +43,8 @@ class FileReport:
                 "bytes_read": self.bytes_read, "file_bytes": self.file_bytes, "hover": self.hover.to_dict(),
                 "controller": None if self.controller is None else self.controller.to_dict(),
                 "tracking": tracking_dict(self.tracking), "link": self.link.to_dict(),
-                "summary": self.summary.to_dict()}
+                "summary": self.summary.to_dict(), "skipped_messages": dict(self.skipped_messages or {}),
+                "bogus_timestamps": self.bogus_timestamps}
 
 
 def tracking_dict(flown: list[Leg]) -> dict[str, Any] | None:
@@ -61,7 +64,8 @@ def analyse_flight(flight: Flight, *, objective: Sequence[float] | None = None,
     return FileReport(path=flight.path, recovered=flight.recovered, messages=flight.messages,
                       bytes_read=flight.bytes_read, file_bytes=flight.file_bytes, hover=hs,
                       controller=analyse_controller(flight, w), tracking=legs(flight), link=link_report(flight),
-                      summary=summary(flight), clock_restarts=flight.clock_restarts)
+                      summary=summary(flight), clock_restarts=flight.clock_restarts,
+                      skipped_messages=dict(flight.skipped), bogus_timestamps=flight.bogus_timestamps)
 
 
 def analyse_file(path: str | PathLike[str], *, objective: Sequence[float] | None = None,
@@ -104,6 +108,13 @@ def _text_header(r: FileReport) -> list[str]:
         lines.append(f"recovered: truncated file, read as a stream: {r.messages:,} messages from the first "
                      f"{r.bytes_read:,} of {r.file_bytes:,} bytes ({pct:.0f} %), {r.summary.duration_s:.1f} s of "
                      "vehicle time")
+    if r.skipped_messages:
+        n = sum(r.skipped_messages.values())
+        what = ", ".join(f"{t} {k:,}" for t, k in sorted(r.skipped_messages.items()))
+        lines.append(f"recovered: skipped {n:,} message(s) that could not be decoded or were malformed ({what})")
+    if r.bogus_timestamps:
+        lines.append(f"clock: ignored {r.bogus_timestamps} position sample(s) with a bogus time_boot_ms (off the "
+                     "vehicle's clock, not a restart)")
     if r.clock_restarts:
         lines.append(f"clock restarted: the vehicle's time went back {r.clock_restarts} time(s) (a reboot or a "
                      "restarted simulator); what follows is from after the last restart only")
@@ -153,7 +164,8 @@ def _text_link(lk: LinkReport) -> list[str]:
     lines = ["link:"]
     for s in lk.sources:
         lines.append(f"  source {s['sysid']}/{s['compid']}: {s['received']:,} received, {s['lost']:,} lost "
-                     f"({100 * float(s['loss_fraction']):.2f} %)")
+                     f"({100 * float(s['loss_fraction']):.2f} %) in {s['bursts']:,} burst(s) (longest "
+                     f"{s['longest_burst']:,}), longest silence {float(s['longest_silence_s']):.2f} s")
     rates = ", ".join(f"{n} {m['rate_hz']:.1f}" for n, m in lk.messages.items())
     lines.append(f"  rates [Hz wall]: {rates}")
     longest = max((g["duration_s"] for g in lk.gaps), default=0.0)
@@ -161,11 +173,24 @@ def _text_link(lk: LinkReport) -> list[str]:
     return lines
 
 
+def _timeline(s: Summary) -> str:
+    """Mode changes and the heartbeat gaps of LOST_AFTER_S or more, in time order."""
+    items: list[tuple[float, str]] = [(m["t_s"], f"{m['mode']}{'*' if m['armed'] else ''}@{m['t_s']:.1f}s")
+                                      for m in s.modes]
+    items += [(g["t_s"], f"[no heartbeat {g['t_s']:.1f}-{g['end_t_s']:.1f}s, {g['duration_s']:.1f} s wall]")
+              for g in s.heartbeat_gaps if g["duration_s"] >= s.lost_after_s]
+    return " -> ".join(text for _t, text in sorted(items, key=lambda it: it[0]))
+
+
 def _text_summary(s: Summary) -> list[str]:
-    lines = ["modes: " + (" -> ".join(f"{m['mode']}{'*' if m['armed'] else ''}@{m['t_s']:.1f}s"
-                                      for m in s.modes) or "no vehicle heartbeat")]
+    lines = ["modes: " + (_timeline(s) or "no vehicle heartbeat")]
     if s.modes:
         lines[0] += "   (* armed)"
+    if s.heartbeat_gaps:
+        longest = max(g["duration_s"] for g in s.heartbeat_gaps)
+        long_ = sum(1 for g in s.heartbeat_gaps if g["duration_s"] >= s.lost_after_s)
+        lines.append(f"  heartbeats missing: {len(s.heartbeat_gaps)} gap(s), longest {longest:.1f} s; "
+                     f"{long_} of {s.lost_after_s:g} s or more (drawn above)")
     lines.append(f"events: {len(s.events)}")
     lines += [f"  {e['t_s']:8.2f} s  {e['kind']}  {e['data']}" for e in s.events]
     return lines

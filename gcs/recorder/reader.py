@@ -14,7 +14,7 @@ import json
 import logging
 import os
 from collections.abc import Callable, Collection, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from os import PathLike
 from typing import IO, Any
 
@@ -151,6 +151,11 @@ class Recording:
             topic, requested or not.
         bytes_read: bytes of the file that were parsed (= ``file_bytes`` for a finished file).
         file_bytes: size of the file.
+        order: ``{topic: int64 array}`` aligned with ``topics[topic]``: each message's place in the file
+            among the requested topics' messages (0, 1, ...). The recorder writes in receive order, so this is
+            the receive order across topics, whatever the log times say (equal or stepped back).
+        skipped: messages of requested topics that could not be decoded (not UTF-8 JSON, not a JSON object)
+            and were left out.
     """
 
     topics: dict[str, TopicMessages]
@@ -158,23 +163,51 @@ class Recording:
     messages: int
     bytes_read: int
     file_bytes: int
+    order: dict[str, np.ndarray] = field(default_factory=dict)
+    skipped: int = 0
 
 
-def _decode_batch(datas: list[bytes]) -> list[dict[str, Any]]:
-    """One ``json.loads`` for many JSON objects (each message's data is one object)."""
+def _decode_batch(datas: list[bytes]) -> list[dict[str, Any] | None]:
+    """One ``json.loads`` for many JSON objects (each message's data is one object). When the batch does not
+    parse (a damaged message), each one is decoded alone and the bad ones (not UTF-8 JSON, not an object)
+    become None."""
     if not datas:
         return []
-    return json.loads(b"[" + b",".join(datas) + b"]")
+    try:
+        out = json.loads(b"[" + b",".join(datas) + b"]")
+        if len(out) == len(datas) and all(isinstance(o, dict) for o in out):
+            return out
+    except (ValueError, RecursionError):
+        pass
+    return [_decode_one(d) for d in datas]
 
 
-def _assemble(raw: dict[str, tuple[list[int], list[int], list[bytes]]]) -> dict[str, TopicMessages]:
+def _decode_one(data: bytes) -> dict[str, Any] | None:
+    try:
+        obj = json.loads(data)
+    except (ValueError, RecursionError):
+        return None
+    return obj if isinstance(obj, dict) else None
+
+
+Raw = dict[str, tuple[list[int], list[int], list[bytes], list[int]]]
+
+
+def _assemble(raw: Raw) -> tuple[dict[str, TopicMessages], dict[str, np.ndarray], int]:
+    """(topics, order, skipped): decoded messages sorted by log time (stable: equal times keep file order)."""
     out: dict[str, TopicMessages] = {}
-    for topic, (logs, pubs, datas) in raw.items():
-        msgs = list(zip(logs, pubs, _decode_batch(datas), strict=True))
-        if any(logs[i] > logs[i + 1] for i in range(len(logs) - 1)):
-            msgs.sort(key=lambda m: m[0])
-        out[topic] = msgs
-    return out
+    orders: dict[str, np.ndarray] = {}
+    skipped = 0
+    for topic, (logs, pubs, datas, idx) in raw.items():
+        objs = _decode_batch(datas)
+        rows = [(lt, pt, o, i) for lt, pt, o, i in zip(logs, pubs, objs, idx, strict=True) if o is not None]
+        skipped += len(objs) - len(rows)
+        if any(rows[i][0] > rows[i + 1][0] for i in range(len(rows) - 1)):
+            rows.sort(key=lambda m: m[0])
+        if rows:
+            out[topic] = [(lt, pt, o) for lt, pt, o, _i in rows]
+            orders[topic] = np.fromiter((r[3] for r in rows), dtype=np.int64, count=len(rows))
+    return out, orders, skipped
 
 
 def _wanted(topic: str, topics: Collection[str] | Callable[[str], bool] | None) -> bool:
@@ -185,49 +218,59 @@ def _wanted(topic: str, topics: Collection[str] | Callable[[str], bool] | None) 
     return topic in topics
 
 
+def _json_channel(channel: Channel, topics: Collection[str] | Callable[[str], bool] | None) -> bool:
+    """A requested topic in JSON (a recording of another program may use protobuf, ros1msg, cdr, ...)."""
+    return channel.message_encoding == "json" and _wanted(channel.topic, topics)
+
+
+def _append(raw: Raw, topic: str, message: Message, index: int) -> None:
+    logs, pubs, datas, idx = raw.setdefault(topic, ([], [], [], []))
+    logs.append(message.log_time)
+    pubs.append(message.publish_time)
+    datas.append(message.data)
+    idx.append(index)
+
+
 def _read_indexed_filtered(f: IO[bytes], topics: Collection[str] | Callable[[str], bool] | None,
-                           ) -> tuple[dict[str, TopicMessages], int]:
+                           ) -> tuple[dict[str, TopicMessages], dict[str, np.ndarray], int, int]:
+    """(topics, order, skipped, messages in the file) through the summary; file order (chunk offset, then
+    record) is kept in ``order``."""
     reader = make_reader(f)
     summary = reader.get_summary()
     if summary is None or not summary.chunk_indexes:
         raise RecordingReadError("no summary or chunk index")
-    names = [ch.topic for ch in summary.channels.values() if _wanted(ch.topic, topics)]
-    raw: dict[str, tuple[list[int], list[int], list[bytes]]] = {n: ([], [], []) for n in names}
+    names = [ch.topic for ch in summary.channels.values() if _json_channel(ch, topics)]
+    raw: Raw = {}
     if names:
-        for _schema, channel, message in reader.iter_messages(topics=names, log_time_order=False):
-            logs, pubs, datas = raw[channel.topic]
-            logs.append(message.log_time)
-            pubs.append(message.publish_time)
-            datas.append(message.data)
+        for k, (_schema, channel, message) in enumerate(reader.iter_messages(topics=names, log_time_order=False)):
+            _append(raw, channel.topic, message, k)
     stats = summary.statistics
     total = stats.message_count if stats is not None else sum(len(v[0]) for v in raw.values())
-    return _assemble({k: v for k, v in raw.items() if v[0]}), int(total)
+    return (*_assemble(raw), int(total))
 
 
-def _read_stream_filtered(f: IO[bytes], topics: Collection[str] | Callable[[str], bool] | None,
-                          name: str) -> tuple[dict[str, TopicMessages], int, bool]:
-    """Non-seeking read up to the first damaged record: (topics, messages seen, complete)."""
-    raw: dict[str, tuple[list[int], list[int], list[bytes]]] = {}
+def _read_stream_filtered(f: IO[bytes], topics: Collection[str] | Callable[[str], bool] | None, name: str,
+                          ) -> tuple[dict[str, TopicMessages], dict[str, np.ndarray], int, int, bool]:
+    """Non-seeking read up to the first damaged record: (topics, order, skipped, messages seen, complete)."""
+    raw: Raw = {}
     channels: dict[int, str | None] = {}
-    count, complete = 0, True
+    count, kept, complete = 0, 0, True
     try:
         for record in StreamReader(f, emit_chunks=False).records:
             if isinstance(record, Message):
                 count += 1
                 topic = channels.get(record.channel_id)
                 if topic is not None:
-                    logs, pubs, datas = raw.setdefault(topic, ([], [], []))
-                    logs.append(record.log_time)
-                    pubs.append(record.publish_time)
-                    datas.append(record.data)
+                    _append(raw, topic, record, kept)
+                    kept += 1
             elif isinstance(record, Channel):
-                channels[record.id] = record.topic if _wanted(record.topic, topics) else None
+                channels[record.id] = record.topic if _json_channel(record, topics) else None
     except Exception as exc:  # truncated or damaged tail: keep what was read before it
         log.info("recording %s ends early (%s: %s); kept the records before it", name, type(exc).__name__, exc)
         complete = False
         if not count and not channels:
             raise RecordingReadError(f"{name}: no readable MCAP records") from exc
-    return _assemble(raw), count, complete
+    return (*_assemble(raw), count, complete)
 
 
 def read_filtered(path: str | PathLike[str], *, topics: Collection[str] | Callable[[str], bool] | None = None,
@@ -249,14 +292,15 @@ def read_filtered(path: str | PathLike[str], *, topics: Collection[str] | Callab
     with open(path, "rb") as f0:
         f = wrap(f0, size) if wrap is not None else f0
         try:
-            got, total = _read_indexed_filtered(f, topics)
-            return Recording(got, False, total, size, size)
+            got, order, skipped, total = _read_indexed_filtered(f, topics)
+            return Recording(got, False, total, size, size, order, skipped)
         except Exception as exc:
             log.info("recording %s has no usable index (%s); reading it as a stream", path, exc)
         f.seek(0)
         pos = _Position(f)
-        got, count, complete = _read_stream_filtered(pos, topics, str(path))
-        return Recording(got, not complete, count, min(pos.good, size) if not complete else size, size)
+        got, order, skipped, count, complete = _read_stream_filtered(pos, topics, str(path))
+        return Recording(got, not complete, count, min(pos.good, size) if not complete else size, size, order,
+                         skipped)
 
 
 def read_recording(path: str | PathLike[str]) -> tuple[dict[str, TopicMessages], bool]:

@@ -161,7 +161,8 @@ def test_link_loss_rates_and_modes(tmp_path: Path) -> None:
 
 
 def test_lost_count_rule() -> None:
-    assert lost_count(np.array([250, 251, 253, 2, 2, 1, 3])) == 1 + 4 + 1  # wrap counted, dup and reorder not
+    # 252 and 254..0 lost; the duplicate 2 is not; the late 1 takes its loss back (it was not lost after all)
+    assert lost_count(np.array([250, 251, 253, 2, 2, 1, 3])) == 1 + 4 - 1
 
 
 def test_attitude_is_converted_like_link_frames(offset_log: Path) -> None:
@@ -245,13 +246,17 @@ def test_json_structure_matches_the_api(offset_log: Path, tmp_path: Path) -> Non
     assert list(doc) == ["files"] and len(doc["files"]) == 2
     f = doc["files"][0]
     assert list(f) == ["path", "recovered", "clock_restarts", "messages", "bytes_read", "file_bytes", "hover",
-                       "controller",
-                       "tracking", "link", "summary"]
+                       "controller", "tracking", "link", "summary",
+                       "skipped_messages", "bogus_timestamps"]  # issue 11: new keys after the old ones
     assert set(f["hover"]) == {"objective_enu_m", "window_s", "rms_3d_m", "rms_m", "mean_abs_m", "max_abs_m",
                                "steady_state_m", "time_to_within_0p1_s", "fraction_within_0p1"}
     assert f["path"] == str(offset_log) and f["recovered"] is False and f["controller"] is None
-    assert f["tracking"] is None and set(f["link"]) == {"sources", "messages", "gaps", "gap_threshold_s", "span_s"}
-    assert set(f["summary"]) == {"duration_s", "log_duration_s", "modes", "events"}
+    assert f["tracking"] is None and set(f["link"]) == {"sources", "messages", "gaps", "gap_threshold_s", "span_s",
+                                                        "longest_silence_s"}
+    assert set(f["link"]["sources"][0]) == {"sysid", "compid", "received", "lost", "loss_fraction", "bursts",
+                                            "longest_burst", "longest_silence_s", "duplicates", "late", "rate_hz"}
+    assert set(f["summary"]) == {"duration_s", "log_duration_s", "modes", "events", "heartbeat_gaps", "lost_after_s"}
+    assert f["skipped_messages"] == {} and f["bogus_timestamps"] == 0
     api = json.loads(json.dumps(analyse_file(offset_log).to_dict()))
     assert f == api
     assert f["messages"] == sum(1 for _ in _iter_all(offset_log))

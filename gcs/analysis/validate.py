@@ -1,0 +1,124 @@
+"""Messages the analysis can trust: each decoded JSON object is checked against its MAVLink message's fields
+(from the dialect) before any figure is computed, so one damaged message is skipped and counted instead of
+ending the analysis in a traceback.
+
+A ``/mavlink/<NAME>`` or ``/gcs/tx/<NAME>`` object is kept when every field of NAME is there with the JSON
+type our recorder writes (``gcs.recorder.schemas``): integers for integer fields, numbers or null (NaN/±inf)
+for float fields, a string for char arrays, a list of the right length for the other arrays, and integer
+``_sysid`` / ``_compid`` / ``_seq`` header fields. ``/gcs/events`` objects need a string ``kind`` and an
+object ``data`` when present. A topic whose NAME the dialect does not know is dropped whole.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import cache
+from typing import Any
+
+import numpy as np
+
+from gcs.recorder.reader import TopicMessages
+from gcs.recorder.writer import EVENTS_TOPIC, RX_PREFIX, TX_PREFIX
+from link.dialect import mav
+
+FLOAT_TYPES = frozenset({"float", "double"})
+HEADER = ("_sysid", "_compid", "_seq")
+
+Check = Callable[[dict[str, Any]], bool]
+
+
+def _is_int(v: Any) -> bool:
+    return type(v) is int and -(2**63) <= v < 2**63
+
+
+@cache
+def _int_check(ctype: str) -> Callable[[Any], bool]:
+    """``type(v) is int`` within the C type's range (uint64 beyond int64 and int64 never mix in a column)."""
+    bits = int("".join(ch for ch in ctype if ch.isdigit()) or 32)
+    lo, hi = (0, 2**bits) if ctype.startswith("uint") else (-(2 ** (bits - 1)), 2 ** (bits - 1))
+    return lambda v: type(v) is int and lo <= v < hi
+
+
+def _is_num(v: Any) -> bool:
+    return v is None or type(v) is float or _is_int(v)
+
+
+def _is_str(v: Any) -> bool:
+    return type(v) is str
+
+
+@cache
+def _classes() -> dict[str, type]:
+    return {cls.msgname: cls for cls in mav.mavlink_map.values()}
+
+
+@cache
+def _message_check(name: str) -> Check | None:
+    cls = _classes().get(name)
+    if cls is None:
+        return None
+    scalars: list[tuple[str, Callable[[Any], bool]]] = [(h, _int_check("uint8_t")) for h in HEADER]
+    arrays: list[tuple[str, int, Callable[[Any], bool]]] = []
+    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))  # array_lengths: wire order
+    for field, ctype in zip(cls.fieldnames, cls.fieldtypes, strict=True):
+        n = lengths[field]
+        if ctype == "char":
+            scalars.append((field, _is_str))
+        elif n:
+            arrays.append((field, n, _is_num if ctype in FLOAT_TYPES else _int_check(ctype)))
+        else:
+            scalars.append((field, _is_num if ctype in FLOAT_TYPES else _int_check(ctype)))
+    missing = object()
+
+    def check(obj: dict[str, Any]) -> bool:
+        for field, ok in scalars:
+            if not ok(obj.get(field, missing)):
+                return False
+        for field, n, ok in arrays:
+            v = obj.get(field)
+            if type(v) is not list or len(v) != n or not all(ok(x) for x in v):
+                return False
+        return True
+
+    return check
+
+
+def _event_ok(obj: dict[str, Any]) -> bool:
+    return _is_str(obj.get("kind")) and isinstance(obj.get("data", {}), dict)
+
+
+def topic_check(topic: str) -> Check | None:
+    """The check of one topic's objects (None: a topic the analysis cannot use)."""
+    if topic == EVENTS_TOPIC:
+        return _event_ok
+    for prefix in (RX_PREFIX, TX_PREFIX):
+        if topic.startswith(prefix):
+            return _message_check(topic[len(prefix):])
+    return None
+
+
+def clean_topics(topics: dict[str, TopicMessages], order: dict[str, np.ndarray],
+                 ) -> tuple[dict[str, TopicMessages], dict[str, np.ndarray], dict[str, int]]:
+    """(topics, order, skipped per topic) with every message that fails its topic's check left out."""
+    out: dict[str, TopicMessages] = {}
+    out_order: dict[str, np.ndarray] = {}
+    skipped: dict[str, int] = {}
+    for topic, msgs in topics.items():
+        check = topic_check(topic)
+        idx = order.get(topic)
+        if check is None:
+            skipped[topic] = len(msgs)
+            continue
+        keep = [check(m[2]) for m in msgs]
+        if all(keep):
+            out[topic] = msgs
+            if idx is not None:
+                out_order[topic] = idx
+            continue
+        skipped[topic] = keep.count(False)
+        kept = [m for m, k in zip(msgs, keep, strict=True) if k]
+        if kept:
+            out[topic] = kept
+            if idx is not None:
+                out_order[topic] = idx[np.asarray(keep, dtype=bool)]
+    return out, out_order, skipped
