@@ -4,7 +4,8 @@
 Each module in ``SUBCOMMANDS`` has ``register(sub)``: it adds its parser to the subparsers ``sub`` (built
 with one-line errors) and sets ``func=run`` where ``run(args) -> int`` is the exit status. Modules keep
 their heavy imports inside ``run`` so that ``gcs --help`` stays fast.
-Bad arguments print one line to stderr and exit 2.
+Bad arguments print one line to stderr and exit 2. A closed stdout (``gcs analyse F | head -1``) ends the
+command quietly (exit 0).
 """
 
 from __future__ import annotations
@@ -56,7 +57,23 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if args.command is None:
         parser.error("missing command (expected: tui, analyse, convert or experiment)")
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except BrokenPipeError:  # `gcs analyse F | head -1`: the reader is gone; end quietly
+        _silence_stdout()
+        return 0
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's final flush does not fail again."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
 
 
 def _run_tui(args: argparse.Namespace) -> int:

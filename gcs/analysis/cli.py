@@ -1,19 +1,25 @@
 """``gcs analyse FILE... [--objective E,N,U] [--window T0:T1] [--json PATH|-] [--plot DIR]``.
 
-Text report on stdout (unless ``--json -``), JSON and PNGs on request. Bad input (a missing file, not
-MCAP, no position data, a malformed ``--objective`` / ``--window``, a window outside the flight): one line
-on stderr, exit 2. A truncated file is analysed and the report says how much was recovered.
+Text report on stdout (unless ``--json -``), JSON and PNGs on request. A directory stands for the ``*.mcap``
+files in it. Each input that cannot be analysed (missing, unreadable, not a regular file, a directory without
+``*.mcap``, not MCAP, no position data, a window outside the flight) gets one ``gcs analyse: error: ...`` line
+on stderr and the others are still analysed; exit 0 when all were, 1 when some were, 2 when none was (and for
+a malformed option). A truncated file, or one with undecodable or malformed messages, is analysed and the
+report has a ``recovered: ...`` line that says what was skipped (on stderr with ``--json -``).
 """
 
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 import sys
 from pathlib import Path
 from typing import IO, Any
 
 PROGRESS_MIN_BYTES = 16 * 1024 * 1024
+
+log = logging.getLogger(__name__)
 
 
 def parse_objective(text: str) -> tuple[float, float, float]:
@@ -44,7 +50,8 @@ def register(sub: Any) -> None:
     """Add the ``analyse`` subparser to ``gcs``'s subparsers (``func=run``)."""
     p = sub.add_parser("analyse", help="analyse MCAP flight logs (hover score, controller, link, summary)",
                        description="Offline analysis of MCAP flight logs recorded by gcs.")
-    p.add_argument("files", nargs="+", type=Path, metavar="FILE", help="MCAP recordings (finished or truncated)")
+    p.add_argument("files", nargs="+", type=Path, metavar="FILE",
+                   help="MCAP recordings (finished or truncated), or directories of them (*.mcap)")
     p.add_argument("--objective", type=parse_objective, metavar="E,N,U", default=None,
                    help="objective point, m ENU (default: last objective event, else 1,1,1)")
     p.add_argument("--window", type=parse_window, metavar="T0:T1", default=None,
@@ -81,28 +88,63 @@ def _check_outputs(args: argparse.Namespace) -> str | None:
     return None
 
 
-def run(args: argparse.Namespace) -> int:
-    """Analyse every file; exit status 0, or 2 on bad input (one line on stderr)."""
+def _expand(path: Path) -> tuple[list[Path], str | None]:
+    """(files, None) for one input (a directory: its ``*.mcap`` files, sorted), or ([], the error)."""
+    try:
+        if path.is_dir():
+            found = sorted(p for p in path.glob("*.mcap") if p.is_file())
+            return (found, None) if found else ([], f"{path}: a directory without *.mcap files")
+        if not path.exists():
+            return [], f"{path}: no such file or directory"
+        if not path.is_file():
+            return [], f"{path}: not a regular file"
+    except OSError as exc:
+        return [], f"{path}: {exc.strerror or exc}"
+    return [path], None
+
+
+def _analyse_one(path: Path, args: argparse.Namespace) -> tuple[Any, str | None]:
+    """((flight, report), None) or (None, the error line's message)."""
     from gcs.analysis.errors import AnalysisError
     from gcs.analysis.report import analyse_flight
     from gcs.recorder.reader import RecordingReadError
 
+    try:
+        with open(path, "rb"):  # unreadable: say so before anything else
+            pass
+        flight = _load(path, sys.stderr)
+        return (flight, analyse_flight(flight, objective=args.objective, window=args.window)), None
+    except (AnalysisError, RecordingReadError) as exc:
+        return None, " ".join(str(exc).split()) or type(exc).__name__
+    except OSError as exc:
+        return None, f"{path}: {exc.strerror or exc}"
+    except MemoryError:
+        return None, f"{path}: out of memory reading it"
+    except Exception as exc:  # a file damaged in a way no check foresaw: one line, never a traceback
+        log.debug("analysing %s failed", path, exc_info=True)
+        return None, f"{path}: cannot be analysed ({type(exc).__name__}: {' '.join(str(exc).split())[:200]})"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Analyse every input; exit status 0 (all analysed), 1 (some), 2 (none, or a bad option)."""
     problem = _check_outputs(args)
     if problem is not None:
         return _fail(problem)
-    done = []
-    for path in args.files:
-        if not path.is_file():
-            return _fail(f"{path}: no such file")
-        try:
-            flight = _load(path, sys.stderr)
-            done.append((flight, analyse_flight(flight, objective=args.objective, window=args.window)))
-        except (AnalysisError, RecordingReadError) as exc:
-            return _fail(" ".join(str(exc).split()) or type(exc).__name__)
-        except OSError as exc:
-            return _fail(f"{path}: {exc.strerror or exc}")
+    done, failed = [], 0
+    for given in args.files:
+        files, error = _expand(given)
+        if error is not None:
+            failed += _fail(error) // 2
+        for path in files:
+            got, error = _analyse_one(path, args)
+            if error is not None:
+                failed += _fail(error) // 2
+            else:
+                done.append(got)
+    if not done:
+        return 2
     _outputs(args, done)
-    return 0
+    return 1 if failed else 0
 
 
 def _outputs(args: argparse.Namespace, done: list[Any]) -> None:
@@ -111,6 +153,11 @@ def _outputs(args: argparse.Namespace, done: list[Any]) -> None:
     info = sys.stderr if args.json == "-" else sys.stdout
     if args.json != "-":
         print("\n\n".join(render_text(r) for _f, r in done))
+    else:
+        for _f, r in done:
+            for line in render_text(r).splitlines():
+                if line.startswith("recovered:"):
+                    print(f"gcs analyse: warning: {r.path}: {line}", file=sys.stderr)
     if args.json is not None:
         _write_json(args.json, [r for _f, r in done])
     if args.plot is not None:

@@ -121,12 +121,12 @@ def load_flight(path: str | PathLike[str], *, wrap: Wrap | None = None) -> Fligh
     """
     rec = read_filtered(path, topics=needed_topic, wrap=wrap)
     topics, order, skipped = clean_topics(rec.topics, rec.order)
-    if rec.skipped:
-        skipped["(not JSON objects)"] = rec.skipped
+    for topic, n in rec.skipped.items():
+        skipped[topic] = skipped.get(topic, 0) + n
     lpos = topics.get(LPOS_TOPIC, [])
     if not lpos:
-        what = "no position data (no LOCAL_POSITION_NED messages"
-        raise NoPositionError(f"{path}: {what}{', ' + str(skipped[LPOS_TOPIC]) + ' malformed' if LPOS_TOPIC in skipped else ''})")
+        bad = f"; {skipped[LPOS_TOPIC]} malformed ones skipped" if LPOS_TOPIC in skipped else ""
+        raise NoPositionError(f"{path}: no position data (no LOCAL_POSITION_NED messages{bad})")
     source = (lpos[0][2]["_sysid"], lpos[0][2]["_compid"])
     lpos_order = order[LPOS_TOPIC]
     rank = np.argsort(lpos_order, kind="stable")  # receive order, not log time: a clock step must not reorder

@@ -107,6 +107,9 @@ def _report_mcap(args: argparse.Namespace, r: Any) -> None:
     if not r.complete:
         print(f"gcs convert: warning: {args.input} is truncated or damaged ({r.problem}): converted the "
               f"{r.frames} frames read before byte ~{r.bytes_read} of {r.bytes_total}", file=sys.stderr)
+    if r.skipped:
+        print(f"gcs convert: warning: {args.input}: skipped {r.skipped} /mavlink/raw message(s) that are not raw "
+              f"frames (the first: {r.skipped_why})", file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:

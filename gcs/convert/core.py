@@ -20,10 +20,10 @@ from pathlib import Path
 from typing import BinaryIO
 
 from gcs.convert import DEFAULT_GCS_SYSID
-from gcs.convert.errors import ConvertError, NotATlogError
-from gcs.convert.mcap_raw import RawFrame, check_magic, indexed_raw_count, iter_indexed, read_stream
+from gcs.convert.errors import ConvertError, NoRawFramesError, NotATlogError
+from gcs.convert.mcap_raw import RawFrame, Skipped, check_magic, indexed_raw_count, iter_indexed, read_stream
 from gcs.convert.tlog import TlogRecord, TlogStats, iter_tlog, tlog_record
-from gcs.recorder.writer import Recorder, frame_header
+from gcs.recorder.writer import RAW_TOPIC, Recorder, frame_header
 from link.codec import Frame
 
 log = logging.getLogger(__name__)
@@ -66,6 +66,7 @@ class McapToTlog:
         complete: False if the MCAP was truncated or damaged (its readable part was converted).
         bytes_total, bytes_read: the MCAP's size and how far its stream read got (equal when complete).
         problem: what stopped the read of a damaged file ("" when complete).
+        skipped: ``/mavlink/raw`` messages that were not raw frames (left out); ``skipped_why``: the first's.
     """
 
     rx: int
@@ -77,6 +78,8 @@ class McapToTlog:
     bytes_total: int
     bytes_read: int
     problem: str = ""
+    skipped: int = 0
+    skipped_why: str = ""
 
     @property
     def frames(self) -> int:
@@ -104,10 +107,12 @@ class _TlogSink:
         else:
             self.rx += 1
 
-    def result(self, *, complete: bool, bytes_total: int, bytes_read: int, problem: str = "") -> McapToTlog:
+    def result(self, *, complete: bool, bytes_total: int, bytes_read: int, skipped: Skipped,
+               problem: str = "") -> McapToTlog:
         return McapToTlog(rx=self.rx, tx=self.tx, first_ns=self.first_ns, last_ns=self.last_ns,
                           bytes_written=self.size, complete=complete, bytes_total=bytes_total,
-                          bytes_read=bytes_read, problem=problem)
+                          bytes_read=bytes_read, problem=problem, skipped=skipped.count,
+                          skipped_why=skipped.first)
 
 
 def _open_out(path: Path, overwrite: bool) -> BinaryIO:
@@ -188,23 +193,30 @@ def mcap_to_tlog(src: Path, dst: Path, *, overwrite: bool = False) -> McapToTlog
     """
     check_magic(src)
     size = src.stat().st_size
-    stream = None if indexed_raw_count(src) else read_stream(src)
+    skipped = Skipped()
+    stream = None if indexed_raw_count(src) else read_stream(src, skipped)
+    if stream is not None and not stream.frames:
+        raise NoRawFramesError(f"no readable {RAW_TOPIC} frame ({skipped.count} not raw frames: {skipped.first})")
     with _output(dst, overwrite) as out:
         if stream is None:
             sink = _TlogSink(out)
             try:
-                for frame in iter_indexed(src):
+                for frame in iter_indexed(src, skipped):
                     sink.add(frame)
-                return sink.result(complete=True, bytes_total=size, bytes_read=size)
+                if not sink.rx + sink.tx:
+                    raise NoRawFramesError(f"no readable {RAW_TOPIC} frame ({skipped.count} not raw frames: "
+                                           f"{skipped.first})")
+                return sink.result(complete=True, bytes_total=size, bytes_read=size, skipped=skipped)
             except ConvertError:
                 raise
             except Exception as exc:  # noqa: BLE001 - a damaged chunk behind a good summary
                 log.info("%s: indexed read failed (%s); reading it as a stream", src, exc)
                 out.seek(0)
                 out.truncate()
-                stream = read_stream(src)
+                skipped = Skipped()
+                stream = read_stream(src, skipped)
         sink = _TlogSink(out)
         for frame in stream.frames:
             sink.add(frame)
         return sink.result(complete=stream.complete, bytes_total=stream.bytes_total,
-                           bytes_read=stream.bytes_read, problem=stream.problem)
+                           bytes_read=stream.bytes_read, problem=stream.problem, skipped=skipped)

@@ -4,7 +4,8 @@ A finished file (:func:`indexed_raw_count` > 0) is read through its index, only 
 log-time order, one frame at a time (:func:`iter_indexed`: constant memory). A file without a usable
 summary (a killed recorder, a copy taken mid-flight, a cut download) is read by :func:`read_stream` as a
 stream of records up to the first damaged one, and what was read is sorted by log time (stable, so frames
-logged at the same time keep their file order).
+logged at the same time keep their file order). A raw message that is not a raw frame (not JSON, no ``dir`` /
+``b64``, bad base64) is skipped and counted in a :class:`Skipped`, never the end of the conversion.
 """
 
 from __future__ import annotations
@@ -50,17 +51,34 @@ class StreamRead:
     problem: str = ""
 
 
+@dataclass
+class Skipped:
+    """Raw messages skipped because they are not raw frames; ``first``: why the first one was."""
+
+    count: int = 0
+    first: str = ""
+
+
 def _decode(data: bytes) -> tuple[str, bytes]:
-    """(direction, frame bytes) of one raw-frame JSON message."""
+    """(direction, frame bytes) of one raw-frame JSON message. Raises BadRawFrameError."""
     try:
         obj = json.loads(data)
         direction, raw = obj["dir"], base64.b64decode(obj["b64"], validate=True)
-    except (ValueError, KeyError, TypeError) as exc:  # JSON, base64 (binascii.Error is a ValueError)
+    except (ValueError, KeyError, TypeError, IndexError, RecursionError) as exc:  # binascii.Error: ValueError
         raise BadRawFrameError(f"a {RAW_TOPIC} message is not a raw frame ({type(exc).__name__}: {exc})"
                                ) from exc
     if direction not in ("rx", "tx") or not raw:
         raise BadRawFrameError(f"a {RAW_TOPIC} message has dir {direction!r} and {len(raw)} bytes")
     return direction, raw
+
+
+def _frame(log_time: int, data: bytes, skipped: Skipped) -> RawFrame | None:
+    try:
+        return (log_time, *_decode(data))
+    except BadRawFrameError as exc:
+        skipped.count += 1
+        skipped.first = skipped.first or str(exc)
+        return None
 
 
 def check_magic(path: str | os.PathLike[str]) -> None:
@@ -91,20 +109,24 @@ def indexed_raw_count(path: str | os.PathLike[str]) -> int | None:
     return count
 
 
-def iter_indexed(path: str | os.PathLike[str]) -> Iterator[RawFrame]:
-    """The raw frames of a finished file through its index, in log-time order."""
+def iter_indexed(path: str | os.PathLike[str], skipped: Skipped | None = None) -> Iterator[RawFrame]:
+    """The raw frames of a finished file through its index, in log-time order (bad ones counted)."""
+    skipped = Skipped() if skipped is None else skipped
     with open(path, "rb") as f:
         for _s, _c, m in make_reader(f).iter_messages(topics=[RAW_TOPIC], log_time_order=True):
-            yield (m.log_time, *_decode(m.data))
+            fr = _frame(m.log_time, m.data, skipped)
+            if fr is not None:
+                yield fr
 
 
-def read_stream(path: str | os.PathLike[str]) -> StreamRead:
+def read_stream(path: str | os.PathLike[str], skipped: Skipped | None = None) -> StreamRead:
     """The raw frames of any MCAP file read as a stream up to its first damaged record, by log time.
 
     Raises:
         NotAnMcapError: no readable MCAP record at all.
         NoRawFramesError: no raw frame in the readable part.
     """
+    skipped = Skipped() if skipped is None else skipped
     size = os.path.getsize(path)
     frames: list[RawFrame] = []
     raw_ids: set[int] = set()
@@ -117,7 +139,9 @@ def read_stream(path: str | os.PathLike[str]) -> StreamRead:
                 if isinstance(record, Channel) and record.topic == RAW_TOPIC:
                     raw_ids.add(record.id)
                 elif isinstance(record, Message) and record.channel_id in raw_ids:
-                    frames.append((record.log_time, *_decode(record.data)))
+                    fr = _frame(record.log_time, record.data, skipped)
+                    if fr is not None:
+                        frames.append(fr)
         except ConvertError:
             raise
         except Exception as exc:  # noqa: BLE001 - a truncated/damaged tail: keep what came before it

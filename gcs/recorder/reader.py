@@ -154,8 +154,9 @@ class Recording:
         order: ``{topic: int64 array}`` aligned with ``topics[topic]``: each message's place in the file
             among the requested topics' messages (0, 1, ...). The recorder writes in receive order, so this is
             the receive order across topics, whatever the log times say (equal or stepped back).
-        skipped: messages of requested topics that could not be decoded (not UTF-8 JSON, not a JSON object)
-            and were left out.
+        skipped: ``{topic: messages left out}``: messages of requested topics that could not be decoded (not
+            UTF-8 JSON, not a JSON object), and under ``"(unknown channel)"`` messages of a channel never defined
+            in the readable part (a skipped damaged record held it).
     """
 
     topics: dict[str, TopicMessages]
@@ -164,7 +165,7 @@ class Recording:
     bytes_read: int
     file_bytes: int
     order: dict[str, np.ndarray] = field(default_factory=dict)
-    skipped: int = 0
+    skipped: dict[str, int] = field(default_factory=dict)
 
 
 def _decode_batch(datas: list[bytes]) -> list[dict[str, Any] | None]:
@@ -193,15 +194,16 @@ def _decode_one(data: bytes) -> dict[str, Any] | None:
 Raw = dict[str, tuple[list[int], list[int], list[bytes], list[int]]]
 
 
-def _assemble(raw: Raw) -> tuple[dict[str, TopicMessages], dict[str, np.ndarray], int]:
+def _assemble(raw: Raw) -> tuple[dict[str, TopicMessages], dict[str, np.ndarray], dict[str, int]]:
     """(topics, order, skipped): decoded messages sorted by log time (stable: equal times keep file order)."""
     out: dict[str, TopicMessages] = {}
     orders: dict[str, np.ndarray] = {}
-    skipped = 0
+    skipped: dict[str, int] = {}
     for topic, (logs, pubs, datas, idx) in raw.items():
         objs = _decode_batch(datas)
         rows = [(lt, pt, o, i) for lt, pt, o, i in zip(logs, pubs, objs, idx, strict=True) if o is not None]
-        skipped += len(objs) - len(rows)
+        if len(rows) < len(objs):
+            skipped[topic] = len(objs) - len(rows)
         if any(rows[i][0] > rows[i + 1][0] for i in range(len(rows) - 1)):
             rows.sort(key=lambda m: m[0])
         if rows:
@@ -232,7 +234,7 @@ def _append(raw: Raw, topic: str, message: Message, index: int) -> None:
 
 
 def _read_indexed_filtered(f: IO[bytes], topics: Collection[str] | Callable[[str], bool] | None,
-                           ) -> tuple[dict[str, TopicMessages], dict[str, np.ndarray], int, int]:
+                           ) -> tuple[dict[str, TopicMessages], dict[str, np.ndarray], dict[str, int], int]:
     """(topics, order, skipped, messages in the file) through the summary; file order (chunk offset, then
     record) is kept in ``order``."""
     reader = make_reader(f)
@@ -250,16 +252,19 @@ def _read_indexed_filtered(f: IO[bytes], topics: Collection[str] | Callable[[str
 
 
 def _read_stream_filtered(f: IO[bytes], topics: Collection[str] | Callable[[str], bool] | None, name: str,
-                          ) -> tuple[dict[str, TopicMessages], dict[str, np.ndarray], int, int, bool]:
+                          ) -> tuple[dict[str, TopicMessages], dict[str, np.ndarray], dict[str, int], int, bool]:
     """Non-seeking read up to the first damaged record: (topics, order, skipped, messages seen, complete)."""
     raw: Raw = {}
     channels: dict[int, str | None] = {}
-    count, kept, complete = 0, 0, True
+    count, kept, orphans, complete = 0, 0, 0, True
     try:
         for record in StreamReader(f, emit_chunks=False).records:
             if isinstance(record, Message):
                 count += 1
-                topic = channels.get(record.channel_id)
+                if record.channel_id not in channels:  # its Channel record was in a skipped, damaged part
+                    orphans += 1
+                    continue
+                topic = channels[record.channel_id]
                 if topic is not None:
                     _append(raw, topic, record, kept)
                     kept += 1
@@ -270,7 +275,10 @@ def _read_stream_filtered(f: IO[bytes], topics: Collection[str] | Callable[[str]
         complete = False
         if not count and not channels:
             raise RecordingReadError(f"{name}: no readable MCAP records") from exc
-    return (*_assemble(raw), count, complete)
+    topics_, order, skipped = _assemble(raw)
+    if orphans:
+        skipped["(unknown channel)"] = orphans
+    return topics_, order, skipped, count, complete
 
 
 def read_filtered(path: str | PathLike[str], *, topics: Collection[str] | Callable[[str], bool] | None = None,
@@ -290,16 +298,16 @@ def read_filtered(path: str | PathLike[str], *, topics: Collection[str] | Callab
         if f0.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
             raise RecordingReadError(f"{path}: not an MCAP file (no MCAP magic at its start)")
     with open(path, "rb") as f0:
-        f = wrap(f0, size) if wrap is not None else f0
+        f = _Position(wrap(f0, size) if wrap is not None else f0, size)
         try:
             got, order, skipped, total = _read_indexed_filtered(f, topics)
             return Recording(got, False, total, size, size, order, skipped)
         except Exception as exc:
             log.info("recording %s has no usable index (%s); reading it as a stream", path, exc)
         f.seek(0)
-        pos = _Position(f)
-        got, order, skipped, count, complete = _read_stream_filtered(pos, topics, str(path))
-        return Recording(got, not complete, count, min(pos.good, size) if not complete else size, size, order,
+        f.good = 0
+        got, order, skipped, count, complete = _read_stream_filtered(f, topics, str(path))
+        return Recording(got, not complete, count, min(f.good, size) if not complete else size, size, order,
                          skipped)
 
 
@@ -311,13 +319,19 @@ def read_recording(path: str | PathLike[str]) -> tuple[dict[str, TopicMessages],
 
 
 class _Position:
-    """A read-only file proxy that remembers how far reads got before the last short one (for recovery)."""
+    """A read-only file proxy that remembers how far reads got before the last short one (for recovery), and
+    never asks for more than the file holds (a damaged record length must not allocate gigabytes)."""
 
-    def __init__(self, f: IO[bytes]) -> None:
+    def __init__(self, f: IO[bytes], size: int) -> None:
         self._f = f
+        self._size = size
         self.good = 0
 
     def read(self, n: int = -1) -> bytes:
+        if n is not None and n >= 0:
+            left = max(self._size - self._f.tell(), 0)
+            if n > left:
+                return self._f.read(left)  # short: the caller sees the file end here
         data = self._f.read(n)
         if n < 0 or len(data) == n:
             self.good = self._f.tell()
@@ -330,6 +344,12 @@ class _Position:
 
     def tell(self) -> int:
         return self._f.tell()
+
+    def seekable(self) -> bool:
+        return True
+
+    def readable(self) -> bool:
+        return True
 
     def seek(self, offset: int, whence: int = 0) -> int:
         return self._f.seek(offset, whence)
