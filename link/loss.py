@@ -3,12 +3,20 @@ receive time, read lost frames, bursts and the longest silence. Used by ``gcs an
 recorded) and by the client's live ``LinkHealth``.
 
 Why time too: the sequence number has 8 bits, so a burst of 300 lost frames looks like a step of 45 and one of
-200 like a step back. Each source's send rate R (frames/s) is measured from the sequence itself over recent
-unambiguous steps (a small advance over a short time), so it counts the frames the source sent, lost ones
-included, per second while it was sending. A step of d = (seq − previous) mod 256 after a silence of dt s
+200 like a step back. Each source's send rate R (frames/s) is measured from the sequence itself: the advance
+of the last RATE_STEPS forward steps (lost frames included) over the time they spanned, so frames that wait in
+a socket while the receiver is busy and then arrive at once do not bias it. A step of d = (seq − previous) mod 256 after a silence of dt s
 could be d − 1 + 256·k lost frames for any k ≥ 0 (or, for d = 0 / d > 128, a duplicate / a late frame, none
 lost); the candidate nearest the dt·R − 1 the time says is taken. Without a rate yet (the first frames of a
 source) the plain rule holds: 1 < d ≤ 128 counts d − 1, d = 0 is a duplicate, d > 128 a late frame.
+
+Which clock: the receive time can lie about the sender. A receiver that stalls (a busy UI loop, a full socket
+queue) gets a second of frames at once, so the first of them follows a long silence with no loss, and a burst
+dropped while the queue was full shows no silence at all. So when frames carry the sender's own clock
+(``time_boot_ms`` / ``time_usec``, :func:`sender_time_s`), the gap up to a stamped frame is measured on it (the
+frames counted since the previous stamped frame taken off; a frame without a stamp is decided on the receive
+clock); a sender-clock step back of more than 1 s or forward of more than SENDER_JUMP_S is
+not trusted until the next timestamped frame continues from it, and that step falls back to the receive time.
 
 A late frame that fills a gap counted as lost takes that loss back (as ``link.heartbeat.PeerInfo``). A silence
 in which the source sent nothing (a paused simulator, a reboot) cannot be told from loss at the receiver: it
@@ -19,6 +27,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 #: A forward step above this, with no time to say otherwise, is a late frame, not a loss.
 MAX_STEP = 128
@@ -26,11 +35,49 @@ MAX_STEP = 128
 RATE_STEPS = 256
 #: Steps needed before the rate is trusted.
 RATE_MIN_STEPS = 8
-#: A step counts towards the rate when its advance is small and dt·R stays below this (no wrap possible).
-RATE_SAFE_FRAMES = 64.0
-#: s; before a rate is known, only steps shorter than this count towards it.
+#: s; before a rate is known, only steps shorter than this count towards it (a longer one could hide a wrap).
 RATE_FIRST_MAX_S = 2.0
-_SMALL_ADVANCE = 4
+#: s of sender time; a larger forward step of the sender's clock waits for confirmation by the next frame.
+SENDER_JUMP_S = 10.0
+#: s; a sender-clock step back larger than this is a restart (or a bogus stamp), not jitter.
+SENDER_BACK_S = 1.0
+
+
+def sender_time_s(msg: Any) -> float | None:
+    """The sender's clock in a MAVLink message, s: ``time_boot_ms`` / 1e3 or ``time_usec`` / 1e6 (None when
+    the message has neither or the value is not a number)."""
+    try:
+        v = getattr(msg, "time_boot_ms", None)
+        if v is not None:
+            return float(v) / 1e3
+        v = getattr(msg, "time_usec", None)
+        return None if v is None else float(v) / 1e6
+    except (TypeError, ValueError):
+        return None
+
+
+class _Rate:
+    """Frames per second over the last RATE_STEPS steps: their advance over the time they spanned."""
+
+    def __init__(self) -> None:
+        self._steps: deque[tuple[float, int]] = deque(maxlen=RATE_STEPS)
+        self._dt_s = 0.0
+        self._adv = 0
+
+    def add(self, dt_s: float, adv: int) -> None:
+        if len(self._steps) == self._steps.maxlen:
+            old_dt, old_adv = self._steps[0]
+            self._dt_s -= old_dt
+            self._adv -= old_adv
+        self._steps.append((dt_s, adv))
+        self._dt_s += dt_s
+        self._adv += adv
+
+    @property
+    def hz(self) -> float | None:
+        if len(self._steps) < RATE_MIN_STEPS or self._dt_s <= 0.0:
+            return None
+        return self._adv / self._dt_s
 
 
 @dataclass(frozen=True)
@@ -70,9 +117,11 @@ class LossCounter:
     def __init__(self) -> None:
         self._last_seq: int | None = None
         self._last_t_s = 0.0
-        self._steps: deque[tuple[float, int]] = deque(maxlen=RATE_STEPS)  # (dt_s, advance)
-        self._sum_dt_s = 0.0
-        self._sum_adv = 0
+        self._rx = _Rate()  # on the receive clock
+        self._tx = _Rate()  # on the sender's clock
+        self._tx_ref: float | None = None  # the sender clock's running maximum
+        self._tx_pending: float | None = None  # an untrusted new sender-clock origin
+        self._tx_adv = 0  # sequence advance since the last stamped frame
         self._missing: set[int] = set()
         self.received = 0
         self.lost = 0
@@ -84,17 +133,35 @@ class LossCounter:
 
     @property
     def rate_hz(self) -> float | None:
-        """Measured send rate, frames/s; None while fewer than RATE_MIN_STEPS steps were measured."""
-        if len(self._steps) < RATE_MIN_STEPS or self._sum_dt_s <= 0.0:
-            return None
-        return self._sum_adv / self._sum_dt_s
+        """Measured send rate on the receive clock, frames/s; None before RATE_MIN_STEPS steps."""
+        return self._rx.hz
 
-    def add(self, seq: int, t_s: float) -> int:
+    def _sender_step(self, sender_t_s: float | None) -> float | None:
+        """Sender-clock time since the previous frame, s; None when it cannot be trusted for this step."""
+        ref = self._tx_ref
+        if ref is None:
+            self._tx_ref = sender_t_s
+            return None
+        d = sender_t_s - ref
+        if -SENDER_BACK_S <= d <= SENDER_JUMP_S:
+            self._tx_ref, self._tx_pending = max(ref, sender_t_s), None
+            return max(d, 0.0)
+        pending = self._tx_pending
+        if pending is not None and -SENDER_BACK_S <= sender_t_s - pending <= SENDER_JUMP_S:
+            self._tx_ref, self._tx_pending = max(pending, sender_t_s), None  # confirmed: a new origin
+        else:
+            self._tx_pending = sender_t_s
+        return None
+
+    def add(self, seq: int, t_s: float, sender_t_s: float | None = None) -> int:
         """Count one frame with sequence number ``seq`` (0..255) received at ``t_s`` (s, any monotonic-ish
-        clock; a step back counts as 0 s). Returns the frames this step counted as lost (−1: a late frame
+        clock; a step back counts as 0 s), stamped ``sender_t_s`` by the sender (s, its own clock; None when
+        the message carries no timestamp). Returns the frames this step counted as lost (−1: a late frame
         took one back)."""
         seq &= 0xFF
         self.received += 1
+        stamped = sender_t_s is not None and sender_t_s == sender_t_s  # (not NaN)
+        dt_tx = self._sender_step(sender_t_s) if stamped else None
         if self._last_seq is None:
             self._last_seq, self._last_t_s = seq, t_s
             return 0
@@ -102,8 +169,14 @@ class LossCounter:
         self._last_t_s = max(t_s, self._last_t_s)
         self.longest_silence_s = max(self.longest_silence_s, dt_s)
         d = (seq - self._last_seq) % 256
-        rate = self.rate_hz
-        lost = self._decide(d, dt_s, rate)
+        rate_tx, rate_rx = self._tx.hz, self._rx.hz
+        if dt_tx is not None and rate_tx is not None:
+            want: float | None = dt_tx * rate_tx - 1.0 - self._tx_adv
+        else:
+            want = None if rate_rx is None else dt_s * rate_rx - 1.0
+        lost = self._decide(d, want)
+        if stamped and dt_tx is None:
+            self._tx_adv = 0  # an untrusted stamp: the sender clock starts over from here
         if lost is None:  # no advance: a duplicate or a late frame
             if d == 0:
                 self.duplicates += 1
@@ -115,17 +188,21 @@ class LossCounter:
                 return -1
             return 0
         self._advance(seq, d, lost)
-        if d <= _SMALL_ADVANCE and lost == d - 1 and (
-                dt_s * rate < RATE_SAFE_FRAMES if rate is not None else dt_s < RATE_FIRST_MAX_S):
-            self._add_rate_step(dt_s, d)
+        self._tx_adv += lost + 1
+        if want is not None or (dt_s < RATE_FIRST_MAX_S and d <= MAX_STEP):
+            self._rx.add(dt_s, lost + 1)
+            if dt_tx is not None:
+                self._tx.add(dt_tx, self._tx_adv)
+        if dt_tx is not None:
+            self._tx_adv = 0
         return lost
 
-    def _decide(self, d: int, dt_s: float, rate: float | None) -> int | None:
-        """Frames lost for a step of ``d`` after ``dt_s``; None for no advance (duplicate or late)."""
+    def _decide(self, d: int, want: float | None) -> int | None:
+        """Frames lost for a step of ``d`` when time says ``want`` were (None: no rate yet); None for no
+        advance (a duplicate or a late frame)."""
         stays = d == 0 or d > MAX_STEP  # a duplicate or a late frame, if time does not say otherwise
-        if rate is None:
+        if want is None:
             return None if stays else d - 1
-        want = dt_s * rate - 1.0  # frames lost, by time
         base = 255 if d == 0 else d - 1
         k = max(0, round((want - base) / 256.0))
         if stays and k == 0 and want < base / 2.0:
@@ -140,15 +217,6 @@ class LossCounter:
         skipped = {(self._last_seq + j) % 256 for j in range(1, d)} if 1 < d <= MAX_STEP and lost == d - 1 else set()
         self._missing = {s for s in self._missing | skipped if 0 < (seq - s) % 256 < MAX_STEP}
         self._last_seq = seq
-
-    def _add_rate_step(self, dt_s: float, adv: int) -> None:
-        if len(self._steps) == self._steps.maxlen:
-            old_dt, old_adv = self._steps[0]
-            self._sum_dt_s -= old_dt
-            self._sum_adv -= old_adv
-        self._steps.append((dt_s, adv))
-        self._sum_dt_s += dt_s
-        self._sum_adv += adv
 
     def stats(self) -> LossStats:
         """A snapshot of the counts."""

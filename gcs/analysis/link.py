@@ -6,7 +6,8 @@ starts are also given on the vehicle time base. Loss per source: the received me
 ``/mavlink/<NAME>`` topics from that source in receive order as recorded (their place in the file, not their
 log times, which may be equal or step back), counted by ``link.loss.LossCounter``: sequence numbers plus the
 time between frames against the source's measured send rate, so a burst longer than the 8-bit sequence
-still counts whole; runs of consecutive losses are bursts.
+still counts whole; runs of consecutive losses are bursts. The time is the sender's own clock where the
+message has one (``time_boot_ms`` / ``time_usec``), else the receive time (``link.loss`` says why).
 """
 
 from __future__ import annotations
@@ -53,8 +54,17 @@ def lost_count(seq: np.ndarray, log_ns: np.ndarray | None = None) -> int:
     return c.lost
 
 
-def _rx_columns(flight: Flight) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
-    """Per received topic name: (log_time_ns, sysid, compid, seq, file place) arrays."""
+def _sender_s(msgs: list[tuple[int, int, dict[str, object]]]) -> np.ndarray:
+    """The sender's clock of each message, s (NaN for a message type without one)."""
+    first = msgs[0][2]
+    key, scale = ("time_boot_ms", 1e3) if "time_boot_ms" in first else ("time_usec", 1e6)
+    if key not in first:
+        return np.full(len(msgs), np.nan)
+    return np.array([float(m[2][key]) for m in msgs]) / scale  # type: ignore[arg-type]  (validated ints)
+
+
+def _rx_columns(flight: Flight) -> dict[str, tuple[np.ndarray, ...]]:
+    """Per received topic name: (log_time_ns, sysid, compid, seq, file place, sender s) arrays."""
     out = {}
     for topic, msgs in flight.topics.items():
         if not topic.startswith(RX_PREFIX) or topic == RAW_TOPIC or not msgs:
@@ -64,21 +74,21 @@ def _rx_columns(flight: Flight) -> dict[str, tuple[np.ndarray, np.ndarray, np.nd
         place = flight.rx_order.get(topic)
         if place is None or place.size != len(msgs):
             place = log
-        out[topic[len(RX_PREFIX):]] = (log, hdr[:, 0], hdr[:, 1], hdr[:, 2], place)
+        out[topic[len(RX_PREFIX):]] = (log, hdr[:, 0], hdr[:, 1], hdr[:, 2], place, _sender_s(msgs))
     return out
 
 
 def _sources(cols: dict[str, tuple[np.ndarray, ...]]) -> list[dict[str, float | int]]:
-    log, sysid, compid, seq, place = (np.concatenate([c[i] for c in cols.values()]) for i in range(5))
+    log, sysid, compid, seq, place, sender = (np.concatenate([c[i] for c in cols.values()]) for i in range(6))
     order = np.argsort(place, kind="stable")  # receive order as recorded
-    log, sysid, compid, seq = log[order], sysid[order], compid[order], seq[order]
+    log, sysid, compid, seq, sender = log[order], sysid[order], compid[order], seq[order], sender[order]
     out = []
     for s, c in sorted(set(zip(sysid.tolist(), compid.tolist(), strict=True))):
         mine = (sysid == s) & (compid == c)
         counter = LossCounter()
         t_s = (log[mine] - log[mine][0]).astype(float) / 1e9
-        for q, t in zip(seq[mine].tolist(), t_s.tolist(), strict=True):
-            counter.add(q, t)
+        for q, t, st in zip(seq[mine].tolist(), t_s.tolist(), sender[mine].tolist(), strict=True):
+            counter.add(q, t, None if st != st else st)
         st = counter.stats()
         out.append({"sysid": int(s), "compid": int(c), "received": st.received, "lost": st.lost,
                     "loss_fraction": st.loss_fraction, "bursts": st.bursts, "longest_burst": st.longest_burst,

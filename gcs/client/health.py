@@ -1,6 +1,10 @@
-"""Link health of one vehicle: loss from sequence gaps, message and byte rates, heartbeat age, RTT.
+"""Link health of one vehicle: loss, bursts and silences (``link.loss``), message and byte rates, heartbeat
+age, RTT, and the codec's counters of the whole link.
 
-All times are the client's monotonic wall clock (s), the one the ground station runs its timers on.
+Loss is counted per component of the vehicle's system by a ``link.loss.LossCounter`` (sequence numbers plus
+the time between frames against the component's measured send rate), so a burst longer than the 8-bit
+sequence counts whole. All times are the client's monotonic wall clock (s), the one the ground station runs
+its timers on. Sans-IO: the client feeds it frames and times.
 """
 
 from __future__ import annotations
@@ -8,7 +12,9 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
+from link.codec import CodecStats, Frame
 from link.heartbeat import PeerInfo
+from link.loss import LossCounter, sender_time_s
 
 #: s without a vehicle HEARTBEAT before the link counts as lost (QGroundControl's threshold).
 LOST_AFTER_S = 3.5
@@ -28,7 +34,14 @@ class LinkHealth:
         bytes_per_s: received bytes per second, over the last 2 s.
         since_heartbeat_s: s since the autopilot's last HEARTBEAT (None before the first).
         rtt_s: round-trip time of the last command answered without a resend (None before one).
-        lost: True from 3.5 s without HEARTBEAT until heartbeats return.
+        lost: True once more than 3.5 s (``LOST_AFTER_S``) passed since the autopilot's last HEARTBEAT; never
+            before the first one.
+        bursts: runs of consecutive lost frames from the vehicle's system; longest_burst: frames in the
+            longest run.
+        longest_silence_s: the longest time between two frames of one component of the vehicle, s.
+        frames_in, bad_frames, unknown_ids, bytes_in: the codec's counters for the whole link (every system):
+            frames decoded, frames dropped for a bad CRC / header or garbage, frames of message ids the
+            dialect does not know, bytes received.
     """
 
     received_frames: int
@@ -39,6 +52,13 @@ class LinkHealth:
     since_heartbeat_s: float | None
     rtt_s: float | None
     lost: bool
+    bursts: int = 0
+    longest_burst: int = 0
+    longest_silence_s: float = 0.0
+    frames_in: int = 0
+    bad_frames: int = 0
+    unknown_ids: int = 0
+    bytes_in: int = 0
 
 
 class HealthMonitor:
@@ -50,6 +70,7 @@ class HealthMonitor:
         self.last_heartbeat_s: float | None = None
         self.rtt_s: float | None = None
         self.lost = False
+        self._loss: dict[int, LossCounter] = {}  # per component of the vehicle's system
 
     def on_datagram(self, nbytes: int, now_s: float) -> None:
         self._bytes.append((now_s, nbytes))
@@ -58,33 +79,54 @@ class HealthMonitor:
     def on_message(self, name: str, now_s: float) -> None:
         self._msg_times.setdefault(name, deque()).append(now_s)
 
+    def on_frame(self, frame: Frame, now_s: float) -> None:
+        """A frame from the vehicle's system, in receive order: its rate and its place in the loss count."""
+        self.on_message(frame.name, now_s)
+        counter = self._loss.get(frame.src_component)
+        if counter is None:
+            counter = self._loss[frame.src_component] = LossCounter()
+        counter.add(frame.seq, now_s, sender_time_s(frame.msg))
+
     def on_heartbeat(self, now_s: float) -> bool:
         """Record an autopilot HEARTBEAT; True if this ends a lost link."""
         self.last_heartbeat_s = now_s
         regained, self.lost = self.lost, False
         return regained
 
+    def is_lost(self, now_s: float) -> bool:
+        """More than LOST_AFTER_S since the last autopilot HEARTBEAT (False before the first)."""
+        return self.last_heartbeat_s is not None and now_s - self.last_heartbeat_s > LOST_AFTER_S
+
     def check(self, now_s: float) -> bool:
         """Update ``lost``; True when the link has just become lost."""
-        if self.lost or self.last_heartbeat_s is None:
+        if self.lost or not self.is_lost(now_s):
             return False
-        if now_s - self.last_heartbeat_s > LOST_AFTER_S:
-            self.lost = True
-            return True
-        return False
+        self.lost = True
+        return True
 
-    def snapshot(self, peers: list[PeerInfo], now_s: float) -> LinkHealth:
+    def snapshot(self, peers: list[PeerInfo], now_s: float, codec: CodecStats | None = None) -> LinkHealth:
+        """The link now. ``peers``: the vehicle's components as the peer tracker sees them (used for the counts
+        when no frame went through :meth:`on_frame`); ``codec``: the codec's counters."""
         self._trim(now_s)
-        received = sum(p.received for p in peers)
-        lost = sum(p.lost for p in peers)
+        if self._loss:
+            stats = [c.stats() for c in self._loss.values()]
+            received, lost = sum(x.received for x in stats), sum(x.lost for x in stats)
+            bursts, longest = sum(x.bursts for x in stats), max(x.longest_burst for x in stats)
+            silence = max(x.longest_silence_s for x in stats)
+        else:
+            received, lost = sum(p.received for p in peers), sum(p.lost for p in peers)
+            bursts, longest, silence = 0, 0, 0.0
         total = received + lost
         rates = {name: len(ts) / RATE_WINDOW_S for name, ts in self._msg_times.items() if ts}
         since = None if self.last_heartbeat_s is None else now_s - self.last_heartbeat_s
+        cs = codec if codec is not None else CodecStats()
         return LinkHealth(received_frames=received, lost_frames=lost,
                           loss_fraction=lost / total if total else 0.0,
                           message_rates_hz=rates,
                           bytes_per_s=sum(n for _, n in self._bytes) / RATE_WINDOW_S,
-                          since_heartbeat_s=since, rtt_s=self.rtt_s, lost=self.lost)
+                          since_heartbeat_s=since, rtt_s=self.rtt_s, lost=self.is_lost(now_s),
+                          bursts=bursts, longest_burst=longest, longest_silence_s=silence,
+                          frames_in=cs.frames_in, bad_frames=cs.bad, unknown_ids=cs.unknown, bytes_in=cs.bytes_in)
 
     def _trim(self, now_s: float) -> None:
         lo = now_s - RATE_WINDOW_S

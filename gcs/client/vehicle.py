@@ -185,7 +185,7 @@ class Vehicle(ActionsMixin, CommandMixin, ParamMissionMixin):
     def link(self) -> LinkHealth:
         """Link health of this vehicle's system, computed now."""
         peers = [p for (sysid, _), p in self._peers.peers.items() if sysid == self.sysid]
-        return self._health.snapshot(peers, self._loop.time())
+        return self._health.snapshot(peers, self._loop.time(), self._codec.stats)
 
     async def telemetry(self, rate_hz: float = 10.0) -> AsyncIterator[State]:
         """State snapshots, at most ``rate_hz`` per second; a newer state replaces one not yet taken.
@@ -303,7 +303,7 @@ class Vehicle(ActionsMixin, CommandMixin, ParamMissionMixin):
             self._on_target(frame.src_system)
         if frame.src_system != self.sysid:
             return False
-        self._health.on_message(frame.name, now)
+        self._health.on_frame(frame, now)
         if frame.name == "HEARTBEAT":
             if frame.src_component != mav.MAV_COMP_ID_AUTOPILOT1:
                 return False

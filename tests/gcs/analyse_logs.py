@@ -35,6 +35,9 @@ class SynthFlight:
     mission_current: Callable[[float], int] | None = None
     wind_compid: int = 1  # the component that sends WIND_COV (25: the HIL bridge)
     restart_s: float | None = None  # the vehicle's clock restarts (from 0) at this time (a reboot)
+    dropped: int = 0  # set by write_flight: frames lost to drop_s
+    drop_s: tuple[float, float] | None = None  # every vehicle frame sent in [t0, t1) is lost on the link
+    bogus_boot_s: float | None = None  # the LOCAL_POSITION_NED sent at this time says time_boot_ms = 0
 
 
 def _msgs(f: SynthFlight, k: int) -> list[MAVLinkMessage]:
@@ -44,7 +47,8 @@ def _msgs(f: SynthFlight, k: int) -> list[MAVLinkMessage]:
         ms = (k - round(f.restart_s * RATE_HZ)) * 1000 // RATE_HZ
     us = ms * 1000
     e, n, u = (float(v) for v in f.pos(np.array([t]))[0])
-    out: list[MAVLinkMessage] = [mav.MAVLink_local_position_ned_message(ms, n, e, -u, 0.0, 0.0, 0.0),
+    lpos_ms = 0 if f.bogus_boot_s is not None and k == round(f.bogus_boot_s * RATE_HZ) else ms
+    out: list[MAVLinkMessage] = [mav.MAVLink_local_position_ned_message(lpos_ms, n, e, -u, 0.0, 0.0, 0.0),
                                  mav.MAVLink_attitude_message(ms, 0.1, -0.2, 0.3, 0.0, 0.0, 0.0)]
     if f.ctl is not None:
         out.append(mav.MAVLink_debug_float_array_message(us, b"CTL", 1, (f.ctl(t) + [0.0] * 58)[:58]))
@@ -76,6 +80,7 @@ def write_flight(path: Path, f: SynthFlight) -> Path:
     vehicle, gcs = Codec(sysid=1, compid=1), Codec(sysid=255, compid=190)
     wind_src = vehicle if f.wind_compid == 1 else Codec(sysid=1, compid=f.wind_compid)
     n_sent = 0
+    f.dropped = 0
     with Recorder(path) as rec:
         if f.mission_local_ned:
             _mission(rec, gcs, f.mission_local_ned)
@@ -91,6 +96,9 @@ def write_flight(path: Path, f: SynthFlight) -> Path:
                 raw = (wind_src if m.get_type() == "WIND_COV" else vehicle).encode(m)
                 n_sent += 1
                 if f.drop_every and n_sent % f.drop_every == 0:
+                    continue
+                if f.drop_s is not None and f.drop_s[0] <= k / RATE_HZ < f.drop_s[1]:
+                    f.dropped += 1
                     continue
                 for fr in gcs.decode(raw):
                     rec.record_rx(fr, log_ns)

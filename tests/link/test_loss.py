@@ -137,3 +137,81 @@ def test_clock_step_back_is_zero_time() -> None:
     c.add(30, -100.0)  # the receive clock stepped back
     c.add(31, 0.31)
     assert c.stats().lost == 0
+
+
+# ------------------------------------------------------------------ with the sender's clock
+
+def feed_stamped(counter: LossCounter, keep: list[bool], rx_time: list[float], rate_hz: float = RATE_HZ) -> None:
+    """Frame k is stamped k / rate by the sender and received at ``rx_time[k]``."""
+    for k, ok in enumerate(keep):
+        if ok:
+            counter.add(k % 256, rx_time[k], k / rate_hz)
+
+
+def test_receiver_stall_is_not_loss() -> None:
+    """The receiver is busy for 1.5 s: 450 frames wait in its socket and arrive at once. On the receive clock
+    alone that looks like 256 lost; on the sender's clock it is none."""
+    n = 3000
+    rx = [k / RATE_HZ for k in range(n)]
+    for k in range(600, 1050):
+        rx[k] = 1050 / RATE_HZ + (k - 600) * 1e-5
+    plain, stamped = LossCounter(), LossCounter()
+    feed(plain, [True] * n)  # (no stall: the reference)
+    for k in range(n):
+        stamped.add(k % 256, rx[k], k / RATE_HZ)
+    assert plain.stats().lost == 0 and stamped.stats().lost == 0
+    rx_only = LossCounter()
+    for k in range(n):
+        rx_only.add(k % 256, rx[k])
+    assert rx_only.stats().lost > 0  # what the sender's clock is for
+
+
+def test_burst_dropped_while_the_queue_was_full() -> None:
+    """300 frames dropped by a full socket queue: received back to back (no silence on the receive clock),
+    counted whole from the sender's clock."""
+    n = 3000
+    keep = [True] * n
+    rx = [k / RATE_HZ for k in range(n)]
+    for k in range(1000, 1300):
+        keep[k] = False
+    for k in range(1300, 1400):
+        rx[k] = rx[999] + (k - 1299) * 1e-5
+    c = LossCounter()
+    feed_stamped(c, keep, rx)
+    s = c.stats()
+    assert (s.lost, s.bursts, s.longest_burst) == (300, 1, 300)
+
+
+def test_one_bogus_sender_stamp_is_not_loss() -> None:
+    c = LossCounter()
+    for k in range(2000):
+        stamp = k / RATE_HZ + (3600.0 if k == 1000 else 0.0)  # one frame an hour ahead
+        c.add(k % 256, k / RATE_HZ, stamp)
+    for k in range(2000, 2400):
+        stamp = k / RATE_HZ - (5000.0 if k == 2100 else 0.0)  # one far behind
+        c.add(k % 256, k / RATE_HZ, stamp)
+    assert c.stats().lost == 0
+
+
+def test_sender_restart_then_long_gap() -> None:
+    """The sender's clock restarts (a reboot) and later 600 frames are lost in a 2-s gap."""
+    c = LossCounter()
+    k = 0
+    for j in range(1500):
+        c.add(k % 256, k / RATE_HZ, 100.0 + j / RATE_HZ)
+        k += 1
+    for j in range(3000):
+        if not 1000 <= j < 1600:
+            c.add(k % 256, k / RATE_HZ, j / RATE_HZ)
+        k += 1
+    assert c.stats().lost == 600
+
+
+def test_messages_without_a_stamp_carry_the_clock() -> None:
+    """Every third frame (a HEARTBEAT, say) has no timestamp; a 700-frame burst is still counted."""
+    c = LossCounter()
+    for k in range(4000):
+        if 2000 <= k < 2700:
+            continue
+        c.add(k % 256, k / RATE_HZ, None if k % 3 == 0 else k / RATE_HZ)
+    assert c.stats().lost == 700
