@@ -84,7 +84,8 @@ def test_analyse_json_finds_the_gust_and_the_recorded_objective(recording: Path)
     assert abs(t0 - gust["t_s"]) < 1.0, (t0, gust["t_s"])  # starts when the gust command was sent
     assert h["rms_3d_m"] < 0.3 and 0.5 < h["fraction_within_0p1"] <= 1.0, h
     c = f["controller"]
-    assert c["law"] == "astrl" and c["samples"] > 0.9 * 50 * (t1 - t0)
+    assert f["skipped_messages"] == {} and f["bogus_timestamps"] == 0, f["skipped_messages"]
+    assert c["law"] == "astrl" and c["samples"] > 0.9 * 50 * (t1 - t0), (c["samples"], f["link"]["sources"])
     np.testing.assert_allclose([c["slopes"][k] for k in ("x", "z", "roll")], [0.8, 1.5, 4.0], rtol=1e-4)
     assert all(v > 0 for v in c["chatter_index"][:3])
     (src,) = [s for s in f["link"]["sources"] if (s["sysid"], s["compid"]) == (1, 1)]
