@@ -5,7 +5,8 @@ recorded) and by the client's live ``LinkHealth``.
 Why time too: the sequence number has 8 bits, so a burst of 300 lost frames looks like a step of 45 and one of
 200 like a step back. Each source's send rate R (frames/s) is measured from the sequence itself: the advance
 of the last RATE_STEPS forward steps (lost frames included) over the time they spanned, so frames that wait in
-a socket while the receiver is busy and then arrive at once do not bias it. A step of d = (seq − previous) mod 256 after a silence of dt s
+a socket while the receiver is busy and then arrive at once do not bias it. Only steps the sequence decides
+alone (no possible wrap) measure it, so a decision taken from the time never feeds back into the rate. A step of d = (seq − previous) mod 256 after a silence of dt s
 could be d − 1 + 256·k lost frames for any k ≥ 0 (or, for d = 0 / d > 128, a duplicate / a late frame, none
 lost); the candidate nearest the dt·R − 1 the time says is taken. Without a rate yet (the first frames of a
 source) the plain rule holds: 1 < d ≤ 128 counts d − 1, d = 0 is a duplicate, d > 128 a late frame.
@@ -14,8 +15,9 @@ Which clock: the receive time can lie about the sender. A receiver that stalls (
 queue) gets a second of frames at once, so the first of them follows a long silence with no loss, and a burst
 dropped while the queue was full shows no silence at all. So when frames carry the sender's own clock
 (``time_boot_ms`` / ``time_usec``, :func:`sender_time_s`), the gap up to a stamped frame is measured on it (the
-frames counted since the previous stamped frame taken off; a frame without a stamp is decided on the receive
-clock); a sender-clock step back of more than 1 s or forward of more than SENDER_JUMP_S is
+frames counted since the previous stamped frame taken off; a frame without a stamp is decided by its sequence
+number alone, and the next stamped frame makes up for a wrap it hid; one whose step is backwards or over 128
+waits, received, for the next stamped frame to place it); a sender-clock step back of more than 1 s or forward of more than SENDER_JUMP_S is
 not trusted until the next timestamped frame continues from it, and that step falls back to the receive time.
 
 A late frame that fills a gap counted as lost takes that loss back (as ``link.heartbeat.PeerInfo``). A silence
@@ -122,6 +124,8 @@ class LossCounter:
         self._tx_ref: float | None = None  # the sender clock's running maximum
         self._tx_pending: float | None = None  # an untrusted new sender-clock origin
         self._tx_adv = 0  # sequence advance since the last stamped frame
+        self._tx_clean = True  # ... all of it decided by the sequence alone
+        self._deferred = 0  # unstamped frames received but not placed yet (see add)
         self._missing: set[int] = set()
         self.received = 0
         self.lost = 0
@@ -172,11 +176,21 @@ class LossCounter:
         rate_tx, rate_rx = self._tx.hz, self._rx.hz
         if dt_tx is not None and rate_tx is not None:
             want: float | None = dt_tx * rate_tx - 1.0 - self._tx_adv
+        elif rate_tx is not None:  # no stamp here, but the source has a clock: the next stamped frame says it
+            want = None
         else:
             want = None if rate_rx is None else dt_s * rate_rx - 1.0
+        if not stamped and rate_tx is not None and d > MAX_STEP:
+            # a step back or a wrap, and no stamp to tell: wait for the next stamped frame to decide
+            self._deferred += 1
+            self._tx_adv += 1
+            return 0
         lost = self._decide(d, want)
+        placed = self._deferred if lost is not None else 0  # the waiting frames fall in this step's gap
+        if placed:
+            lost = max(lost - placed, 0)
         if stamped and dt_tx is None:
-            self._tx_adv = 0  # an untrusted stamp: the sender clock starts over from here
+            self._tx_adv, self._tx_clean = 0, False  # an untrusted stamp: the sender clock starts over here
         if lost is None:  # no advance: a duplicate or a late frame
             if d == 0:
                 self.duplicates += 1
@@ -189,12 +203,17 @@ class LossCounter:
             return 0
         self._advance(seq, d, lost)
         self._tx_adv += lost + 1
-        if want is not None or (dt_s < RATE_FIRST_MAX_S and d <= MAX_STEP):
-            self._rx.add(dt_s, lost + 1)
-            if dt_tx is not None:
-                self._tx.add(dt_tx, self._tx_adv)
+        # Only steps the sequence alone decides (no wrap) measure the rates: a decision from time never feeds
+        # the rate it came from, so one wrong call cannot grow into a runaway.
+        plain = d <= MAX_STEP and lost == d - 1 and not placed
+        self._deferred = 0
+        self._tx_clean = self._tx_clean and plain
+        if plain and (want is not None or rate_tx is not None or dt_s < RATE_FIRST_MAX_S):
+            self._rx.add(dt_s, d)
         if dt_tx is not None:
-            self._tx_adv = 0
+            if self._tx_clean:
+                self._tx.add(dt_tx, self._tx_adv)
+            self._tx_adv, self._tx_clean = 0, True
         return lost
 
     def _decide(self, d: int, want: float | None) -> int | None:

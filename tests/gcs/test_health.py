@@ -4,9 +4,7 @@ real client against a real ``sim-vehicle`` through a proxy that drops a fixed bu
 from __future__ import annotations
 
 import asyncio
-import select
 import socket
-import threading
 import time
 from collections.abc import Callable
 
@@ -16,6 +14,7 @@ from gcs.client import Vehicle
 from gcs.client.health import LOST_AFTER_S, HealthMonitor
 from link.codec import Codec
 from link.dialect import mav
+from tests.gcs.lossy_proxy import DropProxy
 from tests.interop.conftest import VehicleProc, vehicle_process  # noqa: F401  (fixture)
 
 
@@ -54,63 +53,6 @@ def test_on_frame_counts_a_burst_longer_than_the_sequence() -> None:
 
 # ------------------------------------------------------------------ a real client through a lossy proxy
 
-class DropProxy:
-    """UDP proxy vehicle <-> client on 127.0.0.1 that drops the vehicle's datagrams number ``drop[0]`` up to
-    ``drop[1]`` (exclusive) and counts, per component of system 1, the frames it dropped and forwarded and
-    the sequence gaps it saw itself (frames lost before the proxy, by the plain 8-bit rule)."""
-
-    def __init__(self, client_port: int, drop: tuple[int, int]) -> None:
-        self.a = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # the vehicle sends here
-        self.a.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
-        self.a.bind(("127.0.0.1", 0))
-        self.b = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # to and from the client
-        self.b.bind(("127.0.0.1", 0))
-        self.port = self.a.getsockname()[1]
-        self.client = ("127.0.0.1", client_port)
-        self.drop = drop
-        self.datagrams = self.dropped = self.forwarded = self.upstream_lost = 0
-        self.paused = False
-        self._codec = Codec(sysid=254, compid=1)
-        self._last_seq: dict[int, int] = {}
-        self._vehicle: tuple[str, int] | None = None
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            ready, _, _ = select.select([self.a, self.b], [], [], 0.05)
-            for s in ready:
-                data, addr = s.recvfrom(65535)
-                if s is self.b:
-                    if self._vehicle is not None:
-                        self.a.sendto(data, self._vehicle)
-                    continue
-                self._vehicle = addr
-                frames = [f for f in self._codec.decode_datagram(data) if f.src_system == 1]
-                for f in frames:
-                    last = self._last_seq.get(f.src_component)
-                    d = None if last is None else (f.seq - last) % 256
-                    if d is not None and 1 < d <= 128:
-                        self.upstream_lost += d - 1
-                    self._last_seq[f.src_component] = f.seq
-                k = self.datagrams
-                self.datagrams += 1
-                if self.paused:  # not forwarded, not counted: the client has not seen these yet
-                    continue
-                if self.drop[0] <= k < self.drop[1]:
-                    self.dropped += len(frames)
-                    continue
-                self.forwarded += len(frames)
-                self.b.sendto(data, self.client)
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5)
-        self.a.close()
-        self.b.close()
-
-
 def test_client_link_counters_through_a_dropping_proxy(vehicle_process: Callable[..., VehicleProc]) -> None:  # noqa: F811
     """A burst of 1,500 datagrams (several 8-bit wraps) lost between vehicle and client: the client's
     ``link`` counts exactly the frames the proxy dropped (plus any the kernel lost, which the proxy's
@@ -119,7 +61,7 @@ def test_client_link_counters_through_a_dropping_proxy(vehicle_process: Callable
     client_sock.bind(("127.0.0.1", 0))
     client_port = client_sock.getsockname()[1]
     client_sock.close()
-    proxy = DropProxy(client_port, drop=(1500, 3000))
+    proxy = DropProxy(client_port, drop=lambda k: 1500 <= k < 3000)
     vp = vehicle_process(port=proxy.port)
 
     async def main() -> None:
@@ -146,7 +88,7 @@ def test_client_link_counters_through_a_dropping_proxy(vehicle_process: Callable
             assert proxy.dropped >= 1500 and s.longest_burst >= proxy.dropped
             assert s.bursts >= 1 and s.longest_silence_s > 0
             assert s.frames_in >= received and s.bytes_in > 0 and s.bad_frames >= 2
-            print(f"proxy dropped {proxy.dropped} frames in {proxy.drop[1] - proxy.drop[0]} datagrams; client: "
+            print(f"proxy dropped {proxy.dropped} frames in 1500 datagrams; client: "
                   f"{s.received_frames} received, {s.lost_frames} lost, {s.bursts} burst(s), longest "
                   f"{s.longest_burst}, kernel lost {kernel_lost}, upstream {proxy.upstream_lost}")
         finally:

@@ -215,3 +215,42 @@ def test_messages_without_a_stamp_carry_the_clock() -> None:
             continue
         c.add(k % 256, k / RATE_HZ, None if k % 3 == 0 else k / RATE_HZ)
     assert c.stats().lost == 700
+
+
+def test_unstamped_frame_after_a_receiver_stall_is_not_loss() -> None:
+    """The first frame read after a 1-s stall is a HEARTBEAT (no stamp): it must not be decided on the receive
+    clock (that said ~300 lost, and fed the rate: a runaway)."""
+    c = LossCounter()
+    n = 6000
+    for k in range(n):
+        stalled = 1000 <= k < 1300 or 4000 <= k < 4300
+        rx = (1300 if k < 1300 else 4300) / RATE_HZ + k * 1e-6 if stalled else k / RATE_HZ
+        c.add(k % 256, rx, None if k % 7 in (0, 1) or k in (1000, 4000) else k / RATE_HZ)
+    s = c.stats()
+    assert (s.lost, s.bursts) == (0, 0)
+
+
+def test_long_run_with_stalls_unstamped_frames_and_bursts_is_exact() -> None:
+    """Random receiver stalls (frames held, then read at once), a third of the frames unstamped, bursts of
+    1..900 lost: the total is exact."""
+    rng = random.Random(3)
+    c = LossCounter()
+    n = 60_000
+    keep = [True] * n
+    k = 100
+    while k < n - 1000:
+        if rng.random() < 0.003:
+            run = rng.randint(1, 900)
+            keep[k:k + run] = [False] * run
+            k += run
+        k += 1
+    rx = [j / RATE_HZ for j in range(n)]
+    for _ in range(40):  # stalls: everything sent in [a, a + T) is read at a + T
+        a = rng.randrange(n - 600)
+        end = a + rng.randint(30, 450)
+        for j in range(a, end):
+            rx[j] = end / RATE_HZ + (j - a) * 1e-6
+    for j in range(n):
+        if keep[j]:
+            c.add(j % 256, rx[j], None if j % 3 == 0 else j / RATE_HZ)
+    assert c.stats().lost == keep.count(False)

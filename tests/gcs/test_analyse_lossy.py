@@ -1,0 +1,111 @@
+"""``gcs analyse`` of a real recording made through a lossy link: a real ``sim-vehicle``, our recording client,
+and a proxy that drops a fixed, seeded pattern of the vehicle's datagrams (long bursts of up to 1,000 frames,
+several 8-bit wraps, and 3 % scattered). The analysis must report exactly the frames that are missing between
+the first and the last recorded frame: the proxy logs every frame of the vehicle in send order (and whether
+it forwarded it), loopback UDP keeps the order, so the recording is a subsequence of that log; aligning the
+two (greedily, by sequence number, over forwarded frames) gives the truth, kernel losses between proxy and
+client included. (An alignment could slip only over 256 consecutive kernel-lost frames; it would then fail.)"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import random
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from mcap.reader import make_reader
+
+from gcs.client import Vehicle
+from gcs.recorder import Recorder
+from tests.gcs.lossy_proxy import DropProxy
+from tests.interop.conftest import VehicleProc, vehicle_process  # noqa: F401  (fixture)
+
+GCS = Path(sys.executable).parent / "gcs"
+BURSTS = [(1000, 300), (2000, 257), (3000, 1000), (5000, 129), (6000, 600)]  # (first datagram, length)
+TOTAL = 8000  # datagrams forwarded or dropped before the recording stops
+
+
+def drop_pattern(seed: int = 5) -> set[int]:
+    rng = random.Random(seed)
+    out = {k for start, n in BURSTS for k in range(start, start + n)}
+    out |= {k for k in range(200, TOTAL - 200) if rng.random() < 0.03}
+    return out
+
+
+def recorded_seqs(path: Path) -> list[int]:
+    """Sequence numbers of system 1 component 1's frames in the file, in file (receive) order."""
+    out = []
+    with open(path, "rb") as f:
+        for _s, ch, m in make_reader(f).iter_messages(topics=["/mavlink/raw"], log_time_order=False):
+            o = json.loads(m.data)
+            if o["dir"] == "rx" and (o["_sysid"], o["_compid"]) == (1, 1):
+                out.append(o["_seq"])
+    return out
+
+
+def missing_between(log: list[tuple[int, int, bool]], seqs: list[int]) -> int:
+    """Frames of the proxy's log (compid 1) between the first and the last recorded frame that the recording
+    lacks: the recording aligned as a subsequence of the forwarded frames."""
+    sent = [(seq, fw) for comp, seq, fw in log if comp == 1]
+    i, first, matched = 0, None, 0
+    for seq in seqs:
+        while i < len(sent) and not (sent[i][1] and sent[i][0] == seq):
+            i += 1
+        assert i < len(sent), "the recording is not a subsequence of what the proxy forwarded"
+        first = i if first is None else first
+        matched += 1
+        i += 1
+    assert first is not None
+    return (i - first) - matched
+
+
+def test_recording_through_a_lossy_link_reports_every_lost_frame(
+        vehicle_process: Callable[..., VehicleProc], tmp_path: Path) -> None:  # noqa: F811
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    client_port = s.getsockname()[1]
+    s.close()
+    dropped = drop_pattern()
+    proxy = DropProxy(client_port, drop=lambda k: k in dropped, paused=True)
+    vp = vehicle_process(port=proxy.port)
+    path = tmp_path / "lossy.mcap"
+
+    async def main() -> None:
+        with Recorder(path) as rec:
+            connect = asyncio.create_task(Vehicle.connect(f"udpin://127.0.0.1:{client_port}", timeout_s=20,
+                                                          recorder=rec))
+            await asyncio.sleep(0.5)  # the client's socket is bound: from now on the proxy counts
+            proxy.paused = False
+            v = await asyncio.wait_for(connect, 25)
+            try:
+                deadline = time.monotonic() + 120
+                while proxy.datagrams < TOTAL:
+                    assert time.monotonic() < deadline, f"vehicle too slow: {proxy.datagrams} datagrams"
+                    await asyncio.sleep(0.1)
+                proxy.paused = True
+                await asyncio.sleep(1.0)  # what was forwarded has arrived (or the kernel lost it)
+            finally:
+                await asyncio.wait_for(v.close(), 10)
+
+    try:
+        asyncio.run(main())
+    finally:
+        proxy.close()
+        vp.stop()
+    r = subprocess.run([str(GCS), "analyse", str(path), "--json", "-"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    (f,) = json.loads(r.stdout)["files"]
+    (src,) = [x for x in f["link"]["sources"] if (x["sysid"], x["compid"]) == (1, 1)]
+    seqs = recorded_seqs(path)
+    truth = missing_between(proxy.log, seqs) + proxy.upstream_by[1]
+    print(f"proxy dropped {proxy.dropped_by[1]} frames of 1/1, forwarded {proxy.forwarded_by[1]}, upstream "
+          f"{proxy.upstream_by[1]}; recorded {len(seqs)}, missing {truth}; analysis: {src}")
+    assert src["received"] == len(seqs) and proxy.dropped_by[1] > 2000
+    assert src["lost"] == truth
+    assert src["longest_burst"] >= 1000 and src["bursts"] >= len(BURSTS)
+    assert f["skipped_messages"] == {}
