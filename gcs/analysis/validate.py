@@ -31,14 +31,6 @@ def _is_int(v: Any) -> bool:
     return type(v) is int and -(2**63) <= v < 2**63
 
 
-@cache
-def _int_check(ctype: str) -> Callable[[Any], bool]:
-    """``type(v) is int`` within the C type's range (uint64 beyond int64 and int64 never mix in a column)."""
-    bits = int("".join(ch for ch in ctype if ch.isdigit()) or 32)
-    lo, hi = (0, 2**bits) if ctype.startswith("uint") else (-(2 ** (bits - 1)), 2 ** (bits - 1))
-    return lambda v: type(v) is int and lo <= v < hi
-
-
 def _is_num(v: Any) -> bool:
     return v is None or type(v) is float or _is_int(v)
 
@@ -52,31 +44,58 @@ def _classes() -> dict[str, type]:
     return {cls.msgname: cls for cls in mav.mavlink_map.values()}
 
 
+_NUM = frozenset({float, int, type(None)})
+_MISSING = object()
+
+
+def _bounds(ctype: str) -> tuple[int, int]:
+    bits = int("".join(ch for ch in ctype if ch.isdigit()) or 32)
+    return (0, 2**bits) if ctype.startswith("uint") else (-(2 ** (bits - 1)), 2 ** (bits - 1))
+
+
 @cache
 def _message_check(name: str) -> Check | None:
     cls = _classes().get(name)
     if cls is None:
         return None
-    scalars: list[tuple[str, Callable[[Any], bool]]] = [(h, _int_check("uint8_t")) for h in HEADER]
-    arrays: list[tuple[str, int, Callable[[Any], bool]]] = []
+    ints: list[tuple[str, int, int]] = [(h, 0, 256) for h in HEADER]
+    floats: list[str] = []
+    strs: list[str] = []
+    arrays: list[tuple[str, int, bool, int, int]] = []  # (field, length, float?, lo, hi)
     lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))  # array_lengths: wire order
     for field, ctype in zip(cls.fieldnames, cls.fieldtypes, strict=True):
         n = lengths[field]
         if ctype == "char":
-            scalars.append((field, _is_str))
+            strs.append(field)
         elif n:
-            arrays.append((field, n, _is_num if ctype in FLOAT_TYPES else _int_check(ctype)))
+            arrays.append((field, n, ctype in FLOAT_TYPES, *_bounds(ctype)))
+        elif ctype in FLOAT_TYPES:
+            floats.append(field)
         else:
-            scalars.append((field, _is_num if ctype in FLOAT_TYPES else _int_check(ctype)))
-    missing = object()
+            ints.append((field, *_bounds(ctype)))
 
-    def check(obj: dict[str, Any]) -> bool:
-        for field, ok in scalars:
-            if not ok(obj.get(field, missing)):
+    def check(obj: dict[str, Any]) -> bool:  # inlined type tests: this runs once per message
+        get = obj.get
+        for field, lo, hi in ints:
+            v = get(field)
+            if type(v) is not int or not lo <= v < hi:
                 return False
-        for field, n, ok in arrays:
-            v = obj.get(field)
-            if type(v) is not list or len(v) != n or not all(ok(x) for x in v):
+        for field in floats:
+            v = get(field, _MISSING)  # null (NaN/±inf on the wire) is fine, a missing field is not
+            if type(v) is not float and v is not None and not _is_int(v):
+                return False
+        for field in strs:
+            if type(get(field)) is not str:
+                return False
+        for field, n, is_float, lo, hi in arrays:
+            v = get(field)
+            if type(v) is not list or len(v) != n:
+                return False
+            kinds = set(map(type, v))
+            if is_float:
+                if not kinds <= _NUM or (int in kinds and not all(_is_num(x) for x in v)):
+                    return False
+            elif kinds != {int} or not all(lo <= x < hi for x in v):
                 return False
         return True
 
