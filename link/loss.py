@@ -35,8 +35,8 @@ from typing import Any
 MAX_STEP = 128
 #: Recent unambiguous steps the send rate is measured over.
 RATE_STEPS = 256
-#: Steps needed before the rate is trusted.
-RATE_MIN_STEPS = 8
+#: Steps summed into one entry of the rate's window (also the steps needed before the rate is trusted).
+RATE_GROUP = 8
 #: s; before a rate is known, only steps shorter than this count towards it (a longer one could hide a wrap).
 RATE_FIRST_MAX_S = 2.0
 #: s of sender time; a larger forward step of the sender's clock waits for confirmation by the next frame.
@@ -59,27 +59,33 @@ def sender_time_s(msg: Any) -> float | None:
 
 
 class _Rate:
-    """Frames per second over the last RATE_STEPS steps: their advance over the time they spanned."""
+    """Frames per second over the last RATE_STEPS steps: their advance over the time they spanned. Steps are
+    summed in groups of RATE_GROUP (the window moves by a group: cheaper than by a step, same figure)."""
 
     def __init__(self) -> None:
-        self._steps: deque[tuple[float, int]] = deque(maxlen=RATE_STEPS)
+        self._groups: deque[tuple[float, int]] = deque(maxlen=RATE_STEPS // RATE_GROUP)
         self._dt_s = 0.0
         self._adv = 0
+        self._acc_dt_s, self._acc_adv, self._acc_n = 0.0, 0, 0
+        self.hz: float | None = None  # None before the first RATE_GROUP steps
 
     def add(self, dt_s: float, adv: int) -> None:
-        if len(self._steps) == self._steps.maxlen:
-            old_dt, old_adv = self._steps[0]
+        self._acc_dt_s += dt_s
+        self._acc_adv += adv
+        self._acc_n += 1
+        if self._acc_n < RATE_GROUP:
+            return
+        groups = self._groups
+        if len(groups) == groups.maxlen:
+            old_dt, old_adv = groups[0]
             self._dt_s -= old_dt
             self._adv -= old_adv
-        self._steps.append((dt_s, adv))
-        self._dt_s += dt_s
-        self._adv += adv
-
-    @property
-    def hz(self) -> float | None:
-        if len(self._steps) < RATE_MIN_STEPS or self._dt_s <= 0.0:
-            return None
-        return self._adv / self._dt_s
+        groups.append((self._acc_dt_s, self._acc_adv))
+        self._dt_s += self._acc_dt_s
+        self._adv += self._acc_adv
+        self._acc_dt_s, self._acc_adv, self._acc_n = 0.0, 0, 0
+        if self._dt_s > 0.0:
+            self.hz = self._adv / self._dt_s
 
 
 @dataclass(frozen=True)
@@ -126,7 +132,8 @@ class LossCounter:
         self._tx_adv = 0  # sequence advance since the last stamped frame
         self._tx_clean = True  # ... all of it decided by the sequence alone
         self._deferred = 0  # unstamped frames received but not placed yet (see add)
-        self._missing: set[int] = set()
+        self._pos = 0  # frames the sequence has advanced in all (lost ones included)
+        self._missing: dict[int, int] = {}  # seq -> its _pos, of frames counted lost (late ones come back)
         self.received = 0
         self.lost = 0
         self.bursts = 0
@@ -137,7 +144,7 @@ class LossCounter:
 
     @property
     def rate_hz(self) -> float | None:
-        """Measured send rate on the receive clock, frames/s; None before RATE_MIN_STEPS steps."""
+        """Measured send rate on the receive clock, frames/s; None before RATE_GROUP steps."""
         return self._rx.hz
 
     def _sender_step(self, sender_t_s: float | None) -> float | None:
@@ -148,8 +155,11 @@ class LossCounter:
             return None
         d = sender_t_s - ref
         if -SENDER_BACK_S <= d <= SENDER_JUMP_S:
-            self._tx_ref, self._tx_pending = max(ref, sender_t_s), None
-            return max(d, 0.0)
+            self._tx_pending = None
+            if d > 0.0:
+                self._tx_ref = sender_t_s
+                return d
+            return 0.0
         pending = self._tx_pending
         if pending is not None and -SENDER_BACK_S <= sender_t_s - pending <= SENDER_JUMP_S:
             self._tx_ref, self._tx_pending = max(pending, sender_t_s), None  # confirmed: a new origin
@@ -169,9 +179,13 @@ class LossCounter:
         if self._last_seq is None:
             self._last_seq, self._last_t_s = seq, t_s
             return 0
-        dt_s = max(t_s - self._last_t_s, 0.0)
-        self._last_t_s = max(t_s, self._last_t_s)
-        self.longest_silence_s = max(self.longest_silence_s, dt_s)
+        dt_s = t_s - self._last_t_s
+        if dt_s > 0.0:
+            self._last_t_s = t_s
+            if dt_s > self.longest_silence_s:
+                self.longest_silence_s = dt_s
+        else:
+            dt_s = 0.0
         d = (seq - self._last_seq) % 256
         rate_tx, rate_rx = self._tx.hz, self._rx.hz
         if dt_tx is not None and rate_tx is not None:
@@ -196,8 +210,8 @@ class LossCounter:
                 self.duplicates += 1
                 return 0
             self.late += 1
-            if seq in self._missing:
-                self._missing.discard(seq)
+            at = self._missing.pop(seq, None)
+            if at is not None and 0 < self._pos - at < MAX_STEP:
                 self.lost -= 1
                 return -1
             return 0
@@ -233,8 +247,13 @@ class LossCounter:
             self.lost += lost
             self.bursts += 1
             self.longest_burst = max(self.longest_burst, lost)
-        skipped = {(self._last_seq + j) % 256 for j in range(1, d)} if 1 < d <= MAX_STEP and lost == d - 1 else set()
-        self._missing = {s for s in self._missing | skipped if 0 < (seq - s) % 256 < MAX_STEP}
+            if lost == d - 1:  # remember the numbers skipped (at most 127) for a late arrival
+                missing, base = self._missing, self._pos
+                for j in range(1, d):
+                    missing[(self._last_seq + j) % 256] = base + j
+                if len(missing) > 4 * MAX_STEP:  # forget the old ones now and then
+                    self._missing = {q: at for q, at in missing.items() if self._pos + d - at < MAX_STEP}
+        self._pos += lost + 1
         self._last_seq = seq
 
     def stats(self) -> LossStats:

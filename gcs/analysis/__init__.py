@@ -4,7 +4,9 @@
 * :mod:`gcs.analysis.hover` — objective and window from the log, ``controllers.metrics.hover_score``.
 * :mod:`gcs.analysis.controller` — chattering index and sliding slopes from the ``CTL`` array.
 * :mod:`gcs.analysis.tracking` — distance to the active mission leg, per leg.
-* :mod:`gcs.analysis.link` — loss from ``_seq`` gaps per source, rates, silences.
+* :mod:`gcs.analysis.link` — loss, bursts and silences per source (``link.loss``: sequence + time), rates.
+* :mod:`gcs.analysis.clock` — restarts vs bogus samples of the vehicle clock; :mod:`gcs.analysis.validate` — the
+  per-message check that skips malformed messages.
 * :mod:`gcs.analysis.summary` — duration, mode timeline, events.
 * :mod:`gcs.analysis.report` — :class:`FileReport` (``to_dict()`` = one JSON ``files`` element), text.
 * :mod:`gcs.analysis.plots` — PNGs (matplotlib, Agg). :mod:`gcs.analysis.cli` — the subcommand.
