@@ -17,8 +17,9 @@ dropped while the queue was full shows no silence at all. So when frames carry t
 (``time_boot_ms`` / ``time_usec``, :func:`sender_time_s`), the gap up to a stamped frame is measured on it (the
 frames counted since the previous stamped frame taken off; a frame without a stamp is decided by its sequence
 number alone, and the next stamped frame makes up for a wrap it hid; one whose step is backwards or over 128
-waits, received, for the next stamped frame to place it); a sender-clock step back of more than 1 s or forward of more than SENDER_JUMP_S is
-not trusted until the next timestamped frame continues from it, and that step falls back to the receive time.
+waits, received, for the next stamped frame to place it); a sender-clock step back of more than 1 s or forward of more than SENDER_JUMP_S waits, received, for the next
+stamped frame: if that one continues from it, a forward jump was a long gap (counted whole) and a backward
+one a restart (counted by the sequence alone); if not, the far-off stamp was bogus and is ignored.
 
 A late frame that fills a gap counted as lost takes that loss back (as ``link.heartbeat.PeerInfo``). A silence
 in which the source sent nothing (a paused simulator, a reboot) cannot be told from loss at the receiver: it
@@ -43,6 +44,8 @@ RATE_FIRST_MAX_S = 2.0
 SENDER_JUMP_S = 10.0
 #: s; a sender-clock step back larger than this is a restart (or a bogus stamp), not jitter.
 SENDER_BACK_S = 1.0
+#: _sender_step's answer (negative: no real step is) for a stamp that waits for the next one.
+PENDING = -1.0
 
 
 def sender_time_s(msg: Any) -> float | None:
@@ -95,7 +98,8 @@ class LossStats:
     Attributes:
         received: frames fed (duplicates and late frames included).
         lost: frames missing (sequence and time, see the module docstring), late arrivals taken back.
-        bursts: runs of consecutive missing frames (one per gap, counted on arrival).
+        bursts: runs of consecutive missing frames (one per gap, counted on arrival; a gap whose first frame
+            after it has no timestamp counts as two: what the sequence says, then what the next stamp adds).
         longest_burst: frames in the longest run.
         longest_silence_s: longest time between two consecutive frames, s (receive clock).
         duplicates: frames with the sequence number of the previous one.
@@ -147,25 +151,26 @@ class LossCounter:
         """Measured send rate on the receive clock, frames/s; None before RATE_GROUP steps."""
         return self._rx.hz
 
-    def _sender_step(self, sender_t_s: float | None) -> float | None:
-        """Sender-clock time since the previous frame, s; None when it cannot be trusted for this step."""
+    def _sender_step(self, sender_t_s: float) -> float | None:
+        """Sender-clock time since the previous stamped frame, s; None when it cannot be trusted for this step;
+        PENDING when this stamp is far off and the next stamped frame must say whether it was real."""
         ref = self._tx_ref
         if ref is None:
             self._tx_ref = sender_t_s
             return None
         d = sender_t_s - ref
         if -SENDER_BACK_S <= d <= SENDER_JUMP_S:
-            self._tx_pending = None
+            self._tx_pending = None  # (a far-off stamp before this one was bogus)
             if d > 0.0:
                 self._tx_ref = sender_t_s
                 return d
             return 0.0
         pending = self._tx_pending
         if pending is not None and -SENDER_BACK_S <= sender_t_s - pending <= SENDER_JUMP_S:
-            self._tx_ref, self._tx_pending = max(pending, sender_t_s), None  # confirmed: a new origin
-        else:
-            self._tx_pending = sender_t_s
-        return None
+            self._tx_ref, self._tx_pending = max(pending, sender_t_s), None  # confirmed: the clock went there
+            return d if d > 0.0 else None  # forward: a long gap, the whole of it; back: a restart, unknown
+        self._tx_pending = sender_t_s
+        return PENDING
 
     def add(self, seq: int, t_s: float, sender_t_s: float | None = None) -> int:
         """Count one frame with sequence number ``seq`` (0..255) received at ``t_s`` (s, any monotonic-ish
@@ -175,9 +180,13 @@ class LossCounter:
         seq &= 0xFF
         self.received += 1
         stamped = sender_t_s is not None and sender_t_s == sender_t_s  # (not NaN)
-        dt_tx = self._sender_step(sender_t_s) if stamped else None
+        dt_tx = self._sender_step(sender_t_s) if stamped else None  # type: ignore[arg-type]
         if self._last_seq is None:
             self._last_seq, self._last_t_s = seq, t_s
+            return 0
+        if dt_tx is not None and dt_tx < 0.0:  # PENDING: placed with the next stamped frame
+            self._deferred += 1
+            self._tx_adv += 1
             return 0
         dt_s = t_s - self._last_t_s
         if dt_s > 0.0:

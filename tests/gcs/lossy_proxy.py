@@ -33,7 +33,7 @@ class DropProxy:
         self.dropped_by: Counter[int] = Counter()
         self.forwarded_by: Counter[int] = Counter()
         self.upstream_by: Counter[int] = Counter()
-        self.log: list[tuple[int, int, bool]] = []  # (compid, seq, forwarded) of system 1's frames, in order
+        self.log: list[tuple[int, int, bool, bytes]] = []  # (compid, seq, forwarded, frame bytes) of system 1
         self._codec = Codec(sysid=254, compid=1)
         self._last_seq: dict[int, int] = {}
         self._vehicle: tuple[str, int] | None = None
@@ -78,7 +78,7 @@ class DropProxy:
                 into = self.dropped_by if self.drop(k) else self.forwarded_by
                 for f in frames:
                     into[f.src_component] += 1
-                    self.log.append((f.src_component, f.seq, into is self.forwarded_by))
+                    self.log.append((f.src_component, f.seq, into is self.forwarded_by, f.raw))
                 if into is self.forwarded_by:
                     self.b.sendto(data, self.client)
 

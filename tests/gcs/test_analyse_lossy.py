@@ -1,14 +1,15 @@
 """``gcs analyse`` of a real recording made through a lossy link: a real ``sim-vehicle``, our recording client,
 and a proxy that drops a fixed, seeded pattern of the vehicle's datagrams (long bursts of up to 1,000 frames,
 several 8-bit wraps, and 3 % scattered). The analysis must report exactly the frames that are missing between
-the first and the last recorded frame: the proxy logs every frame of the vehicle in send order (and whether
-it forwarded it), loopback UDP keeps the order, so the recording is a subsequence of that log; aligning the
-two (greedily, by sequence number, over forwarded frames) gives the truth, kernel losses between proxy and
-client included. (An alignment could slip only over 256 consecutive kernel-lost frames; it would then fail.)"""
+the first and the last recorded frame: the proxy logs every frame of the vehicle in send order, byte for byte
+(and whether it forwarded it), loopback UDP keeps the order, so the recorded frames (``/mavlink/raw``) are a
+subsequence of that log; aligning the two by the frames' bytes gives the truth, kernel losses between proxy
+and client included. (Matching by sequence number alone slips by 256 over a long kernel-dropped burst.)"""
 
 from __future__ import annotations
 
 import asyncio
+import base64
 import json
 import random
 import socket
@@ -18,6 +19,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import pytest
 from mcap.reader import make_reader
 
 from gcs.client import Vehicle
@@ -37,24 +39,24 @@ def drop_pattern(seed: int = 5) -> set[int]:
     return out
 
 
-def recorded_seqs(path: Path) -> list[int]:
-    """Sequence numbers of system 1 component 1's frames in the file, in file (receive) order."""
+def recorded_frames(path: Path) -> list[bytes]:
+    """The bytes of system 1 component 1's received frames in the file, in file (receive) order."""
     out = []
     with open(path, "rb") as f:
         for _s, ch, m in make_reader(f).iter_messages(topics=["/mavlink/raw"], log_time_order=False):
             o = json.loads(m.data)
             if o["dir"] == "rx" and (o["_sysid"], o["_compid"]) == (1, 1):
-                out.append(o["_seq"])
+                out.append(base64.b64decode(o["b64"]))
     return out
 
 
-def missing_between(log: list[tuple[int, int, bool]], seqs: list[int]) -> int:
+def missing_between(log: list[tuple[int, int, bool, bytes]], frames: list[bytes]) -> int:
     """Frames of the proxy's log (compid 1) between the first and the last recorded frame that the recording
-    lacks: the recording aligned as a subsequence of the forwarded frames."""
-    sent = [(seq, fw) for comp, seq, fw in log if comp == 1]
+    lacks: the recording aligned, by bytes, as a subsequence of the forwarded frames."""
+    sent = [(raw, fw) for comp, _seq, fw, raw in log if comp == 1]
     i, first, matched = 0, None, 0
-    for seq in seqs:
-        while i < len(sent) and not (sent[i][1] and sent[i][0] == seq):
+    for raw in frames:
+        while i < len(sent) and not (sent[i][1] and sent[i][0] == raw):
             i += 1
         assert i < len(sent), "the recording is not a subsequence of what the proxy forwarded"
         first = i if first is None else first
@@ -64,13 +66,17 @@ def missing_between(log: list[tuple[int, int, bool]], seqs: list[int]) -> int:
     return (i - first) - matched
 
 
+@pytest.mark.parametrize("case", ["proxy-drops", "starved-client"])
 def test_recording_through_a_lossy_link_reports_every_lost_frame(
-        vehicle_process: Callable[..., VehicleProc], tmp_path: Path) -> None:  # noqa: F811
+        case: str, vehicle_process: Callable[..., VehicleProc], tmp_path: Path) -> None:  # noqa: F811
+    """proxy-drops: the seeded pattern above. starved-client: nothing dropped on purpose, but the client's
+    event loop is blocked for 2.5 s twice (a busy UI): its socket queue fills and the kernel drops the rest,
+    then the queued frames are read at once — a receiver stall and a burst hidden in it."""
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))
     client_port = s.getsockname()[1]
     s.close()
-    dropped = drop_pattern()
+    dropped = drop_pattern() if case == "proxy-drops" else set()
     proxy = DropProxy(client_port, drop=lambda k: k in dropped, paused=True)
     vp = vehicle_process(port=proxy.port)
     path = tmp_path / "lossy.mcap"
@@ -84,7 +90,11 @@ def test_recording_through_a_lossy_link_reports_every_lost_frame(
             v = await asyncio.wait_for(connect, 25)
             try:
                 deadline = time.monotonic() + 120
+                blocks = [2000, 5000] if case == "starved-client" else []
                 while proxy.datagrams < TOTAL:
+                    if blocks and proxy.datagrams >= blocks[0]:
+                        blocks.pop(0)
+                        time.sleep(2.5)  # noqa: ASYNC251 - on purpose: the loop is starved
                     assert time.monotonic() < deadline, f"vehicle too slow: {proxy.datagrams} datagrams"
                     await asyncio.sleep(0.1)
                 proxy.paused = True
@@ -101,11 +111,15 @@ def test_recording_through_a_lossy_link_reports_every_lost_frame(
     assert r.returncode == 0, r.stderr
     (f,) = json.loads(r.stdout)["files"]
     (src,) = [x for x in f["link"]["sources"] if (x["sysid"], x["compid"]) == (1, 1)]
-    seqs = recorded_seqs(path)
-    truth = missing_between(proxy.log, seqs) + proxy.upstream_by[1]
+    frames = recorded_frames(path)
+    (tmp_path / "proxy-log.json").write_text(json.dumps([(c, q, fw, raw.hex()) for c, q, fw, raw in proxy.log]))
+    truth = missing_between(proxy.log, frames) + proxy.upstream_by[1]
     print(f"proxy dropped {proxy.dropped_by[1]} frames of 1/1, forwarded {proxy.forwarded_by[1]}, upstream "
-          f"{proxy.upstream_by[1]}; recorded {len(seqs)}, missing {truth}; analysis: {src}")
-    assert src["received"] == len(seqs) and proxy.dropped_by[1] > 2000
+          f"{proxy.upstream_by[1]}; recorded {len(frames)}, missing {truth}; analysis: {src}")
+    assert src["received"] == len(frames)
     assert src["lost"] == truth
-    assert src["longest_burst"] >= 1000 and src["bursts"] >= len(BURSTS)
+    if case == "proxy-drops":
+        assert proxy.dropped_by[1] > 2000 and src["longest_burst"] >= 1000 and src["bursts"] >= len(BURSTS)
+    else:
+        assert truth > 256, "the starved client lost nothing: the case did not happen"
     assert f["skipped_messages"] == {}

@@ -254,3 +254,20 @@ def test_long_run_with_stalls_unstamped_frames_and_bursts_is_exact() -> None:
         if keep[j]:
             c.add(j % 256, rx[j], None if j % 3 == 0 else j / RATE_HZ)
     assert c.stats().lost == keep.count(False)
+
+
+def test_a_gap_longer_than_the_jump_limit_counts_whole() -> None:
+    """A receiver blocked while the sender's clock ran 25 s (a 2.5-s stall at --speed 10): every frame the
+    kernel dropped is counted, from the stamps; a stamp that far ahead is confirmed by the next frame."""
+    c = LossCounter()
+    keep = [True] * 20_000
+    keep[3000:3000 + 7500] = [False] * 7500
+    for k, ok in enumerate(keep):
+        if ok:
+            c.add(k % 256, k / (10 * RATE_HZ) if k < 3000 else 3000 / (10 * RATE_HZ) + (k - 10_500) * 1e-6
+                  if k < 11_000 else k / (10 * RATE_HZ), None if k % 4 == 0 else k / RATE_HZ)
+    s = c.stats()
+    assert s.lost == 7500
+    # the first frame after the gap has no stamp: the sequence places it 76 frames on, and the stamped frame
+    # after it adds the 7,424 the time says; one burst counted as two
+    assert (s.bursts, s.longest_burst) == (2, 7424)
