@@ -28,7 +28,7 @@ class LinkHealth:
 
     Attributes:
         received_frames: frames received from the vehicle's system (every component).
-        lost_frames: frames missing from sequence gaps.
+        lost_frames: frames missing (``link.loss``: sequence numbers and time, bursts longer than 256 included).
         loss_fraction: lost / (received + lost).
         message_rates_hz: frames per second per message name, over the last 2 s.
         bytes_per_s: received bytes per second, over the last 2 s.
