@@ -62,8 +62,21 @@ def status_lines(state: State, link: LinkHealth) -> list[str]:
         f"Vel {_triple(state.velocity_ned, 'NED', '.1f')} m/s   "
         f"Att {_triple(state.attitude_deg, 'RPY', '.0f')}°",
         f"Battery {_f(battery, '.0f')} %   {wind}",
-        f"Link {health}  loss {100.0 * link.loss_fraction:.1f} %  heartbeat {hb} ago",
+        _link_line(health, link, hb),
     ]
+
+
+def _link_line(health: str, link: LinkHealth, hb: str) -> str:
+    """``Link ok  loss 0.1 %: 12 in 3 bursts  gap 0.6 s  heartbeat 0.3 s ago`` (loss counted so that a burst
+    cannot hide it; the longest silence of the vehicle; the heartbeat's age). The counts shorten (12k) to
+    keep the line within 78 characters."""
+    def n(v: int) -> str:
+        return f"{v}" if v < 10_000 else f"{v // 1000}k" if v < 10_000_000 else f"{v // 1_000_000}M"
+    loss = f"loss {100.0 * link.loss_fraction:.1f} %"
+    if link.lost_frames:
+        loss += f": {n(link.lost_frames)} in {n(link.bursts)} burst{'s' if link.bursts != 1 else ''}"
+    gap = f"  gap {link.longest_silence_s:.1f} s" if link.longest_silence_s >= 0.5 else ""
+    return f"Link {health}  {loss}{gap}  heartbeat {hb} ago"[:78]
 
 
 def hover_lines(hover: LiveHover, recording: Path | None) -> list[str]:

@@ -54,6 +54,11 @@ def test_status_lines_fit_and_show_altitude() -> None:
     assert "Alt 2.5 m" in text and "ARMED" in text and "IN_AIR" in text and "Law astrl" in text
     assert "t 12.3 s" in text and "Battery 87 %" in text and "LOST" in text and "loss 12.5 %" in text
     assert "Alt -- m" in "\n".join(status_lines(State(), _link()))
+    # lost frames, bursts and the longest silence are shown, and a huge count still fits
+    bursty = status_lines(s, _link(lost_frames=123_456, bursts=4321, loss_fraction=0.125, longest_silence_s=13.2,
+                                   since_heartbeat_s=13.0, lost=True))[-1]
+    assert bursty == "Link LOST  loss 12.5 %: 123k in 4321 bursts  gap 13.2 s  heartbeat 13.0 s ago"
+    assert status_lines(s, _link(lost_frames=1, bursts=1))[-1].startswith("Link ok  loss 0.0 %: 1 in 1 burst ")
     calm_state = State(velocity_ned=(-0.01, 0.0, -0.04), position_enu=(0, 0, -0.02))
     calm = "\n".join(status_lines(calm_state, _link()))
     assert "Vel N 0.0 E 0.0 D 0.0 m/s" in calm and "Alt 0.0 m" in calm and "U -0.02 m" in calm
