@@ -9,6 +9,7 @@ kernel whose inlined helper (in another file) changed would otherwise load stale
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -41,6 +42,9 @@ def _fly_vehicle() -> None:
     for law in ("csmc", "tsta", "pid"):
         v.autopilot.set_law(law)
         v.tick(0.0)
+    from controllers._jit import wait_compiled
+
+    wait_compiled(900.0)  # the vehicle's kernels compile on the background worker (controllers._jit.background)
 
 
 def main() -> float:
@@ -64,5 +68,19 @@ def main() -> float:
     return time.perf_counter() - t0
 
 
-if __name__ == "__main__":  # python -m sim_vehicle.precompile (make)
-    print(f"numba kernels compiled and cached in {main():.1f} s")
+def vehicle_kernels() -> None:
+    """Compile (or load) the kernels ``sim-vehicle`` calls, for the types it calls them with, into the cache; the
+    vehicle runs this as a child process at start (``Vehicle.prime_kernels``), without clearing the cache."""
+    from controllers._jit import wait_compiled
+    from sim_vehicle.vehicle import Vehicle, VehicleConfig
+
+    Vehicle(VehicleConfig()).prime_kernels(child=False)
+    if not wait_compiled(900.0):
+        raise SystemExit("numba kernels: compilation did not finish within 900 s")
+
+
+if __name__ == "__main__":  # python -m sim_vehicle.precompile (make); --vehicle: the vehicle's child
+    if sys.argv[1:] == ["--vehicle"]:
+        vehicle_kernels()
+    else:
+        print(f"numba kernels compiled and cached in {main():.1f} s")

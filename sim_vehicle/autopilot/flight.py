@@ -8,11 +8,18 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from controllers.interface import REF_ACC, REF_POS, REF_VEL, REF_YAW, REF_YAW_RATE
-from controllers.smc import wrap_pi
-from controllers.law import control
+from controllers import law as _law
+from controllers import smc as _smc
+from controllers._jit import background
 from link.dialect import mav
 from sim_vehicle.autopilot.modes import LANDED_IN_AIR, LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF, Mode
-from sim_vehicle.mixer import limit_yaw, unmix
+from sim_vehicle import mixer as _mixer
+
+# The vehicle never waits for numba: until compiled, these run as plain Python (controllers._jit.background).
+control = background(_law.control)
+wrap_pi = background(_smc.wrap_pi)
+limit_yaw = background(_mixer.limit_yaw)
+unmix = background(_mixer.unmix)
 
 if TYPE_CHECKING:
     from sim_vehicle.autopilot.autopilot import Autopilot

@@ -13,8 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.law import control
+from controllers._jit import background
+from controllers.law import control as _control
 from controllers.params import D_ATT, D_SIZE, LAW_CSMC, LAW_PID, P_LAW, P_PID_ILIM
+
+control = background(_control)  # never compiles on the vehicle's thread
 
 
 def _eval(t_s: float, x: np.ndarray, w: np.ndarray, ref: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -8,12 +8,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from controllers.smc import wrap_pi
+from controllers._jit import background
+from controllers.smc import wrap_pi as _wrap_pi
 from link.dialect import mav
 
 if TYPE_CHECKING:
     from sim_vehicle.autopilot.autopilot import Autopilot
 
+wrap_pi = background(_wrap_pi)  # never compiles on the vehicle's thread
 NAV_WAYPOINT = mav.MAV_CMD_NAV_WAYPOINT
 NAV_TAKEOFF = mav.MAV_CMD_NAV_TAKEOFF
 NAV_LAND = mav.MAV_CMD_NAV_LAND
