@@ -130,6 +130,13 @@ class Vehicle:
         self.control(wall_s)
         return self.report(wall_s)
 
+    def tick_split(self, wall_s: float) -> tuple[list[bytes], list[bytes]]:
+        """``tick`` with its frames apart: (telemetry, answers). Telemetry may be packed into shared datagrams;
+        answers (the autopilot's events and status texts, the services' timers: parameter streaming, mission
+        re-requests, command progress) go out alone (``sim_vehicle.vehicle_io``)."""
+        self.control(wall_s)
+        return self.report_split(wall_s)
+
     def control(self, wall_s: float) -> None:
         """The control law and the plant's step (under HIL: the motor command to send)."""
         x_meas = self.plant.measure()
@@ -140,18 +147,45 @@ class Vehicle:
     def report(self, wall_s: float) -> list[bytes]:
         """What the last ``control`` leaves to send: telemetry due, the autopilot's messages and status texts,
         the protocol services' timers. Encoded frames."""
-        out = self.telemetry.due(self.plant.t_s)
-        out.extend(self.autopilot.messages)  # type: ignore[arg-type]
-        self.autopilot.messages.clear()
-        for st in self.autopilot.statustexts:
-            out.append(mav.MAVLink_statustext_message(st.severity, st.text.encode(), 0, 0))
-        self.autopilot.statustexts.clear()
-        svc = Output()
+        telemetry, answers = self.report_split(wall_s)
+        return answers + telemetry
+
+    def report_split(self, wall_s: float) -> tuple[list[bytes], list[bytes]]:
+        """``report`` as (telemetry, answers), each encoded in send order."""
+        due = self.telemetry.due(self.plant.t_s)
+        out = self._drain()
         for s in (self.missions, self.params, self.commands):
             if hasattr(s, "poll"):
-                svc.extend(s.poll(wall_s))  # protocol timers run on the link's clock, not the physics'
-        out.extend(svc.messages)
-        return [self.codec.encode(m) for m in out]
+                out.extend(s.poll(wall_s))  # protocol timers run on the link's clock, not the physics'
+        answers = [self.codec.encode(m) for m in out.messages]  # encoded first: sent first, in sequence order
+        return [self.codec.encode(m) for m in due], answers
+
+    def prime_kernels(self, *, child: bool = True) -> None:
+        """Queue the compilation of the flight code (``controllers._jit.background``) now, called once on
+        throw-away copies, instead of at its first use (the law's is the first armed period). The vehicle flies
+        the plain-Python versions of the same functions until each is compiled. ``child``: numba compiles in a
+        child process (``python -m sim_vehicle.precompile --vehicle``) that fills the cache, so that its
+        compiler never holds this process's GIL; this process then loads the cache."""
+        import sys
+
+        from controllers._jit import compile_in_child
+        from sim_vehicle import plant as plant_mod
+        from sim_vehicle.autopilot import flight
+
+        if child:
+            compile_in_child([sys.executable, "-m", "sim_vehicle.precompile", "--vehicle"])
+
+        p = self.plant
+        if isinstance(p, PlantSim):
+            plant_mod.plant_period(p.x.copy(), np.zeros(4), np.zeros(3), p.q.copy(), p.h_s, p.n_sub,
+                                   tuple(a.copy() for a in p.ws))
+        ap = self.autopilot
+        flight.control(ap.t_s, ap.x_meas.copy(), ap.w.copy(), ap.ref.copy(), ap.p.copy(), ap.u.copy(),
+                       ap.w_dot.copy(), ap.diag.copy())
+        u = ap.u.copy()
+        flight.limit_yaw(u, ap.b, ap.k, ap.w_sq_min, ap.w_sq_max)
+        flight.unmix(u, ap.b, ap.k, ap.w_sq.copy())
+        flight.wrap_pi(0.0)
 
     # ------------------------------------------------------------------ input
     def receive(self, data: bytes, wall_s: float, *, datagram: bool = True, address: object | None = None) -> list[bytes]:

@@ -1,9 +1,20 @@
 """Run a ``Vehicle`` on asyncio transports: outputs by URL, pacing by ``--speed``, clean shutdown.
 
 The simulation advances in 10 ms control periods. At ``speed`` X > 0 the loop keeps simulation time at
-X × wall time (catching up when late, never running ahead); at X = 0 it runs as fast as it can. Either
-way it yields to the event loop at least every ``SLICE_S`` of wall time, so that a command waits for at
-most about one slice before the vehicle reads it.
+X × wall time, never running ahead; at X = 0 it runs as fast as it can. Either way it yields to the event
+loop at least every ``SLICE_S`` of wall time, so that a command waits for at most about one slice before
+the vehicle reads it.
+
+Falling behind (a starved CPU, a cold numba cache while the flight code runs as plain Python): a lag of up
+to ``MAX_LAG_S`` of wall time is caught up by ticking without sleeping; anything beyond it is dropped, i.e.
+simulation time slips (runs slower than X × wall time) instead of bursting through the backlog and flooding
+the link. The first slip is announced once (STATUSTEXT WARNING and a log line); the total slip is logged at
+exit.
+
+Datagrams: the telemetry of one tick goes out packed into as few datagrams as fit ``DATAGRAM_BUDGET_B``
+(one Ethernet MTU's UDP payload, as PX4 packs its streams); answers (command ACKs, parameter and mission
+traffic, status texts) go out at once, one frame per datagram, never packed with telemetry, so a lost
+telemetry datagram never takes an answer with it. Stream links (TCP, serial) get the same bytes.
 """
 
 from __future__ import annotations
@@ -13,8 +24,9 @@ import contextlib
 import logging
 import signal
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
+from link.dialect import mav
 from link.transport import Transport, open_transport
 from sim_vehicle.vehicle import H_S, Vehicle
 
@@ -22,7 +34,25 @@ log = logging.getLogger(__name__)
 
 DEFAULT_OUTPUTS = ("udpout://127.0.0.1:14550", "udpout://127.0.0.1:14540")
 SLICE_S = 0.0005  # wall time the simulation runs between two yields to the event loop (commands wait at most ~this)
+MAX_LAG_S = 0.1  # wall s the simulation may be behind before the rest is dropped (simulation time slips)
+DATAGRAM_BUDGET_B = 1472  # 1500 B Ethernet MTU - 20 B IPv4 - 8 B UDP
 
+
+def pack(frames: Iterable[bytes], budget_b: int = DATAGRAM_BUDGET_B) -> list[bytes]:
+    """Frames joined, in order, into as few datagrams of at most ``budget_b`` bytes as a greedy fill gives
+    (a frame is never split; one larger than the budget goes alone)."""
+    out: list[bytes] = []
+    cur: list[bytes] = []
+    size = 0
+    for f in frames:
+        if cur and size + len(f) > budget_b:
+            out.append(b"".join(cur))
+            cur, size = [], 0
+        cur.append(f)
+        size += len(f)
+    if cur:
+        out.append(b"".join(cur))
+    return out
 
 
 def stop_on_signals(stop: asyncio.Event) -> None:
@@ -46,20 +76,59 @@ async def open_outputs(urls: Sequence[str]) -> list[Transport]:
         raise
     return opened
 
+
+class Pacer:
+    """Simulation time against wall time at ``speed`` (> 0), with the lag rule above. Sans-IO: takes now_s."""
+
+    def __init__(self, speed: float, sim0_s: float, wall0_s: float, max_lag_s: float = MAX_LAG_S) -> None:
+        self.speed, self.max_lag_s = speed, max_lag_s
+        self.sim0_s, self.wall0_s = sim0_s, wall0_s
+        self.slip_s = 0.0  # simulation seconds dropped so far
+        self.slips = 0
+
+    def target(self, now_s: float) -> float:
+        """The simulation time due at wall time ``now_s``."""
+        return self.sim0_s + (now_s - self.wall0_s) * self.speed
+
+    def due(self, sim_s: float, now_s: float) -> bool:
+        """True when the next period (ending at ``sim_s + H_S``) is due; drops a lag beyond ``max_lag_s`` first."""
+        lag_s = self.target(now_s) - sim_s
+        if lag_s > self.max_lag_s * self.speed:
+            drop = lag_s - self.max_lag_s * self.speed
+            self.sim0_s -= drop
+            self.slip_s += drop
+            self.slips += 1
+        return sim_s + H_S <= self.target(now_s) + 1e-9
+
+    def ahead_wall_s(self, sim_s: float, now_s: float) -> float:
+        """Wall seconds until simulation time ``sim_s`` is due (<= 0: due or late)."""
+        return (sim_s - self.target(now_s)) / self.speed
+
+
 class VehicleRunner:
     """Owns the transports and the simulation loop of one vehicle."""
 
-    def __init__(self, vehicle: Vehicle, outputs: tuple[str, ...] = DEFAULT_OUTPUTS, speed: float = 1.0) -> None:
+    def __init__(self, vehicle: Vehicle, outputs: tuple[str, ...] = DEFAULT_OUTPUTS, speed: float = 1.0,
+                 *, pack_telemetry: bool = True) -> None:
         self.vehicle = vehicle
         self.outputs = outputs
         self.speed = speed
+        self.pack_telemetry = pack_telemetry
         self.transports: list[Transport] = []
+        self.datagrams_sent = 0  # per output link
+        self.pacer: Pacer | None = None
         self._stop = asyncio.Event()
+        self._warned_late = False
 
-    def _send_all(self, frames: list[bytes]) -> None:
+    def _send_tick(self, telemetry: list[bytes], answers: list[bytes]) -> None:
+        """Answers first, each alone; then the tick's telemetry packed into MTU-sized datagrams."""
+        packed = pack(telemetry) if self.pack_telemetry else telemetry
         for t in self.transports:
-            for f in frames:
+            for f in answers:
                 t.send(f)
+            for d in packed:
+                t.send(d)
+        self.datagrams_sent += len(answers) + len(packed)
 
     async def _reader(self, transport: Transport) -> None:
         while not self._stop.is_set():
@@ -75,28 +144,45 @@ class VehicleRunner:
                     for f in replies:
                         other.send(f)
 
+    def _late(self, pacer: Pacer) -> None:
+        """Say once that the vehicle fell behind real time and simulation time slips."""
+        if self._warned_late:
+            return
+        self._warned_late = True
+        log.warning("sim-vehicle fell behind real time by more than %.0f ms (CPU starved?): simulation time "
+                    "runs slower than %gx wall time until it keeps up", MAX_LAG_S * 1e3, self.speed)
+        self.vehicle.autopilot.say("Sim behind real time: sim time slowed", mav.MAV_SEVERITY_WARNING)
+
+    def _tick(self) -> None:
+        self._send_tick(*self.vehicle.tick_split(time.monotonic()))
+
     async def _sim(self) -> None:
-        wall0 = time.monotonic()
-        sim0 = self.vehicle.t_s
+        if self.speed <= 0:
+            while not self._stop.is_set():
+                slice_end = time.monotonic() + SLICE_S
+                while time.monotonic() < slice_end:
+                    self._tick()
+                await asyncio.sleep(0)
+            return
+        pacer = self.pacer = Pacer(self.speed, self.vehicle.t_s, time.monotonic())
         while not self._stop.is_set():
             slice_end = time.monotonic() + SLICE_S
-            while time.monotonic() < slice_end:
-                if self.speed > 0:
-                    target = sim0 + (time.monotonic() - wall0) * self.speed
-                    if self.vehicle.t_s + H_S > target + 1e-9:
-                        break
-                self._send_all(self.vehicle.tick(time.monotonic()))
-            if self.speed > 0:
-                ahead = self.vehicle.t_s - (sim0 + (time.monotonic() - wall0) * self.speed)
-                await asyncio.sleep(ahead / self.speed if ahead > 0 else 0.0)  # behind: only yield
-            else:
-                await asyncio.sleep(0)
+            while (now := time.monotonic()) < slice_end:
+                slips = pacer.slips
+                if not pacer.due(self.vehicle.t_s, now):
+                    break
+                if pacer.slips != slips:
+                    self._late(pacer)
+                self._tick()
+            ahead = pacer.ahead_wall_s(self.vehicle.t_s + H_S, time.monotonic())
+            await asyncio.sleep(ahead if ahead > 0 else 0.0)  # behind: only yield
 
     async def run(self) -> None:
         for url in self.outputs:
             self.transports.append(await open_transport(url))
         stop_on_signals(self._stop)
         log.info("sim-vehicle up: outputs %s, speed %s", ", ".join(self.outputs), self.speed)
+        self.vehicle.prime_kernels()
         tasks = [asyncio.create_task(self._reader(t)) for t in self.transports]
         tasks.append(asyncio.create_task(self._sim()))
         await self._stop.wait()
@@ -105,6 +191,9 @@ class VehicleRunner:
         await asyncio.gather(*tasks, return_exceptions=True)
         for tr in self.transports:
             await tr.close()
+        if self.pacer is not None and self.pacer.slip_s > 0:
+            log.warning("simulation time slipped %.2f s behind %gx wall time in %d late periods",
+                        self.pacer.slip_s, self.speed, self.pacer.slips)
 
     def stop(self) -> None:
         self._stop.set()
