@@ -22,7 +22,9 @@ the same numbers.
 
 from __future__ import annotations
 
+import atexit
 import logging
+import os
 import queue
 import subprocess
 import threading
@@ -184,6 +186,12 @@ class Background:
         log.info("%s compiled in %.2f s; the compiled code runs from now on", self.__name__, self.compile_s)
 
 
+def _stop_child(proc: subprocess.Popen[str]) -> None:
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait(timeout=5.0)
+
+
 class _Worker:
     """One daemon thread that compiles queued kernels in order (numba compiles one at a time anyway)."""
 
@@ -193,19 +201,28 @@ class _Worker:
         self._lock = threading.Lock()
         self.pending = 0
         self.precompile_argv: list[str] | None = None
+        self._precompiled = False
 
     def _precompile(self, argv: list[str]) -> None:
         """Compile into the on-disk cache in a child process (its own GIL: the caller's Python thread is not
         slowed by numba's pure-Python compiler passes); the calls that follow then only load the cache."""
         t0 = time.perf_counter()
         try:
-            res = subprocess.run(argv, capture_output=True, text=True, timeout=PRECOMPILE_TIMEOUT_S, check=False)
-        except (OSError, subprocess.SubprocessError) as exc:
+            proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        except OSError as exc:
             log.warning("compiling in a child process failed (%s); compiling in this process", exc)
             return
-        if res.returncode != 0:
+        atexit.register(_stop_child, proc)  # the child also exits by itself when its parent is gone
+        try:
+            _, err = proc.communicate(timeout=PRECOMPILE_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            _stop_child(proc)
+            log.warning("compiling in a child process took over %.0f s; compiling in this process",
+                        PRECOMPILE_TIMEOUT_S)
+            return
+        if proc.returncode != 0:
             log.warning("compiling in a child process failed (exit %d): %s; compiling in this process",
-                        res.returncode, (res.stderr.strip().splitlines() or ["no output"])[-1])
+                        proc.returncode, (err.strip().splitlines() or ["no output"])[-1])
             return
         log.info("flight code compiled into the cache by a child process in %.1f s", time.perf_counter() - t0)
 
@@ -213,15 +230,19 @@ class _Worker:
         with self._lock:
             self.pending += 1
             if self._thread is None:
+                log.info("%s and the rest of the flight code run as plain Python until numba has compiled them "
+                         "(or loaded them from its cache) in the background", kernel.__name__)
                 self._thread = threading.Thread(target=self._run, name="numba-compile", daemon=True)
                 self._thread.start()
         self._q.put((kernel, args))
 
     def _run(self) -> None:
-        if self.precompile_argv is not None and not _uncached_warned:
-            self._precompile(self.precompile_argv)
         while True:
             kernel, args = self._q.get()
+            if self.precompile_argv is not None and not self._precompiled:
+                self._precompiled = True
+                if not _uncached_warned:  # no cache: the child's work could not be shared
+                    self._precompile(self.precompile_argv)
             try:
                 kernel._compile_now(args)
             finally:
@@ -248,6 +269,18 @@ def compile_in_child(argv: list[str]) -> None:
     same types into numba's cache) and wait for it; skipped when the cache is not writable. Call before the
     first :class:`Background` call."""
     _WORKER.precompile_argv = list(argv)
+
+
+def exit_with_parent() -> None:
+    """In a compiling child: exit at once when the parent process is gone (checked every 0.5 s)."""
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
 def compiling() -> int:

@@ -71,10 +71,12 @@ def main() -> float:
 def vehicle_kernels() -> None:
     """Compile (or load) the kernels ``sim-vehicle`` calls, for the types it calls them with, into the cache; the
     vehicle runs this as a child process at start (``Vehicle.prime_kernels``), without clearing the cache."""
-    from controllers._jit import wait_compiled
+    from controllers._jit import exit_with_parent, wait_compiled
     from sim_vehicle.vehicle import Vehicle, VehicleConfig
+    from sim_vehicle.vehicle_io import prime_kernels
 
-    Vehicle(VehicleConfig()).prime_kernels(child=False)
+    exit_with_parent()
+    prime_kernels(Vehicle(VehicleConfig()), child=False)
     if not wait_compiled(900.0):
         raise SystemExit("numba kernels: compilation did not finish within 900 s")
 

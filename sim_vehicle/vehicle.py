@@ -160,33 +160,6 @@ class Vehicle:
         answers = [self.codec.encode(m) for m in out.messages]  # encoded first: sent first, in sequence order
         return [self.codec.encode(m) for m in due], answers
 
-    def prime_kernels(self, *, child: bool = True) -> None:
-        """Queue the compilation of the flight code (``controllers._jit.background``) now, called once on
-        throw-away copies, instead of at its first use (the law's is the first armed period). The vehicle flies
-        the plain-Python versions of the same functions until each is compiled. ``child``: numba compiles in a
-        child process (``python -m sim_vehicle.precompile --vehicle``) that fills the cache, so that its
-        compiler never holds this process's GIL; this process then loads the cache."""
-        import sys
-
-        from controllers._jit import compile_in_child
-        from sim_vehicle import plant as plant_mod
-        from sim_vehicle.autopilot import flight
-
-        if child:
-            compile_in_child([sys.executable, "-m", "sim_vehicle.precompile", "--vehicle"])
-
-        p = self.plant
-        if isinstance(p, PlantSim):
-            plant_mod.plant_period(p.x.copy(), np.zeros(4), np.zeros(3), p.q.copy(), p.h_s, p.n_sub,
-                                   tuple(a.copy() for a in p.ws))
-        ap = self.autopilot
-        flight.control(ap.t_s, ap.x_meas.copy(), ap.w.copy(), ap.ref.copy(), ap.p.copy(), ap.u.copy(),
-                       ap.w_dot.copy(), ap.diag.copy())
-        u = ap.u.copy()
-        flight.limit_yaw(u, ap.b, ap.k, ap.w_sq_min, ap.w_sq_max)
-        flight.unmix(u, ap.b, ap.k, ap.w_sq.copy())
-        flight.wrap_pi(0.0)
-
     # ------------------------------------------------------------------ input
     def receive(self, data: bytes, wall_s: float, *, datagram: bool = True, address: object | None = None) -> list[bytes]:
         frames = self.codec.decode_datagram(data) if datagram else self.codec.decode(data)

@@ -23,11 +23,18 @@ import asyncio
 import contextlib
 import logging
 import signal
+import sys
 import time
 from collections.abc import Iterable, Sequence
 
+import numpy as np
+
+from controllers._jit import compile_in_child
 from link.dialect import mav
 from link.transport import Transport, open_transport
+from sim_vehicle import plant as plant_mod
+from sim_vehicle.autopilot import flight
+from sim_vehicle.plant import PlantSim
 from sim_vehicle.vehicle import H_S, Vehicle
 
 log = logging.getLogger(__name__)
@@ -75,6 +82,37 @@ async def open_outputs(urls: Sequence[str]) -> list[Transport]:
                 await t.close()
         raise
     return opened
+
+
+def child_compiles() -> None:
+    """From now on the background compilations start with a child process filling numba's cache."""
+    compile_in_child([sys.executable, "-m", "sim_vehicle.precompile", "--vehicle"])
+
+
+def prime_plant(plant: object, *, child: bool = True) -> None:
+    """Queue the compilation of the plant's step (a ``PlantSim``; anything else has none) on throw-away copies."""
+    if child:
+        child_compiles()
+    if isinstance(plant, PlantSim):
+        p = plant
+        plant_mod.plant_period(p.x.copy(), np.zeros(4), np.zeros(3), p.q.copy(), p.h_s, p.n_sub,
+                               tuple(a.copy() for a in p.ws))
+
+
+def prime_kernels(vehicle: Vehicle, *, child: bool = True) -> None:
+    """Queue the compilation of the flight code (``controllers._jit.background``) now, each kernel called once on
+    throw-away copies, instead of at its first use (the law's is the first armed period). The vehicle flies the
+    plain-Python versions of the same functions until each is compiled. ``child``: numba compiles in a child
+    process (``python -m sim_vehicle.precompile --vehicle``) that fills the cache, so that its compiler never
+    holds this process's GIL; this process then only loads the cache (where none can be written: in-process)."""
+    prime_plant(vehicle.plant, child=child)
+    ap = vehicle.autopilot
+    flight.control(ap.t_s, ap.x_meas.copy(), ap.w.copy(), ap.ref.copy(), ap.p.copy(), ap.u.copy(),
+                   ap.w_dot.copy(), ap.diag.copy())
+    u = ap.u.copy()
+    flight.limit_yaw(u, ap.b, ap.k, ap.w_sq_min, ap.w_sq_max)
+    flight.unmix(u, ap.b, ap.k, ap.w_sq.copy())
+    flight.wrap_pi(0.0)
 
 
 class Pacer:
@@ -182,7 +220,7 @@ class VehicleRunner:
             self.transports.append(await open_transport(url))
         stop_on_signals(self._stop)
         log.info("sim-vehicle up: outputs %s, speed %s", ", ".join(self.outputs), self.speed)
-        self.vehicle.prime_kernels()
+        prime_kernels(self.vehicle)
         tasks = [asyncio.create_task(self._reader(t)) for t in self.transports]
         tasks.append(asyncio.create_task(self._sim()))
         await self._stop.wait()

@@ -27,7 +27,6 @@ if TYPE_CHECKING:
 TOUCHDOWN_Z_M = 0.08
 TOUCHDOWN_VZ_M_S = 0.2
 TOUCHDOWN_HOLD_S = 0.5
-BATTERY_ENDURANCE_S = 600.0  # a Mambo flies about 8-10 minutes
 AVG_TAU_S = 0.2  # time constant of the output averages used when handing over from CSMC
 YAW_RATE_MAX = math.radians(45.0)  # heading set-point slew, rad/s (PX4's MPC_YAWRAUTO_MAX)
 
@@ -40,8 +39,7 @@ class FlightMixin:
         """One control period: returns the squared rotor-speed commands (rad²/s², shape (4,))."""
         self.t_s = t_s
         self.x_meas = np.asarray(x_meas, dtype=float)
-        if self.armed_since is not None:
-            self.battery = max(0.0, self.battery - self.h / BATTERY_ENDURANCE_S)
+        self._battery_step()
         self._failsafes(wall_s, gcs_heartbeat_wall_s)
         self._mode_logic(wall_s)
         if not self.armed:
@@ -57,6 +55,15 @@ class FlightMixin:
         self._fly()
         self._detect_touchdown()
         return self.w_sq
+
+    def _battery_step(self: Autopilot) -> None:
+        """PX4 SITL's simulated battery: armed, it drains linearly, full to empty in ``SIM_BAT_DRAIN`` s of
+        simulation time, never below ``SIM_BAT_MIN_PCT`` %; disarmed, it is full again."""
+        if self.armed:
+            self.battery -= self.h / max(1.0, self.param("SIM_BAT_DRAIN"))
+        else:
+            self.battery = 1.0
+        self.battery = max(self.battery, self.param("SIM_BAT_MIN_PCT") / 100.0)
 
     # ------------------------------------------------------------------ control
     def _fly(self: Autopilot) -> None:

@@ -46,6 +46,8 @@ def base_specs() -> list[ParamSpec]:
         ParamSpec("MPC_Z_VEL_MAX_DN", 0.7, REAL32, 0.1, 5.0, "descent speed, m/s"),
         ParamSpec("MPC_LAND_SPEED", 0.5, REAL32, 0.1, 3.0, "landing speed, m/s"),
         ParamSpec("NAV_ACC_RAD", 0.3, REAL32, 0.05, 10.0, "default waypoint acceptance radius, m"),
+        ParamSpec("SIM_BAT_DRAIN", 600.0, REAL32, 1.0, 86400.0, "simulated battery: full to empty armed, s (PX4)"),
+        ParamSpec("SIM_BAT_MIN_PCT", 50.0, REAL32, 0.0, 100.0, "simulated battery never below this, % (PX4)"),
         ParamSpec("BAT_LOW_THR", 0.15, REAL32, 0.0, 0.5, "battery low threshold (fraction); arming refused below"),
         ParamSpec("SYS_AUTOSTART", 4001, INT32, 0, 9_999_999, "airframe id (PX4's generic quadrotor)"),
     ]

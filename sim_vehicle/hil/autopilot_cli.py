@@ -67,8 +67,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.verbose:
         logging.getLogger().setLevel(logging.INFO)
-    client = build(args)
-    _warm_up(client)
+    client = build(args)  # the law compiles in the background (AutopilotRunner.run): plain Python until then
     runner = AutopilotRunner(client, sim=args.sim, outputs=tuple(args.out) if args.out else DEFAULT_OUTPUTS)
     try:
         asyncio.run(runner.run())
@@ -76,15 +75,3 @@ def run(args: argparse.Namespace) -> int:
         print(f"sim-vehicle autopilot: error: {exc}", file=sys.stderr)
         return 1
     return 0
-
-
-def _warm_up(client) -> None:  # noqa: ANN001
-    """Load the compiled control kernels before the simulator's first HIL_SENSOR (a slow first answer would
-    leave the simulator free-running longer), on a throw-away copy of the law's state."""
-    import numpy as np
-
-    from controllers.law import control
-
-    ap = client.vehicle.autopilot
-    x = np.zeros(12)
-    control(0.0, x, np.zeros(6), ap.ref.copy(), ap.p, np.zeros(4), np.zeros(6), np.zeros_like(ap.diag))

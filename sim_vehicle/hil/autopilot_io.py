@@ -24,7 +24,7 @@ import time
 from link.errors import TransportError
 from link.transport import Transport, open_transport, parse_url
 from sim_vehicle.hil.hil_client import HilClient
-from sim_vehicle.vehicle_io import open_outputs, stop_on_signals
+from sim_vehicle.vehicle_io import open_outputs, prime_kernels, stop_on_signals
 
 log = logging.getLogger(__name__)
 
@@ -229,6 +229,7 @@ class AutopilotRunner:
         log.warning("sim-vehicle autopilot up: airframe %s, law %s, state %s, simulator %s, ground stations %s",
                     a.name, self.client.vehicle.autopilot.law, self.client.plant.source, self.sim_url,
                     ", ".join(self.outputs))
+        prime_kernels(self.client.vehicle)  # compiled in a child process; plain Python until then, never silent
         self._check_sim()
         link = self._sim_reader() if self.sim is not None else self._tcp_link()
         tasks = [asyncio.create_task(link), asyncio.create_task(self._watch())]

@@ -17,7 +17,7 @@ import time
 from link.errors import TransportError
 from link.transport import Transport, open_transport
 from sim_vehicle.hil.bridge import H_S, Bridge, BridgeOutput, Phase
-from sim_vehicle.vehicle_io import open_outputs, stop_on_signals
+from sim_vehicle.vehicle_io import open_outputs, prime_plant, stop_on_signals
 
 log = logging.getLogger(__name__)
 
@@ -153,6 +153,7 @@ class BridgeRunner:
             await self.close()
             raise
         stop_on_signals(self._stop)
+        prime_plant(self.bridge.plant)
         if getattr(self.fc, "clients", None) is None:
             self.bridge.fc_connected(self.autopilot_url)  # serial: the board is always there
         log.warning("sim-vehicle hil up: airframe %s, flight controller on %s (local %s), ground stations %s, "
