@@ -57,6 +57,7 @@ BIN = Path(sys.executable).parent / "sim-vehicle"
 SYSID, COMPID = 1, 1
 TIME_MSG_IDS = (30, 32)  # ATTITUDE, LOCAL_POSITION_NED: time_boot_ms is the first payload field of both
 ATT_PERIOD_MS = 20  # ATTITUDE streams at 50 Hz of simulated time (telemetry.DEFAULT_RATES_HZ)
+PACK_SPEED = 10.0  # the speed of the packing comparison (gcs experiment's)
 STARTUP_TIMEOUT_S = 60.0  # numba kernels come from the on-disk cache; a cold disk can take several s
 WARMUP_S = 1.0
 REPEAT_MAX_WALL_S = 5.0  # speed trials shorter than this are repeated (--repeats)
@@ -92,11 +93,11 @@ class VehicleProcess:
 
 
 @contextlib.contextmanager
-def vehicle(port: int, speed: float) -> Iterator[VehicleProcess]:
+def vehicle(port: int, speed: float, extra: tuple[str, ...] = ()) -> Iterator[VehicleProcess]:
     """A ``sim-vehicle`` process sending to 127.0.0.1:port; stopped (SIGTERM, then SIGKILL) on exit."""
     log = tempfile.TemporaryFile()
     proc = subprocess.Popen(
-        [str(BIN), "--out", f"udpout://127.0.0.1:{port}", "--speed", f"{speed:g}"],
+        [str(BIN), "--out", f"udpout://127.0.0.1:{port}", "--speed", f"{speed:g}", *extra],
         stdin=subprocess.DEVNULL,
         stdout=log,
         stderr=subprocess.STDOUT,
@@ -117,6 +118,7 @@ class Counts:
 
     wall_s: float = 0.0
     frames: int = 0  # frames from the vehicle (sysid 1, compid 1)
+    datagrams: int = 0  # datagrams received (socket consumers only)
     gaps: int = 0  # frames missing by seq (mod 256)
     bad: int = 0  # undecodable data
     boot_first_ms: int | None = None
@@ -165,6 +167,7 @@ class Counts:
     def restart(self) -> None:
         """Start a new window, keeping the last seq so that the first frame of the window is checked."""
         self.wall_s, self.frames, self.gaps, self.bad, self.att_frames, self.att_lost = 0.0, 0, 0, 0, 0, 0
+        self.datagrams = 0
         self.boot_first_ms = self.boot_last_ms = None
 
 
@@ -251,6 +254,7 @@ class _SocketConsumer:
                 select.select([sock], [], [], 0.005)
                 continue
             handle(c, data)
+            c.datagrams += 1
             if done(c, time.monotonic() - t0):
                 break
         c.wall_s = time.monotonic() - t0
@@ -378,12 +382,13 @@ def profile_tick(v: object, n: int) -> None:
 
 
 def window(
-    make: Callable[[], PymavlinkConsumer | _SocketConsumer], speed: float, seconds: float
+    make: Callable[[], PymavlinkConsumer | _SocketConsumer], speed: float, seconds: float,
+    extra: tuple[str, ...] = (),
 ) -> tuple[Counts, float, int]:
     """A fresh vehicle at ``speed``; after the first frame and a warm-up, one window of ``seconds`` wall."""
     consumer = make()
     try:
-        with vehicle(consumer.port, speed) as vp:
+        with vehicle(consumer.port, speed, extra) as vp:
             c = Counts()
             startup = wait_first(consumer, vp, c)
             consumer.run(c, lambda cc, el: el >= WARMUP_S)
@@ -565,6 +570,18 @@ def main() -> int:
             f"  a default socket buffer holds 256 datagrams = {256 / max(1.0, top_rate) * 1e3:.0f} ms "
             "of traffic at the highest rate seen"
         )
+
+        print(f"datagram packing at --speed {PACK_SPEED:g} (raw header consumer, {args.seconds:g} s window each):")
+        for label, extra in (("one frame per datagram (--no-pack, as before)", ("--no-pack",)),
+                             ("packed, <= 1472 B per datagram", ())):
+            c, _, _ = window(HeaderConsumer, PACK_SPEED, args.seconds, extra)
+            per_sim = c.datagrams / c.sim_s if c.sim_s else math.nan
+            print(f"  {label:46s}: {c.datagrams / c.wall_s:6.0f} datagrams/s, {c.msgs_per_s:6.0f} msg/s, "
+                  f"{c.frames / max(1, c.datagrams):4.1f} frames/datagram, {per_sim:5.0f} datagrams per sim-s, "
+                  f"{c.gaps} seq gaps, {c.sim_rate:4.1f} sim-s/wall-s", flush=True)
+            result[f"pack_{'off' if extra else 'on'}"] = {"datagrams_per_s": c.datagrams / c.wall_s,
+                                                           "msgs_per_s": c.msgs_per_s, "gaps": c.gaps,
+                                                           "datagrams_per_sim_s": per_sim}
 
         if not args.no_search:
             print(

@@ -147,6 +147,14 @@ def _copy_arg(a: Any) -> Any:
     return a
 
 
+def _restore(a: Any, saved: Any) -> None:
+    if isinstance(a, np.ndarray):
+        np.copyto(a, saved)
+    elif isinstance(a, tuple):
+        for x, s in zip(a, saved, strict=True):
+            _restore(x, s)
+
+
 class Background:
     """A compiled entry point that never makes its caller wait for numba.
 
@@ -163,15 +171,29 @@ class Background:
         self.failed = False
         self.compile_s: float | None = None
         self._queued = False
+        self._py_error_logged = False
         self._py = pure_python(func)
 
     def __call__(self, *args: Any) -> Any:
         if self.ready:
             return self.func(*args)
+        snapshot = tuple(_copy_arg(a) for a in args)  # the in-place arguments, to undo a failed Python call
         if not self._queued:
             self._queued = True
-            _WORKER.submit(self, tuple(_copy_arg(a) for a in args))
-        return self._py(*args)
+            _WORKER.submit(self, snapshot)
+            snapshot = tuple(_copy_arg(a) for a in args)
+        try:
+            return self._py(*args)
+        except (ArithmeticError, ValueError) as exc:
+            # Python raises where numba's numpy error model gives inf/nan (math.floor(nan), x / 0.0): undo what
+            # the Python call changed and run the compiled code, which may mean waiting for it this once.
+            if not self._py_error_logged:
+                self._py_error_logged = True
+                log.warning("plain-Python %s raised %s: %s; running the compiled code instead (compiling it now "
+                            "if needed)", self.__name__, type(exc).__name__, exc)
+            for a, saved in zip(args, snapshot, strict=True):
+                _restore(a, saved)
+            return self.func(*args)
 
     def _compile_now(self, args: tuple[Any, ...]) -> None:
         t0 = time.perf_counter()

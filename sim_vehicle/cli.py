@@ -125,6 +125,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_seed, default=0, help="random seed for noise and wind (default 0)")
     p.add_argument("--home", type=_home, default=None, metavar="LAT,LON,ALT",
                    help="home position (default 37.2939,126.9754,60)")
+    p.add_argument("--no-pack", action="store_true",
+                   help="one frame per UDP datagram (default: a tick's telemetry packed into <= 1472 B datagrams)")
     p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
     r = sub.add_parser("reproduce", help="re-run the paper's Simulation I, II or Experiment I in pure simulation")
@@ -186,7 +188,8 @@ def _vehicle(args: argparse.Namespace) -> int:
         logging.getLogger().setLevel(logging.INFO)
     child_compiles()  # before the plant's first kernel call: numba's compiler runs in a child process
     vehicle = Vehicle(VehicleConfig(law=args.law, preset=args.preset, seed=args.seed, home=args.home or DEFAULT_HOME))
-    runner = VehicleRunner(vehicle, tuple(args.out) if args.out else DEFAULT_OUTPUTS, args.speed)
+    runner = VehicleRunner(vehicle, tuple(args.out) if args.out else DEFAULT_OUTPUTS, args.speed,
+                           pack_telemetry=not args.no_pack)
     asyncio.run(runner.run())
     return 0
 

@@ -107,7 +107,7 @@ def prime_kernels(vehicle: Vehicle, *, child: bool = True) -> None:
     holds this process's GIL; this process then only loads the cache (where none can be written: in-process)."""
     prime_plant(vehicle.plant, child=child)
     ap = vehicle.autopilot
-    flight.control(ap.t_s, ap.x_meas.copy(), ap.w.copy(), ap.ref.copy(), ap.p.copy(), ap.u.copy(),
+    flight.control(ap.t_s, np.nan_to_num(ap.x_meas), ap.w.copy(), ap.ref.copy(), ap.p.copy(), ap.u.copy(),
                    ap.w_dot.copy(), ap.diag.copy())
     u = ap.u.copy()
     flight.limit_yaw(u, ap.b, ap.k, ap.w_sq_min, ap.w_sq_max)

@@ -135,3 +135,18 @@ def test_readonly_install_runs_uncached_with_one_warning(tmp_path: Path) -> None
     assert "Traceback" not in r.stderr, r.stderr[-3000:]
     assert r.stderr.count("compiling uncached") == 1, r.stderr[-3000:]
     assert "usage" in r.stdout.lower() and "U1 " in r.stdout
+
+
+@_jit.njit
+def _floor_into(a: np.ndarray, out: np.ndarray) -> None:
+    out[0] += 1.0  # changed before the failure: must be undone
+    out[1] = math.floor(a[0])  # Python: ValueError on NaN; numba (numpy error model): no exception
+
+
+def test_background_runs_the_compiled_code_where_python_raises_and_numba_does_not() -> None:
+    k = _jit.Background(_floor_into)
+    out = np.zeros(2)
+    k(np.array([2.5]), out)
+    assert list(out) == [1.0, 2.0]  # Python path
+    k(np.array([math.nan]), out)  # Python raises; the compiled code runs on the restored arguments
+    assert out[0] == 2.0  # incremented once, not twice
