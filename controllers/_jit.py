@@ -208,6 +208,15 @@ class Background:
         log.info("%s compiled in %.2f s; the compiled code runs from now on", self.__name__, self.compile_s)
 
 
+def _cache_warm(func: Callable[..., Any]) -> bool:
+    """True when numba's on-disk cache holds a current entry for ``func`` (its index matches the source file's
+    stamp); False when it does not, or cannot tell (numba's private cache API changed)."""
+    try:
+        return bool(func._cache._cache_file._load_index())  # type: ignore[attr-defined]
+    except Exception:  # noqa: BLE001
+        return False
+
+
 def _stop_child(proc: subprocess.Popen[str]) -> None:
     if proc.poll() is None:
         proc.kill()
@@ -261,8 +270,8 @@ class _Worker:
     def _run(self) -> None:
         while True:
             kernel, args = self._q.get()
-            if self.precompile_argv is not None and not self._precompiled:
-                self._precompiled = True
+            if self.precompile_argv is not None and not self._precompiled and not _cache_warm(kernel.func):
+                self._precompiled = True  # once: it compiles every kernel of the vehicle
                 if not _uncached_warned:  # no cache: the child's work could not be shared
                     self._precompile(self.precompile_argv)
             try:

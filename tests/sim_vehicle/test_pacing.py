@@ -95,3 +95,54 @@ def test_battery_never_below_sim_bat_min_pct() -> None:
     for _ in range(300):
         v.tick(0.0)
     assert v.autopilot.battery == 0.5
+
+
+def test_runner_starved_twice_says_so_once_and_slips_instead_of_bursting() -> None:
+    """The real loop on a loopback socket; the event loop is blocked twice (a starved CPU, as the loop sees it)."""
+    import asyncio
+    import socket
+    import time
+
+    from sim_vehicle.vehicle_io import VehicleRunner
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.setblocking(False)
+    port = rx.getsockname()[1]
+    v = Vehicle(VehicleConfig())
+    runner = VehicleRunner(v, (f"udpout://127.0.0.1:{port}",), speed=1.0)
+    tick_wall_s: list[float] = []
+    stall_end_s: list[float] = []
+    tick = v.tick_split
+
+    def counting(wall_s: float):  # noqa: ANN202
+        tick_wall_s.append(wall_s)
+        return tick(wall_s)
+
+    v.tick_split = counting  # type: ignore[method-assign]
+
+    async def scenario() -> None:
+        task = asyncio.create_task(runner.run())
+        await asyncio.sleep(0.3)
+        for _ in range(2):
+            time.sleep(0.8)  # blocks the loop: 80 periods are late
+            stall_end_s.append(time.monotonic())
+            await asyncio.sleep(0.3)
+        runner.stop()
+        await asyncio.wait_for(task, 5.0)
+
+    asyncio.run(asyncio.wait_for(scenario(), 30.0))
+    texts = []
+    codec = Codec(sysid=255, compid=190)
+    while True:
+        try:
+            data = rx.recv(65535)
+        except BlockingIOError:
+            break
+        texts += [f.msg.text for f in codec.decode_datagram(data) if f.name == "STATUSTEXT"]
+    rx.close()
+    assert [t for t in texts if "behind real time" in t] == ["Sim behind real time: sim time slowed"]
+    assert runner.pacer is not None and runner.pacer.slip_s >= 2 * (0.8 - MAX_LAG_S) - 0.05
+    # in the 50 ms after a stall: at most MAX_LAG_S of catch-up plus the 50 ms themselves (the old loop ran all 80)
+    bursts = [sum(1 for t in tick_wall_s if end <= t <= end + 0.05) for end in stall_end_s]
+    assert all(n <= round((MAX_LAG_S + 0.05) / H_S) + 2 for n in bursts), bursts
