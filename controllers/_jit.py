@@ -233,6 +233,8 @@ class _Worker:
         self.pending = 0
         self.precompile_argv: list[str] | None = None
         self._precompiled = False
+        self.go = threading.Event()  # cleared by hold(): queue, but compile nothing yet
+        self.go.set()
 
     def _precompile(self, argv: list[str]) -> None:
         """Compile into the on-disk cache in a child process (its own GIL: the caller's Python thread is not
@@ -270,6 +272,7 @@ class _Worker:
     def _run(self) -> None:
         while True:
             kernel, args = self._q.get()
+            self.go.wait()
             if self.precompile_argv is not None and not self._precompiled and not _cache_warm(kernel.func):
                 self._precompiled = True  # once: it compiles every kernel of the vehicle
                 if not _uncached_warned:  # no cache: the child's work could not be shared
@@ -300,6 +303,17 @@ def compile_in_child(argv: list[str]) -> None:
     same types into numba's cache) and wait for it; skipped when the cache is not writable. Call before the
     first :class:`Background` call."""
     _WORKER.precompile_argv = list(argv)
+
+
+def hold() -> None:
+    """Queue compilations but start none until :func:`release` (a start-up that must send its first frame before
+    anything else takes the CPU)."""
+    _WORKER.go.clear()
+
+
+def release() -> None:
+    """Let the queued compilations run (see :func:`hold`)."""
+    _WORKER.go.set()
 
 
 def exit_with_parent() -> None:

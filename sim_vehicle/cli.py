@@ -182,11 +182,12 @@ def _vehicle(args: argparse.Namespace) -> int:
 
     from link.frames import DEFAULT_HOME
     from sim_vehicle.vehicle import Vehicle, VehicleConfig
-    from sim_vehicle.vehicle_io import DEFAULT_OUTPUTS, VehicleRunner, child_compiles
+    from controllers._jit import hold
+    from sim_vehicle.vehicle_io import DEFAULT_OUTPUTS, VehicleRunner
 
     if args.verbose:
         logging.getLogger().setLevel(logging.INFO)
-    child_compiles()  # before the plant's first kernel call: numba's compiler runs in a child process
+    hold()  # no compilation before the first frame is out (VehicleRunner starts them, in a child process)
     vehicle = Vehicle(VehicleConfig(law=args.law, preset=args.preset, seed=args.seed, home=args.home or DEFAULT_HOME))
     runner = VehicleRunner(vehicle, tuple(args.out) if args.out else DEFAULT_OUTPUTS, args.speed,
                            pack_telemetry=not args.no_pack)

@@ -29,7 +29,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from controllers._jit import compile_in_child
+from controllers._jit import compile_in_child, release
 from link.dialect import mav
 from link.transport import Transport, open_transport
 from sim_vehicle import plant as plant_mod
@@ -85,8 +85,9 @@ async def open_outputs(urls: Sequence[str]) -> list[Transport]:
 
 
 def child_compiles() -> None:
-    """From now on the background compilations start with a child process filling numba's cache."""
+    """From now on the background compilations start with a child process filling numba's cache (and run)."""
     compile_in_child([sys.executable, "-m", "sim_vehicle.precompile", "--vehicle"])
+    release()
 
 
 def prime_plant(plant: object, *, child: bool = True) -> None:
@@ -195,6 +196,8 @@ class VehicleRunner:
         self._send_tick(*self.vehicle.tick_split(time.monotonic()))
 
     async def _sim(self) -> None:
+        self._tick()  # the first frames (HEARTBEAT) out before anything compiles
+        prime_kernels(self.vehicle)
         if self.speed <= 0:
             while not self._stop.is_set():
                 slice_end = time.monotonic() + SLICE_S
@@ -220,7 +223,6 @@ class VehicleRunner:
             self.transports.append(await open_transport(url))
         stop_on_signals(self._stop)
         log.info("sim-vehicle up: outputs %s, speed %s", ", ".join(self.outputs), self.speed)
-        prime_kernels(self.vehicle)
         tasks = [asyncio.create_task(self._reader(t)) for t in self.transports]
         tasks.append(asyncio.create_task(self._sim()))
         await self._stop.wait()
