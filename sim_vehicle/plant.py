@@ -12,14 +12,14 @@ import numpy as np
 
 from sim_vehicle.environment import SensorNoise, wind_unit_from
 from sim_vehicle.errors import SimParamError
-from controllers._jit import background
+from controllers._jit import background, pure_python
 from sim_vehicle.kernel import make_workspace as _make_workspace
 from sim_vehicle.kernel import plant_period as _plant_period
 from sim_vehicle.params import Plant
 
 # plain Python until compiled: the vehicle never waits for numba (controllers._jit.background)
 plant_period = background(_plant_period)
-make_workspace = background(_make_workspace)
+make_workspace = pure_python(_make_workspace)  # called once per plant: never worth a compilation
 GUST_RESAMPLE_S = 0.1
 MAX_GUST_M_S = 30.0
 MAX_VERTICAL_M_S = 10.0
