@@ -95,7 +95,7 @@ def run(speed: float, seconds: float, cache_dir: str) -> dict[str, object]:
     err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
     silences = [b - a for a, b in zip(arrivals, arrivals[1:])]
     wall = (arrivals[-1] - arrivals[0]) if len(arrivals) > 1 else 0.0
-    notes = [ln for ln in err.splitlines() if "compiled" in ln or "behind" in ln or "slipped" in ln
+    notes = [ln for ln in err.splitlines() if "compiled" in ln or " ready " in ln or "behind" in ln or "slipped" in ln
              or "Traceback" in ln or "cache" in ln]
     return {"speed": speed, "first_heartbeat_s": t_hb, "max_silence_s": max(silences, default=float("nan")),
             "datagrams": len(arrivals), "frames": frames, "seq_gaps": gaps, "z_max_m": z_max,

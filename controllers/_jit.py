@@ -205,7 +205,8 @@ class Background:
             return
         self.compile_s = time.perf_counter() - t0
         self.ready = True
-        log.info("%s compiled in %.2f s; the compiled code runs from now on", self.__name__, self.compile_s)
+        log.info("%s ready (compiled, or loaded from the cache) in %.2f s; the compiled code runs from now on",
+                 self.__name__, self.compile_s)
 
 
 def _cache_warm(func: Callable[..., Any]) -> bool:
