@@ -178,6 +178,13 @@ class Background:
         if self.ready:
             return self.func(*args)
         snapshot = tuple(_copy_arg(a) for a in args)  # the in-place arguments, to undo a failed Python call
+        if not self._queued and _cache_warm(self.func):
+            # A warm cache only needs loading (tens of ms): do it now rather than fly the plain-Python path
+            # (3-5x slower per tick) for the second or so the worker would take to get to it.
+            self._queued = True
+            self._compile_now(snapshot)
+            if self.ready:
+                return self.func(*args)
         if not self._queued:
             self._queued = True
             _WORKER.submit(self, snapshot)
