@@ -211,6 +211,7 @@ def main() -> int:
                 r["experiment"] = run_experiment()
                 print(f"  experiment: {r['experiment']}", flush=True)
             r["load_average"] = os.getloadavg()[0]
+            print(f"  load average at the end: {r['load_average']:.1f}", flush=True)
             results[n] = r
         finally:
             stop_hogs(hogs)
