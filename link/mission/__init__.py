@@ -13,17 +13,11 @@ REQUEST_LIST -> COUNT -> REQUEST_INT / ITEM_INT -> ACK, driven by the client; cl
 ACK. Legacy MISSION_REQUEST is answered with legacy MISSION_ITEM (as the spec, PX4 and ArduPilot do:
 a client that asks with MISSION_REQUEST waits for MISSION_ITEM), and legacy MISSION_ITEM is accepted.
 
-Timers (seconds of the caller's ``now_s``):
-
-* ``item_timeout_s`` (0.25 s): silence after which the waiting side re-sends its last request. The
-  server re-requests the missing item; the client re-sends MISSION_COUNT, MISSION_REQUEST_LIST,
-  MISSION_CLEAR_ALL, the item request it waits on, or, once every item is sent, the last item (so a
-  lost final ACK is sent again). Each re-send uses one of ``retries`` (5); the budget refills whenever
-  the peer answers. When a re-send is due and none is left, the operation fails (server: ACK
-  OPERATION_CANCELLED and ``MissionUploadFailed``; client: ``MissionTimeout``).
-* ``total_timeout_s`` (1.5 s): deadline, from the start of an operation, for the peer's first answer
-  (server: item 0; client: the first request, COUNT or ACK). It caps the wait for a dead peer however
-  large ``retries`` is; once the peer has answered only the per-item retries apply.
+Loss handling and timers: the client's are in ``link.mission.client`` (``MissionTimeouts``: re-sends
+after 250 ms or 4 measured round trips, no retry count, failure after 2.5 s without a first answer or 5 s
+without progress, a failed or cancelled transfer cancelled on the wire); the server's in
+``link.mission.server`` (re-requests every 250 ms until 5 s of silence, as PX4; answers a client cannot
+ask for again are repeated; an upload cancelled after it was stored is undone).
 """
 
 from __future__ import annotations
@@ -46,6 +40,10 @@ from link.mission.items import (
     MissionUploaded,
     MissionUploadFailed,
 )
+from link.mission.machine import (
+    MissionTimeouts,
+    RttEstimator,
+)
 from link.mission.server import (
     MissionServer,
 )
@@ -62,8 +60,10 @@ __all__ = [
     "MissionServer",
     "MissionSetCurrent",
     "MissionTimeout",
+    "MissionTimeouts",
     "MissionUploadDone",
     "MissionUploadFailed",
     "MissionUploaded",
+    "RttEstimator",
     "TIMEOUT",
 ]

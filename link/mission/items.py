@@ -85,10 +85,12 @@ class MissionItem:
 # --- events: server side -------------------------------------------------------------------------
 @dataclass(frozen=True)
 class MissionUploaded:
-    """A complete upload was stored (``items`` is empty for MISSION_COUNT 0)."""
+    """A complete upload was stored (``items`` is empty for MISSION_COUNT 0); ``restored``: the uploader
+    cancelled after we stored its upload, and ``items`` are the previous mission, stored again."""
 
     mission_type: int
     items: tuple[MissionItem, ...]
+    restored: bool = False
 
 
 @dataclass(frozen=True)
@@ -141,7 +143,9 @@ class MissionClearDone:
 
 @dataclass(frozen=True)
 class MissionTimeout:
-    """The vehicle stopped answering; ``operation`` is "upload", "download" or "clear"."""
+    """The vehicle stopped answering; ``operation`` is "upload", "download" or "clear"; ``reason`` says
+    where it stopped (and, for an upload, that it was cancelled on the wire)."""
 
     mission_type: int
     operation: str
+    reason: str = ""

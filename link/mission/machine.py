@@ -1,8 +1,9 @@
-"""The table-driven transaction machine and timers shared by the mission server and client."""
+"""The table-driven transaction machine, the client's timeouts and round-trip estimate, shared helpers."""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from enum import Enum
 from typing import Any
 
@@ -21,42 +22,79 @@ class _Step(Enum):
     END = "end"
 
 
-class _Timer:
-    """Re-send deadline, retry budget and first-answer deadline of the one running transaction."""
+def _positive(name: str, value: float) -> None:
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
 
-    def __init__(self, item_timeout_s: float, total_timeout_s: float, retries: int) -> None:
-        self.item_timeout_s, self.total_timeout_s, self.retries = item_timeout_s, total_timeout_s, retries
-        self.deadline_s = self.first_deadline_s = math.inf
-        self.left = 0
 
-    def start(self, now_s: float) -> None:
-        self.deadline_s, self.first_deadline_s = now_s + self.item_timeout_s, now_s + self.total_timeout_s
-        self.left = self.retries
+@dataclass(frozen=True)
+class MissionTimeouts:
+    """The ground station's mission timers, in seconds (the vehicle's are ``MissionServer`` arguments).
 
-    def answered(self, now_s: float) -> None:
-        self.deadline_s, self.first_deadline_s = now_s + self.item_timeout_s, math.inf
-        self.left = self.retries
+    Attributes:
+        item_s: shortest wait before a re-send (the mission protocol's item timeout, 250 ms). The client
+            measures the round trip of every request answered at the first try and waits
+            ``max(item_s, rtt_factor x smoothed RTT)``, at most ``max_item_s``.
+        first_answer_s: how long a vehicle that never answered gets (the protocol's 1.5 s, raised to
+            2.5 s so that ten re-sends fit: at 20 % loss each way six tries fail 1 time in 500).
+        silence_s: once the vehicle has answered, the operation fails only after this long without
+            progress (a new item requested or received); an operation that still advances never
+            times out, whatever its length. 5 s, as PX4's mission transfer timeout.
+        rtt_factor, max_item_s: see ``item_s``.
+        cancel_copies: MISSION_ACK(OPERATION_CANCELLED) messages sent when an operation fails or is
+            cancelled (each its own datagram), so that one lost datagram does not leave the vehicle
+            holding a transaction we reported as failed.
+    """
 
-    def due(self, now_s: float) -> bool:
-        return now_s >= min(self.deadline_s, self.first_deadline_s)
+    item_s: float = 0.25
+    first_answer_s: float = 2.5
+    silence_s: float = 5.0
+    rtt_factor: float = 4.0
+    max_item_s: float = 2.0
+    cancel_copies: int = 3
 
-    def use_retry(self, now_s: float) -> bool:
-        """Spend one retry (True) or report the budget or first-answer deadline exhausted (False)."""
-        if self.left <= 0 or now_s >= self.first_deadline_s:
-            return False
-        self.left -= 1
-        self.deadline_s = now_s + self.item_timeout_s
-        return True
+    def __post_init__(self) -> None:
+        for name in ("item_s", "first_answer_s", "silence_s", "rtt_factor", "max_item_s"):
+            _positive(name, getattr(self, name))
+        if self.max_item_s < self.item_s:
+            raise ValueError(f"max_item_s {self.max_item_s} < item_s {self.item_s}")
+        if not 1 <= self.cancel_copies <= 10:
+            raise ValueError(f"cancel_copies must be 1..10, got {self.cancel_copies!r}")
+
+
+class RttEstimator:
+    """Smoothed round trip and its variation (RFC 6298's SRTT/RTTVAR), from unambiguous samples only."""
+
+    def __init__(self) -> None:
+        self.srtt_s: float | None = None
+        self.rttvar_s = 0.0
+        self.samples = 0
+
+    def sample(self, rtt_s: float) -> None:
+        if not (math.isfinite(rtt_s) and rtt_s >= 0):
+            return
+        self.samples += 1
+        if self.srtt_s is None:
+            self.srtt_s, self.rttvar_s = rtt_s, rtt_s / 2
+        else:
+            self.rttvar_s = 0.75 * self.rttvar_s + 0.25 * abs(self.srtt_s - rtt_s)
+            self.srtt_s = 0.875 * self.srtt_s + 0.125 * rtt_s
+
+    def wait_s(self, t: MissionTimeouts) -> float:
+        """The re-send interval: ``item_s`` on a fast link, ``rtt_factor`` round trips on a slow one."""
+        if self.srtt_s is None:
+            return t.item_s
+        return min(t.max_item_s, max(t.item_s, t.rtt_factor * (self.srtt_s + self.rttvar_s)))
 
 
 class _Machine:
-    """Table-driven dispatch shared by server and client."""
+    """Table-driven dispatch shared by server and client; each side says when its timer is ``_due``."""
 
     _table: dict[tuple[Any, str], tuple[str, Any]]
     _idle: Any
 
-    def __init__(self, sysid: int, compid: int, timer: _Timer) -> None:
-        self.sysid, self.compid, self._timer = sysid, compid, timer
+    def __init__(self, sysid: int, compid: int) -> None:
+        self.sysid, self.compid = sysid, compid
         self._state = self._idle
         self._inputs = {key for _, key in self._table}
 
@@ -77,6 +115,9 @@ class _Machine:
         msg = frame.msg
         return addressed_to_us(msg.target_system, msg.target_component, self.sysid, self.compid)
 
+    def _due(self, now_s: float) -> bool:
+        raise NotImplementedError
+
     def handle(self, frame: Frame, now_s: float) -> Output:
         """Feed one decoded frame; messages not for this service or not addressed to us are ignored."""
         if frame.name not in self._inputs or not self._accepts(frame):
@@ -85,7 +126,7 @@ class _Machine:
 
     def poll(self, now_s: float) -> Output:
         """Run the retry timers at ``now_s``."""
-        if self._state is self._idle or not self._timer.due(now_s):
+        if self._state is self._idle or not self._due(now_s):
             return Output()
         return self._run(TIMEOUT, None, now_s) or Output()
 
@@ -111,5 +152,6 @@ _SERVER_TABLE: dict[tuple[Any, str], tuple[str, Any]] = {
     (_Up.RECEIVING, TIMEOUT): ("_on_timeout", _Up.RECEIVING),
     (_Up.IDLE, "MISSION_ITEM_INT"): ("_on_late_item", _Up.IDLE),  # re-ACK a repeated last item
     (_Up.IDLE, "MISSION_ITEM"): ("_on_late_item", _Up.IDLE),
+    (_Up.IDLE, "MISSION_ACK"): ("_on_late_cancel", _Up.IDLE),  # the uploader gave up after we stored
     **{(state, name): (handler, state) for state in _Up for name, handler in _STATELESS.items()},
 }

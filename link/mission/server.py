@@ -1,6 +1,25 @@
-"""The vehicle side of the mission microservice (sans-IO): upload, download, clear, set current."""
+"""The vehicle side of the mission microservice (sans-IO): upload, download, clear, set current.
+
+Loss handling (what PX4's ``mavlink_mission.cpp`` does, plus answer repeats for clients with few retries):
+
+* Upload: the missing item is re-requested every ``item_timeout_s`` (250 ms) until ``silence_timeout_s``
+  (5 s, PX4's transfer timeout) pass with no valid item from the uploader; only then the upload is
+  cancelled (ACK OPERATION_CANCELLED, the previous mission kept). There is no per-item retry count.
+* Answers the uploader or downloader cannot ask again for (MISSION_ITEM_INT to a download request, the
+  final MISSION_ACK of an upload, the ACK of a clear) are sent again ``answer_repeats`` times,
+  ``repeat_s`` apart, until that peer sends its next mission message: MAVSDK re-sends each request at
+  most 5 times and never re-sends the last item, so one lost answer must not end its transaction.
+  MISSION_COUNT is not repeated (MAVSDK restarts its download on every COUNT) nor are our requests
+  (each one MAVSDK answers uses one of its 5 tries).
+* An uploader that sends MISSION_ACK(OPERATION_CANCELLED) after we stored its upload, before it sent
+  anything else (its ACK was lost and it gave up), gets the previous mission restored: the vehicle does
+  not keep a mission its ground station reported as failed. Within ``rollback_window_s`` only.
+"""
 
 from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
 
 from link.mission.items import (
     FENCE,
@@ -16,8 +35,8 @@ from link.mission.machine import (
     _SERVER_TABLE,
     _ack,
     _Machine,
+    _positive,
     _Step,
-    _Timer,
     _Up,
 )
 
@@ -25,39 +44,93 @@ from link.codec import Frame
 from link.dialect import MAVLinkMessage, mav
 from link.service import Output
 
+log = logging.getLogger(__name__)
+
+_Peer = tuple[int, int]
+_KEEPS_DONE = frozenset({"MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK"})  # the uploader has not moved on
+
+
+@dataclass
+class _Stored:
+    """The last accepted upload: who, which type, its last seq, what it replaced, when."""
+
+    peer: _Peer
+    mission_type: int
+    last_seq: int
+    previous: tuple[MissionItem, ...]
+    t_s: float
+
 
 class MissionServer(_Machine):
     """Vehicle side: stores mission, fence and rally items and serves them.
 
     Args:
         sysid: our system id. compid: our component id.
-        item_timeout_s, total_timeout_s, retries: see the module docstring.
+        item_timeout_s, silence_timeout_s, answer_repeats, repeat_s, rollback_window_s: see the module
+            docstring (seconds of the caller's ``now_s``).
     """
 
     _table = _SERVER_TABLE
     _idle = _Up.IDLE
 
-    def __init__(self, *, sysid: int, compid: int, item_timeout_s: float = 0.25,
-                 total_timeout_s: float = 1.5, retries: int = 5) -> None:
-        super().__init__(sysid, compid, _Timer(item_timeout_s, total_timeout_s, retries))
+    def __init__(self, *, sysid: int, compid: int, item_timeout_s: float = 0.25, silence_timeout_s: float = 5.0,
+                 answer_repeats: int = 2, repeat_s: float = 0.1, rollback_window_s: float = 30.0) -> None:
+        for name, value in (("item_timeout_s", item_timeout_s), ("silence_timeout_s", silence_timeout_s),
+                            ("repeat_s", repeat_s), ("rollback_window_s", rollback_window_s)):
+            _positive(name, value)
+        if not 0 <= answer_repeats <= 10:
+            raise ValueError(f"answer_repeats must be 0..10, got {answer_repeats!r}")
+        super().__init__(sysid, compid)
+        self.item_timeout_s, self.silence_timeout_s = item_timeout_s, silence_timeout_s
+        self.answer_repeats, self.repeat_s, self.rollback_window_s = answer_repeats, repeat_s, rollback_window_s
         self._store: dict[int, tuple[MissionItem, ...]] = {MISSION: (), FENCE: (), RALLY: ()}
-        self._peer = (0, 0)  # the uploader's (sysid, compid)
+        self._peer: _Peer = (0, 0)  # the uploader's (sysid, compid)
         self._type, self._count = MISSION, 0
         self._got: list[MissionItem] = []
-        self._done: tuple[tuple[int, int], int, int] | None = None  # (peer, type, last seq) last accepted
+        self._next_request_s = self._progress_s = 0.0
+        self._done: _Stored | None = None
+        self._repeats: dict[_Peer, tuple[MAVLinkMessage, float, int]] = {}  # peer -> (answer, when, left)
 
     def items(self, mission_type: int = MISSION) -> tuple[MissionItem, ...]:
         """The stored items of ``mission_type`` (0 mission, 1 fence, 2 rally)."""
         return self._store.get(mission_type, ())
 
-    def _to_peer(self, frame: Frame) -> tuple[int, int]:
+    def handle(self, frame: Frame, now_s: float) -> Output:
+        if frame.name in self._inputs and self._accepts(frame):
+            peer = self._to_peer(frame)
+            self._repeats.pop(peer, None)  # the peer spoke again: it got our answer or asks anew
+            if self._done is not None and self._done.peer == peer and frame.name not in _KEEPS_DONE:
+                self._done = None
+        return super().handle(frame, now_s)
+
+    def poll(self, now_s: float) -> Output:
+        out = super().poll(now_s)
+        for peer, (msg, when_s, left) in list(self._repeats.items()):
+            if now_s >= when_s:
+                out.messages.append(msg)
+                if left > 1:
+                    self._repeats[peer] = (msg, now_s + self.repeat_s, left - 1)
+                else:
+                    del self._repeats[peer]
+        return out
+
+    def _due(self, now_s: float) -> bool:
+        return now_s >= min(self._next_request_s, self._progress_s + self.silence_timeout_s)
+
+    def _to_peer(self, frame: Frame) -> _Peer:
         return frame.src_system, frame.src_component
 
-    def _request(self, seq: int) -> MAVLinkMessage:
+    def _answer(self, out: Output, to: _Peer, msg: MAVLinkMessage, now_s: float) -> None:
+        out.messages.append(msg)
+        if self.answer_repeats:
+            self._repeats[to] = (msg, now_s + self.repeat_s, self.answer_repeats)
+
+    def _request(self, seq: int, now_s: float) -> MAVLinkMessage:
+        self._next_request_s = now_s + self.item_timeout_s
         return mav.MAVLink_mission_request_int_message(*self._peer, seq, self._type)
 
-    def _finish(self, out: Output, result: int, event: object) -> _Step:
-        out.messages.append(_ack(*self._peer, result, self._type))
+    def _finish(self, out: Output, result: int, event: object, now_s: float) -> _Step:
+        self._answer(out, self._peer, _ack(*self._peer, result, self._type), now_s)
         out.events.append(event)
         return _Step.END
 
@@ -67,12 +140,11 @@ class MissionServer(_Machine):
             out.messages.append(_ack(*self._to_peer(frame), mav.MAV_MISSION_UNSUPPORTED, mission_type))
             return _Step.STAY
         self._peer, self._type, self._count = self._to_peer(frame), mission_type, frame.msg.count
-        self._got, self._done = [], None
+        self._got, self._done, self._progress_s = [], None, now_s
         if self._count == 0:
             self._store[mission_type] = ()
-            return self._finish(out, mav.MAV_MISSION_ACCEPTED, MissionUploaded(mission_type, ()))
-        self._timer.start(now_s)
-        out.messages.append(self._request(0))
+            return self._finish(out, mav.MAV_MISSION_ACCEPTED, MissionUploaded(mission_type, ()), now_s)
+        out.messages.append(self._request(0, now_s))
         return _Step.NEXT
 
     def _on_item(self, frame: Frame, now_s: float, out: Output) -> _Step:
@@ -82,27 +154,37 @@ class MissionServer(_Machine):
         expected = len(self._got)
         if item.seq >= self._count:
             return self._finish(out, mav.MAV_MISSION_INVALID_SEQUENCE, MissionUploadFailed(
-                self._type, f"item seq {item.seq} out of range 0..{self._count - 1}"))
+                self._type, f"item seq {item.seq} out of range 0..{self._count - 1}"), now_s)
         if item.seq < expected:  # duplicate: the timer re-requests if needed
             return _Step.STAY
         if item.seq > expected:  # out of order: ask again for the one we need
-            if not self._timer.use_retry(now_s):
-                return self._give_up(out, expected)
-            out.messages.append(self._request(expected))
+            out.messages.append(self._request(expected, now_s))
             return _Step.STAY
         self._got.append(item)
-        self._timer.answered(now_s)
+        self._progress_s = now_s
         if len(self._got) < self._count:
-            out.messages.append(self._request(len(self._got)))
+            out.messages.append(self._request(len(self._got), now_s))
             return _Step.STAY
+        self._done = _Stored(self._peer, self._type, self._count - 1, self._store[self._type], now_s)
         self._store[self._type] = tuple(self._got)
-        self._done = (self._peer, self._type, self._count - 1)
-        return self._finish(out, mav.MAV_MISSION_ACCEPTED, MissionUploaded(self._type, tuple(self._got)))
+        return self._finish(out, mav.MAV_MISSION_ACCEPTED, MissionUploaded(self._type, tuple(self._got)), now_s)
 
     def _on_late_item(self, frame: Frame, now_s: float, out: Output) -> _Step:
-        item = MissionItem.from_message(frame.msg)
-        if self._done == (self._to_peer(frame), item.mission_type, item.seq):
-            out.messages.append(_ack(*self._to_peer(frame), mav.MAV_MISSION_ACCEPTED, item.mission_type))
+        item, done, to = MissionItem.from_message(frame.msg), self._done, self._to_peer(frame)
+        if done is not None and (done.peer, done.mission_type, done.last_seq) == (to, item.mission_type, item.seq):
+            self._answer(out, to, _ack(*to, mav.MAV_MISSION_ACCEPTED, item.mission_type), now_s)
+        return _Step.STAY
+
+    def _on_late_cancel(self, frame: Frame, now_s: float, out: Output) -> _Step:
+        done, msg = self._done, frame.msg
+        if (done is None or msg.type != mav.MAV_MISSION_OPERATION_CANCELLED or done.peer != self._to_peer(frame)
+                or done.mission_type != msg.mission_type or now_s - done.t_s > self.rollback_window_s):
+            return _Step.STAY
+        self._done = None
+        self._store[done.mission_type] = done.previous
+        log.warning("mission upload from %d/%d cancelled after it was stored: previous %d items restored",
+                    *done.peer, len(done.previous))
+        out.events.append(MissionUploaded(done.mission_type, done.previous, restored=True))
         return _Step.STAY
 
     def _on_cancel(self, frame: Frame, now_s: float, out: Output) -> _Step:
@@ -113,20 +195,17 @@ class MissionServer(_Machine):
 
     def _on_timeout(self, arg: None, now_s: float, out: Output) -> _Step:
         expected = len(self._got)
-        if not self._timer.use_retry(now_s):
-            return self._give_up(out, expected)
-        out.messages.append(self._request(expected))
+        if now_s >= self._progress_s + self.silence_timeout_s:
+            return self._finish(out, mav.MAV_MISSION_OPERATION_CANCELLED, MissionUploadFailed(
+                self._type, f"item {expected} not received within {self.silence_timeout_s:g} s"), now_s)
+        out.messages.append(self._request(expected, now_s))
         return _Step.STAY
-
-    def _give_up(self, out: Output, seq: int) -> _Step:
-        return self._finish(out, mav.MAV_MISSION_OPERATION_CANCELLED, MissionUploadFailed(
-            self._type, f"item {seq} not received in time ({self._timer.retries} retries)"))
 
     def _on_request_list(self, frame: Frame, now_s: float, out: Output) -> _Step:
         mission_type, to = frame.msg.mission_type, self._to_peer(frame)
         if mission_type not in self._store:
             out.messages.append(_ack(*to, mav.MAV_MISSION_UNSUPPORTED, mission_type))
-        else:
+        else:  # not repeated: a second COUNT restarts MAVSDK's download without clearing what it has
             out.messages.append(mav.MAVLink_mission_count_message(*to, len(self._store[mission_type]),
                                                                   mission_type))
         return _Step.STAY
@@ -139,9 +218,9 @@ class MissionServer(_Machine):
         elif not 0 <= msg.seq < len(items):
             out.messages.append(_ack(*to, mav.MAV_MISSION_INVALID_SEQUENCE, msg.mission_type))
         elif frame.name == "MISSION_REQUEST_INT":
-            out.messages.append(items[msg.seq].to_message(*to))
+            self._answer(out, to, items[msg.seq].to_message(*to), now_s)
         else:
-            out.messages.append(items[msg.seq]._to_legacy_message(*to))
+            self._answer(out, to, items[msg.seq]._to_legacy_message(*to), now_s)
         return _Step.STAY
 
     def _on_clear(self, frame: Frame, now_s: float, out: Output) -> _Step:
@@ -150,10 +229,11 @@ class MissionServer(_Machine):
         if not all(t in self._store for t in types):
             out.messages.append(_ack(*to, mav.MAV_MISSION_UNSUPPORTED, mission_type))
             return _Step.STAY
+        self._done = None
         for t in types:
             self._store[t] = ()
             out.events.append(MissionCleared(t))
-        out.messages.append(_ack(*to, mav.MAV_MISSION_ACCEPTED, mission_type))
+        self._answer(out, to, _ack(*to, mav.MAV_MISSION_ACCEPTED, mission_type), now_s)
         return _Step.STAY
 
     def _on_set_current(self, frame: Frame, now_s: float, out: Output) -> _Step:

@@ -25,6 +25,7 @@ from link.mission import (
     MissionServer,
     MissionSetCurrent,
     MissionTimeout,
+    MissionTimeouts,
     MissionUploadDone,
     MissionUploaded,
     MissionUploadFailed,
@@ -92,9 +93,10 @@ def via_float32_deg(deg_e7: int) -> int:
     return round(struct.unpack("<f", struct.pack("<f", deg_e7 / 1e7))[0] * 1e7)
 
 
-def make_pair(**timers: float) -> tuple[ConnectionPair, MissionClient, MissionServer]:
-    client = MissionClient(sysid=255, compid=190, target_system=1, target_component=1, **timers)
-    server = MissionServer(sysid=1, compid=1, **timers)
+def make_pair(timeouts: MissionTimeouts | None = None, **server_kw: float) -> tuple[
+        ConnectionPair, MissionClient, MissionServer]:
+    client = MissionClient(sysid=255, compid=190, target_system=1, target_component=1, timeouts=timeouts)
+    server = MissionServer(sysid=1, compid=1, **server_kw)  # type: ignore[arg-type]
     pair = ConnectionPair(Endpoint(Codec(sysid=255, compid=190), [client]),
                           Endpoint(Codec(sysid=1, compid=1), [server]))
     return pair, client, server
@@ -258,71 +260,6 @@ def test_download_ends_on_an_error_ack() -> None:
     out = client.handle(wire.to_gcs(mav.MAVLink_mission_ack_message(255, 190, INVALID_SEQ, 0)), 0.1)
     assert out.events == [MissionDownloadDone(0, (), INVALID_SEQ)] and out.messages == []
     assert not client.busy
-
-
-def test_retries_exhausted_fail_on_both_sides_and_keep_the_old_mission() -> None:
-    pair, client, server = make_pair()
-    gcs, vehicle = pair.sides["a"], pair.sides["b"]
-    old = mavsdk_mission()[:2]
-    upload(pair, client, old, 0.0)
-    pair.drop = lambda to_side, msg: to_side == "b" and msg.get_type() == "MISSION_ITEM_INT" and msg.seq == 2
-    upload(pair, client, mavsdk_mission(), 10.0)
-    for now_s in (10.25, 10.5, 10.75, 11.0, 11.25):  # five re-requests
-        pair.poll(now_s)
-    assert len(gcs.events) == 1 and client.busy
-    pair.poll(11.5)
-    assert vehicle.events[-1] == MissionUploadFailed(0, "item 2 not received in time (5 retries)")
-    assert gcs.events[-1] == MissionUploadDone(0, CANCELLED)
-    assert [m["seq"] for m in sent_by(gcs, "MISSION_REQUEST_INT")].count(2) == 6
-    assert sent_by(gcs, "MISSION_ACK")[-1] == d("MISSION_ACK", target_system=255, target_component=190,
-                                                type=CANCELLED, mission_type=0)
-    assert_items_equal(server.items(), old)
-    assert not client.busy
-    pair.poll(20.0)
-    assert len(gcs.received) == 2 + 1 + 3 + 5 + 1  # nothing after the failure
-
-
-@pytest.mark.parametrize(("operation", "name"), [("upload", "MISSION_COUNT"),
-                                                 ("download", "MISSION_REQUEST_LIST"),
-                                                 ("clear", "MISSION_CLEAR_ALL")])
-def test_client_times_out_after_retries_without_a_vehicle(operation: str, name: str) -> None:
-    client = MissionClient(sysid=255, compid=190, target_system=1, target_component=1)
-    pair = ConnectionPair(Endpoint(Codec(sysid=255, compid=190), [client]),
-                          Endpoint(Codec(sysid=1, compid=1), []))
-    start = {"upload": lambda: client.upload(mavsdk_mission(), 0.0), "download": lambda: client.download(0.0),
-             "clear": lambda: client.clear(0.0)}[operation]
-    pair.send("a", start())
-    pair.pump(0.0)
-    for now_s in (0.1, 0.25, 0.5, 0.75, 1.0, 1.25):
-        pair.poll(now_s)
-    assert pair.sides["a"].events == [] and client.busy
-    pair.poll(1.5)
-    assert pair.sides["a"].events == [MissionTimeout(0, operation)] and not client.busy
-    vehicle = pair.sides["b"]
-    assert len(sent_by(vehicle, name)) == 6
-    cancel = [d("MISSION_ACK", target_system=1, target_component=1, type=CANCELLED, mission_type=0)]
-    assert sent_by(vehicle, "MISSION_ACK") == (cancel if operation == "upload" else [])
-
-
-def test_total_timeout_caps_the_wait_for_a_first_answer() -> None:
-    client = MissionClient(sysid=255, compid=190, target_system=1, target_component=1, retries=100)
-    sent = len(client.upload(mavsdk_mission(), 0.0).messages)
-    events: list[object] = []
-    for k in range(1, 9):
-        out = client.poll(0.25 * k)
-        sent += len(out.messages)
-        events += out.events
-        if events:
-            break
-    assert (k, sent, events) == (6, 6 + 1, [MissionTimeout(0, "upload")])  # 6 COUNTs, then ACK cancelled
-
-    wire, server = Wire(), MissionServer(sysid=1, compid=1, retries=100)
-    server.handle(wire.to_vehicle(mav.MAVLink_mission_count_message(1, 1, 2, 0)), 0.0)
-    assert [len(server.poll(0.25 * k).messages) for k in range(1, 6)] == [1, 1, 1, 1, 1]
-    out = server.poll(1.5)
-    assert [m.to_dict() for m in out.messages] == [
-        d("MISSION_ACK", target_system=255, target_component=190, type=CANCELLED, mission_type=0)]
-    assert out.events == [MissionUploadFailed(0, "item 0 not received in time (100 retries)")]
 
 
 def test_lost_final_ack_is_sent_again_for_the_repeated_last_item() -> None:
