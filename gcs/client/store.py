@@ -18,6 +18,7 @@ from link.mission import (
     MissionDownloadDone,
     MissionItem,
     MissionTimeout,
+    MissionTimeouts,
     MissionUploadDone,
 )
 from link.params import REAL32, ParamClient, ParamListDone, ParamSetDone, ParamTimeout, ParamValue
@@ -26,12 +27,16 @@ from link.service import Output
 
 log = logging.getLogger(__name__)
 
-PARAM_BOUND_S = 5.0  # s, overall bound of one parameter operation
-MISSION_BOUND_S = 10.0  # s, overall bound of one mission operation
+PARAM_BOUND_S = 5.0  # s, bound of one parameter read or set
+PARAM_LIST_SILENCE_S = 10.0  # s without a new parameter after which a list is given up (it re-reads meanwhile)
 
 
 class ParamMissionMixin:
     """get/set params and upload/download/clear missions, waiting on link's sans-IO clients."""
+
+    #: Timeouts of mission operations (``link.mission.MissionTimeouts``); assign another to change them
+    #: for this vehicle, or pass ``timeouts=`` to one call.
+    mission_timeouts: MissionTimeouts = MissionTimeouts()
 
     # ------------------------------------------------------------------ parameters
 
@@ -91,25 +96,27 @@ class ParamMissionMixin:
 
     # ------------------------------------------------------------------ missions
 
-    async def upload_mission(self, items: Sequence[MissionItem]) -> None:
-        """Upload ``items`` (seq 0..n-1). Raises MissionError if refused or unanswered."""
-        ev = await self._mission_op(lambda m, now: m.upload(items, now))
+    async def upload_mission(self, items: Sequence[MissionItem], *, timeouts: MissionTimeouts | None = None) -> None:
+        """Upload ``items`` (seq 0..n-1). Raises MissionError if refused or unanswered.
+
+        An upload that fails or whose task is cancelled is cancelled on the vehicle too (MISSION_ACK
+        OPERATION_CANCELLED; a vehicle that had already stored it restores its previous mission)."""
+        ev = await self._mission_op(lambda m, t, now: m.upload(items, now, timeouts=t), timeouts)
         if not isinstance(ev, MissionUploadDone) or ev.result != mav.MAV_MISSION_ACCEPTED:
             raise MissionError(f"mission upload failed: {self._mission_reason(ev)}")
 
-    async def download_mission(self) -> list[MissionItem]:
+    async def download_mission(self, *, timeouts: MissionTimeouts | None = None) -> list[MissionItem]:
         """The vehicle's mission items. Raises MissionError if refused or unanswered."""
-        ev = await self._mission_op(lambda m, now: m.download(now))
+        ev = await self._mission_op(lambda m, t, now: m.download(now, timeouts=t), timeouts)
         if not isinstance(ev, MissionDownloadDone) or ev.result != mav.MAV_MISSION_ACCEPTED:
             raise MissionError(f"mission download failed: {self._mission_reason(ev)}")
         return list(ev.items)
 
-    async def clear_mission(self) -> None:
+    async def clear_mission(self, *, timeouts: MissionTimeouts | None = None) -> None:
         """MISSION_CLEAR_ALL. Raises MissionError if refused or unanswered."""
-        ev = await self._mission_op(lambda m, now: m.clear(now))
+        ev = await self._mission_op(lambda m, t, now: m.clear(now, timeouts=t), timeouts)
         if not isinstance(ev, MissionClearDone) or ev.result != mav.MAV_MISSION_ACCEPTED:
             raise MissionError(f"mission clear failed: {self._mission_reason(ev)}")
-
 
     def _require_params(self, component: int | None = None) -> ParamClient:
         if self._params is None:
@@ -149,25 +156,42 @@ class ParamMissionMixin:
             return "no answer"
         return repr(ev)
 
-    async def _mission_op(self, start: Callable[[MissionClient, float], Output]) -> object:
+    async def _mission_op(self, start: Callable[[MissionClient, MissionTimeouts, float], Output],
+                          timeouts: MissionTimeouts | None) -> object:
+        """Run one operation until its end event. No fixed bound: the sans-IO client ends it (2.5 s without
+        a first answer, ``silence_s`` without progress); the loop below only guards against a timer that
+        stopped running. Failure or cancellation of this task cancels the transaction on the wire."""
         mission = self._mission
-        if mission is None or mission.busy or self._mission_waiter is not None:
-            raise MissionError("a mission operation is already running" if mission else "not connected")
+        if mission is None:
+            raise MissionError("not connected")
+        if mission.busy or self._mission_waiter is not None:
+            raise MissionError("a mission operation is already running")
+        t = timeouts or self.mission_timeouts
         fut: asyncio.Future[object] = self._loop.create_future()
         self._mission_waiter = fut
         try:
-            self._send(start(mission, self._loop.time()))
-            try:
-                return await asyncio.wait_for(asyncio.shield(fut), MISSION_BOUND_S)
-            except TimeoutError:
-                raise MissionError("mission operation: no answer") from None
+            self._send(start(mission, t, self._loop.time()))
+            while not fut.done():
+                await asyncio.wait([fut], timeout=t.silence_s)
+                now = self._loop.time()
+                if not fut.done() and now - mission.last_progress_s > t.first_answer_s + t.silence_s + 1.0:
+                    done, total = mission.progress
+                    self._send(mission.cancel(now))
+                    raise MissionError(f"mission operation: no end after {done} of {total} items (timer stalled?);"
+                                       " cancelled on the vehicle")
+            return fut.result()
+        except asyncio.CancelledError:
+            if mission.busy:
+                log.info("mission operation cancelled by the caller: cancelling it on the vehicle")
+                self._send(mission.cancel(self._loop.time()))
+            raise
         finally:
             self._mission_waiter = None
 
     @staticmethod
     def _mission_reason(ev: object) -> str:
         if isinstance(ev, MissionTimeout):
-            return f"{ev.operation} timed out"
+            return f"{ev.operation} timed out ({ev.reason})" if ev.reason else f"{ev.operation} timed out"
         result = getattr(ev, "result", None)
         if result is not None:
             entry = mav.enums["MAV_MISSION_RESULT"].get(result)

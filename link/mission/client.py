@@ -38,6 +38,11 @@ from link.errors import LocalProtocolError
 from link.service import Output
 
 
+#: s after an upload's ACK during which an ACCEPTED ACK may be a vehicle's repeat of it (MissionServer
+#: repeats its final ACK twice, 0.1 s apart): a clear started meanwhile does not take one as its answer.
+STALE_ACK_S = 0.5
+
+
 class _Op(Enum):
     IDLE = "idle"
     UP_COUNT = "upload: COUNT sent"
@@ -93,6 +98,7 @@ class MissionClient(_Machine):
         self._got: list[MissionItem] = []
         self._start_s = self._progress_s = self._next_send_s = 0.0
         self._answered = self._uploading = False
+        self._upload_end_s = -1e9
         self._asked_s: float | None = None  # when the awaited message was sent, if sent once (else no sample)
 
     @property
@@ -154,8 +160,9 @@ class MissionClient(_Machine):
                 and super()._accepts(frame) and frame.msg.mission_type == self._type)
 
     def _heard(self, now_s: float, progress: bool) -> None:
-        """The vehicle answered what we waited for: a round-trip sample if unambiguous, maybe progress."""
-        if self._asked_s is not None:
+        """The vehicle answered: with ``progress`` it is the answer we waited for (a round-trip sample if
+        what it answers was sent once), else a repeat or a re-request."""
+        if progress and self._asked_s is not None:
             self.rtt.sample(now_s - self._asked_s)
         self._asked_s = None
         self._answered = True
@@ -220,6 +227,7 @@ class MissionClient(_Machine):
         if frame.msg.type == mav.MAV_MISSION_ACCEPTED and self._items and not self._sent_last:
             return _Step.STAY  # an ACCEPTED before our last item: a late repeat of an earlier transaction
         out.events.append(MissionUploadDone(self._type, frame.msg.type))
+        self._upload_end_s = now_s
         return _Step.END
 
     def _on_count(self, frame: Frame, now_s: float, out: Output) -> _Step:
@@ -254,10 +262,14 @@ class MissionClient(_Machine):
         return _Step.END
 
     def _on_download_ack(self, frame: Frame, now_s: float, out: Output) -> _Step:
+        if frame.msg.type == mav.MAV_MISSION_ACCEPTED:  # a download ends with our ACK: a late upload repeat
+            return _Step.STAY
         out.events.append(MissionDownloadDone(self._type, (), frame.msg.type))
         return _Step.END
 
     def _on_clear_ack(self, frame: Frame, now_s: float, out: Output) -> _Step:
+        if frame.msg.type == mav.MAV_MISSION_ACCEPTED and now_s - self._upload_end_s < STALE_ACK_S:
+            return _Step.STAY  # maybe the upload's repeated ACK; our CLEAR_ALL re-send gets a fresh one
         out.events.append(MissionClearDone(self._type, frame.msg.type))
         return _Step.END
 

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import statistics
+from collections import deque
 from dataclasses import dataclass
 from enum import Enum
 from typing import Any
@@ -63,28 +65,32 @@ class MissionTimeouts:
 
 
 class RttEstimator:
-    """Smoothed round trip and its variation (RFC 6298's SRTT/RTTVAR), from unambiguous samples only."""
+    """The link's round trip: the median of the last ``window`` unambiguous samples (first-try answers).
 
-    def __init__(self) -> None:
-        self.srtt_s: float | None = None
-        self.rttvar_s = 0.0
+    A median, not RFC 6298's smoothed mean: the vehicle repeats answers 0.1 s later when the first copy
+    may be lost, and those late copies must not stretch the estimate (a mean grew to 0.1 s at 20 % loss)."""
+
+    def __init__(self, window: int = 16) -> None:
+        self._samples: deque[float] = deque(maxlen=window)
         self.samples = 0
+
+    @property
+    def rtt_s(self) -> float | None:
+        """The median round trip, None before the first sample."""
+        return statistics.median(self._samples) if self._samples else None
 
     def sample(self, rtt_s: float) -> None:
         if not (math.isfinite(rtt_s) and rtt_s >= 0):
             return
         self.samples += 1
-        if self.srtt_s is None:
-            self.srtt_s, self.rttvar_s = rtt_s, rtt_s / 2
-        else:
-            self.rttvar_s = 0.75 * self.rttvar_s + 0.25 * abs(self.srtt_s - rtt_s)
-            self.srtt_s = 0.875 * self.srtt_s + 0.125 * rtt_s
+        self._samples.append(rtt_s)
 
     def wait_s(self, t: MissionTimeouts) -> float:
         """The re-send interval: ``item_s`` on a fast link, ``rtt_factor`` round trips on a slow one."""
-        if self.srtt_s is None:
+        rtt = self.rtt_s
+        if rtt is None:
             return t.item_s
-        return min(t.max_item_s, max(t.item_s, t.rtt_factor * (self.srtt_s + self.rttvar_s)))
+        return min(t.max_item_s, max(t.item_s, t.rtt_factor * rtt))
 
 
 class _Machine:

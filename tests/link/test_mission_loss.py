@@ -175,7 +175,13 @@ def test_rtt_estimator_and_the_client_wait_follow_a_slow_link() -> None:
     assert rtt.wait_s(t) == 0.25  # a fast link keeps the protocol's 250 ms
     for _ in range(50):
         rtt.sample(0.4)
-    assert 1.6 <= rtt.wait_s(t) <= 2.0  # 4 round trips, capped at max_item_s
+    assert rtt.wait_s(t) == 1.6  # 4 round trips
+    for _ in range(7):
+        rtt.sample(0.5)  # a minority of late answers (the vehicle's repeats) does not move the median
+    assert rtt.rtt_s == 0.4
+    for _ in range(20):
+        rtt.sample(1.0)
+    assert rtt.wait_s(t) == 2.0  # capped at max_item_s
 
     wire = Wire()
     client = MissionClient(sysid=255, compid=190, target_system=1, target_component=1)
@@ -187,7 +193,7 @@ def test_rtt_estimator_and_the_client_wait_follow_a_slow_link() -> None:
         now += 0.4
         out = client.handle(wire.to_gcs(mission(30)[seq].to_message(255, 190)), now)
         assert [m.seq for m in out.messages] == [seq + 1]
-    assert client.rtt.samples == 30 and abs(client.rtt.srtt_s - 0.4) < 0.01
+    assert client.rtt.samples == 30 and abs(client.rtt.rtt_s - 0.4) < 0.01
     assert client.poll(now + 0.5).messages == []  # a 250 ms timer would have re-sent three times by now
     assert [m.seq for m in client.poll(now + 2.0).messages] == [29]
 
@@ -258,3 +264,22 @@ def test_a_late_repeated_ack_does_not_end_the_next_upload() -> None:
     assert out.events == [] and client.busy  # an ACCEPTED before our last item is a stale repeat
     out = client.handle(wire.to_gcs(mav.MAVLink_mission_ack_message(255, 190, mav.MAV_MISSION_NO_SPACE, 0)), 0.02)
     assert out.events == [MissionUploadDone(0, mav.MAV_MISSION_NO_SPACE)]
+
+
+def test_a_repeated_upload_ack_is_not_taken_for_a_download_or_clear_answer() -> None:
+    """Found by the lossy bench: the upload ACK's repeat reached a download started at once, which ended
+    with no items; a clear could likewise be reported done while its CLEAR_ALL was lost."""
+    wire = Wire()
+    client = MissionClient(sysid=255, compid=190, target_system=1, target_component=1)
+    ack = wire.to_gcs(mav.MAVLink_mission_ack_message(255, 190, ACCEPTED, 0))
+    client.upload(mission(1), 0.0)
+    client.handle(wire.to_gcs(mav.MAVLink_mission_request_int_message(255, 190, 0, 0)), 0.01)
+    assert client.handle(ack, 0.02).events == [MissionUploadDone(0, ACCEPTED)]
+    client.download(0.03)
+    assert client.handle(ack, 0.12).events == [] and client.busy
+    client.cancel(0.2)
+    client.clear(0.21)
+    assert client.handle(ack, 0.22).events == [] and client.busy
+    out = client.poll(0.46)
+    assert [m.get_type() for m in out.messages] == ["MISSION_CLEAR_ALL"]
+    assert client.handle(ack, 0.6).events != [] and not client.busy
