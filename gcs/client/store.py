@@ -133,15 +133,29 @@ class ParamMissionMixin:
         return client
 
     async def _param_wait(self, name: str, op: str, out: Output, component: int) -> object:
+        """The ParamClient's answer event. A read or set is bounded by ``PARAM_BOUND_S``; a list by
+        ``PARAM_LIST_SILENCE_S`` without a new index (the ParamClient re-reads missing indices meanwhile
+        and gives up itself after its retries without progress), so a long list on a lossy link completes."""
         fut: asyncio.Future[object] = self._loop.create_future()
         entry = (name, op, fut, component)
         self._param_waiters.append(entry)
+        params = self._require_params(component)
         try:
             self._send(out)
-            try:
-                return await asyncio.wait_for(asyncio.shield(fut), PARAM_BOUND_S + 1.0)
-            except TimeoutError:
-                raise ParamError(f"parameter {name!r}: no answer") from None
+            if op != "list":
+                try:
+                    return await asyncio.wait_for(asyncio.shield(fut), PARAM_BOUND_S + 1.0)
+                except TimeoutError:
+                    raise ParamError(f"parameter {name!r}: no answer") from None
+            while not fut.done():
+                await asyncio.wait([fut], timeout=1.0)
+                progress = params.list_progress
+                last_s = progress[2] if progress is not None else -math.inf
+                if not fut.done() and self._loop.time() - last_s > PARAM_LIST_SILENCE_S:
+                    got = f"{progress[0]} of {progress[1]}" if progress is not None else "none"
+                    raise ParamError(f"parameter list: no new parameter for {PARAM_LIST_SILENCE_S:g} s"
+                                     f" ({got} received)")
+            return fut.result()
         finally:
             self._param_waiters.remove(entry)
 

@@ -41,6 +41,7 @@ class _ListState:
     pending: _Pending
     count: int | None = None  # param_count, once the first PARAM_VALUE told us
     names: dict[int, str] = field(default_factory=dict)  # index -> name received so far
+    progress_s: float = 0.0  # now_s of the request or of the last new index
 
 
 class ParamClient:
@@ -52,6 +53,9 @@ class ParamClient:
         timeout_s: time without an answer before a resend.
         retries: resends before ``ParamTimeout``.
     """
+
+    #: PARAM_REQUEST_READs sent at once for the missing indices of a list.
+    MISSING_BATCH = 32
 
     def __init__(self, *, sysid: int, compid: int, target_system: int, target_component: int,
                  timeout_s: float = 1.0, retries: int = 3) -> None:
@@ -68,9 +72,18 @@ class ParamClient:
             "PARAM_VALUE": self._on_value, "PARAM_ERROR": self._on_error}
 
     def request_list(self, now_s: float) -> Output:
+        """PARAM_REQUEST_LIST. Indices still missing ``timeout_s`` after the last new one are re-read with
+        PARAM_REQUEST_READ by index (as QGroundControl does), at most ``MISSING_BATCH`` at a time; every
+        new index refills ``retries``, so a list that still advances is never given up."""
         msg = mav.MAVLink_param_request_list_message(self.target_system, self.target_component)
-        self._list = _ListState(_Pending([msg], now_s + self.timeout_s, self.retries))
+        self._list = _ListState(_Pending([msg], now_s + self.timeout_s, self.retries), progress_s=now_s)
         return Output(messages=[msg])
+
+    @property
+    def list_progress(self) -> tuple[int, int | None, float] | None:
+        """(indices received, param_count or None, now_s of the last new index) of the running list."""
+        lst = self._list
+        return None if lst is None else (len(lst.names), lst.count, lst.progress_s)
 
     def read(self, name: str, now_s: float) -> Output:
         """PARAM_REQUEST_READ by name. Raises ValueError for a name that is not 1..16 ASCII characters."""
@@ -112,7 +125,8 @@ class ParamClient:
         lst = self._list
         if lst is not None and now_s >= lst.pending.deadline_s:
             if lst.count is not None:  # ask for the missing ones by index
-                lst.pending.messages = [self._read_msg("", i) for i in range(lst.count) if i not in lst.names]
+                missing = [i for i in range(lst.count) if i not in lst.names][: self.MISSING_BATCH]
+                lst.pending.messages = [self._read_msg("", i) for i in missing]
             if not self._retry(lst.pending, now_s, out):
                 self._list = None
                 out.events.append(ParamTimeout("", "list"))
@@ -139,8 +153,11 @@ class ParamClient:
         lst = self._list
         if lst is not None and 0 <= index < count:
             lst.count = count
+            if index not in lst.names:  # progress: restart the timer and refill the retries
+                lst.pending.tries_left = self.retries
+                lst.progress_s = now_s
             lst.names[index] = name
-            lst.pending.deadline_s = now_s + self.timeout_s  # progress: restart the timer
+            lst.pending.deadline_s = now_s + self.timeout_s
             if all(i in lst.names for i in range(count)):
                 self._list = None
                 names = [lst.names[i] for i in range(count)]

@@ -125,3 +125,44 @@ def test_a_cancelled_upload_task_is_cancelled_on_the_vehicle(lossy: tuple[LossyP
     assert passed[0] > 60
     assert same_items(held, old) == ""
     assert same_items(now, after) == ""
+
+
+PARAMS = ("PARAM_VALUE", "PARAM_REQUEST_READ", "PARAM_REQUEST_LIST")
+
+
+def test_gcs_client_param_list_completes_through_a_fixed_drop_pattern(lossy: tuple[LossyProxy, int]) -> None:
+    proxy, port = lossy
+    proxy.set_drops(to_client=PatternDrop("....x", only=PARAMS), to_vehicle=PatternDrop("..x..", only=PARAMS))
+    counts: list[int] = []
+
+    async def run() -> dict[str, float]:
+        v = await _connect(port)
+        try:
+            values = await asyncio.wait_for(v.get_all_params(), 60)
+            counts.append(len(v._params.values) if v._params else 0)
+            return values
+        finally:
+            await v.close()
+
+    values = asyncio.run(run())
+    dropped = proxy.counts["to_client"].dropped_names.get("PARAM_VALUE", 0)
+    assert dropped >= 10, proxy.counts["to_client"].dropped_names
+    assert len(values) > 50 and len(values) == counts[0]
+    assert values["SYS_AUTOSTART"] == 4001.0 and "MIS_TAKEOFF_ALT" in values
+
+
+def test_mavproxy_param_fetch_completes_through_a_fixed_drop_pattern(lossy: tuple[LossyProxy, int],
+                                                                      tmp_path: Any) -> None:
+    from tests.interop.mavproxy_driver import MavProxy
+
+    proxy, port = lossy
+    proxy.set_drops(to_client=PatternDrop("....x", only=PARAMS), to_vehicle=PatternDrop("..x..", only=PARAMS))
+    mp = MavProxy(port, tmp_path / "mavproxy")
+    try:
+        mp.expect(r"Detected vehicle 1:1 on link 0", 20, "heartbeat from sysid 1 compid 1")
+        first = int(mp.expect(r"Received (\d+) parameters$", 60, "the parameter list at connection")[1])
+        again = int(mp.command("param fetch", r"Received (\d+) parameters$", 60, "param fetch")[1])
+    finally:
+        mp.close()
+    assert first > 50 and again == first
+    assert proxy.counts["to_client"].dropped_names.get("PARAM_VALUE", 0) >= 10

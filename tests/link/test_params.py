@@ -122,6 +122,37 @@ def test_list_without_answer_resends_then_times_out() -> None:
     assert client.poll(10.0).events == []
 
 
+def test_a_long_list_at_heavy_loss_completes_because_every_new_index_refills_the_retries() -> None:
+    """120 parameters; every 3rd PARAM_VALUE and every 3rd PARAM_REQUEST_READ lost. Recovering the missing
+    indices takes more rounds than ``retries`` (3): it completes because each round makes progress."""
+    specs = [ParamSpec(f"P_{i:03d}", float(i)) for i in range(120)]
+    server = ParamServer(specs, sysid=1, compid=1)
+    client = ParamClient(sysid=255, compid=190, target_system=1, target_component=1, timeout_s=1.0, retries=3)
+    pair = ConnectionPair(Endpoint(Codec(sysid=1, compid=1), [server]), Endpoint(Codec(sysid=255, compid=190), [client]))
+    n = {"PARAM_VALUE": 0, "PARAM_REQUEST_READ": 0}
+
+    def every_third(to_side: str, msg: object) -> bool:
+        kind = msg.get_type()
+        if kind in n:
+            n[kind] += 1
+            return n[kind] % 3 == 0
+        return False
+
+    pair.drop = every_third
+    pair.send("b", client.request_list(0.0))
+    pair.pump(0.0)
+    t = 0.0
+    while not pair.sides["b"].events or not of(pair.sides["b"].events, (ParamListDone, ParamTimeout)):
+        t += 0.1
+        pair.poll(round(t, 3))
+        assert t < 60.0
+    assert of(pair.sides["b"].events, ParamTimeout) == []
+    (done,) = of(pair.sides["b"].events, ParamListDone)
+    assert done.values == {f"P_{i:03d}": float(i) for i in range(120)}
+    rounds = {round(f.msg.param_index) for f in pair.sides["a"].received if f.name == "PARAM_REQUEST_READ"}
+    assert len(rounds) > 32 and t > 4.0  # several batches of re-reads, more than `retries` rounds
+
+
 # ----------------------------------------------------------------------------------------- read
 
 def test_read_by_name_and_by_index() -> None:
