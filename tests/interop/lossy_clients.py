@@ -54,8 +54,9 @@ async def _gcs(port: int, items: list[MissionItem], timeouts: MissionTimeouts | 
     v = await Vehicle.connect(f"udpin://127.0.0.1:{port}", timeout_s=20.0)
     try:
         t0 = time.monotonic()
-        await v.upload_mission(items, timeouts=timeouts)
-        got = await v.download_mission(timeouts=timeouts)
+        kw = {} if timeouts is None else {"timeouts": timeouts}
+        await v.upload_mission(items, **kw)
+        got = await v.download_mission(**kw)
         diff = same_items(got, items)
         return not diff, diff or f"{time.monotonic() - t0:.1f} s"
     except GcsError as exc:

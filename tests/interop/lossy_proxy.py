@@ -99,7 +99,10 @@ class Counts:
 class LossyProxy:
     """``LossyProxy(client_port, to_client=..., to_vehicle=...)``; ``vehicle_port`` is chosen (port 0)."""
 
-    def __init__(self, client_port: int, *, to_client: Drop | None = None, to_vehicle: Drop | None = None) -> None:
+    def __init__(self, client_port: int, *, to_client: Drop | None = None, to_vehicle: Drop | None = None,
+                 tap: Callable[[str, bytes], None] | None = None) -> None:
+        """``tap(direction, datagram)`` sees every forwarded datagram (on the proxy's thread)."""
+        self.tap = tap
         self.client_addr = ("127.0.0.1", client_port)
         self.to_client, self.to_vehicle = to_client or NoDrop(), to_vehicle or NoDrop()
         self.counts = {"to_client": Counts(), "to_vehicle": Counts()}
@@ -134,6 +137,8 @@ class LossyProxy:
                 c.dropped_names[name] = c.dropped_names.get(name, 0) + 1
         elif addr is not None:
             c.forwarded += 1
+            if self.tap is not None:
+                self.tap(key, data)
             try:
                 out.sendto(data, addr)
             except OSError:  # the client is not listening yet: as lost as a dropped datagram
