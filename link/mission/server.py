@@ -2,9 +2,11 @@
 
 Loss handling (what PX4's ``mavlink_mission.cpp`` does, plus answer repeats for clients with few retries):
 
-* Upload: the missing item is re-requested every ``item_timeout_s`` (250 ms) until ``silence_timeout_s``
-  (5 s, PX4's transfer timeout) pass with no valid item from the uploader; only then the upload is
-  cancelled (ACK OPERATION_CANCELLED, the previous mission kept). There is no per-item retry count.
+* Upload: the missing item is re-requested every ``item_timeout_s`` (250 ms; 4 median round trips of
+  first-try requests on a slower link or a starved CPU, at most 2 s: each needless re-request costs
+  MAVSDK one of its 5 tries) until ``silence_timeout_s`` (5 s, PX4's transfer timeout) pass with no
+  valid item from the uploader; only then the upload is cancelled (ACK OPERATION_CANCELLED, the previous
+  mission kept). There is no per-item retry count.
 * Answers the uploader or downloader cannot ask again for (MISSION_ITEM_INT to a download request, the
   final MISSION_ACK of an upload, the ACK of a clear) are sent again ``answer_repeats`` times,
   ``repeat_s`` apart, until that peer sends its next mission message: MAVSDK re-sends each request at
@@ -33,6 +35,8 @@ from link.mission.items import (
 )
 from link.mission.machine import (
     _SERVER_TABLE,
+    MissionTimeouts,
+    RttEstimator,
     _ack,
     _Machine,
     _positive,
@@ -47,6 +51,8 @@ from link.service import Output
 log = logging.getLogger(__name__)
 
 _Peer = tuple[int, int]
+#: s without a poll or a frame beyond which the caller was stalled: a re-request due then waits STALL_S / 2.
+STALL_S = 0.1
 _KEEPS_DONE = frozenset({"MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK"})  # the uploader has not moved on
 
 
@@ -90,12 +96,17 @@ class MissionServer(_Machine):
         self._next_request_s = self._progress_s = 0.0
         self._done: _Stored | None = None
         self._repeats: dict[_Peer, tuple[MAVLinkMessage, float, int]] = {}  # peer -> (answer, when, left)
+        self.rtt = RttEstimator()  # request -> item, first tries only (kept across uploads)
+        self._wait = MissionTimeouts(item_s=item_timeout_s, max_item_s=max(2.0, item_timeout_s))
+        self._asked_s: float | None = None
+        self._last_seen_s = -1e9  # now_s of the last poll or handle
 
     def items(self, mission_type: int = MISSION) -> tuple[MissionItem, ...]:
         """The stored items of ``mission_type`` (0 mission, 1 fence, 2 rally)."""
         return self._store.get(mission_type, ())
 
     def handle(self, frame: Frame, now_s: float) -> Output:
+        self._last_seen_s = max(self._last_seen_s, now_s)
         if frame.name in self._inputs and self._accepts(frame):
             peer = self._to_peer(frame)
             self._repeats.pop(peer, None)  # the peer spoke again: it got our answer or asks anew
@@ -104,6 +115,11 @@ class MissionServer(_Machine):
         return super().handle(frame, now_s)
 
     def poll(self, now_s: float) -> Output:
+        if now_s - self._last_seen_s > STALL_S and self._state is _Up.RECEIVING:
+            # neither polled nor fed for a while (a starved CPU): the item may be waiting, unread, in the
+            # socket; let the caller read it before we call it lost (a needless re-request costs MAVSDK a try)
+            self._next_request_s = max(self._next_request_s, now_s + STALL_S / 2)
+        self._last_seen_s = now_s
         out = super().poll(now_s)
         for peer, (msg, when_s, left) in list(self._repeats.items()):
             if now_s >= when_s:
@@ -125,8 +141,9 @@ class MissionServer(_Machine):
         if self.answer_repeats:
             self._repeats[to] = (msg, now_s + self.repeat_s, self.answer_repeats)
 
-    def _request(self, seq: int, now_s: float) -> MAVLinkMessage:
-        self._next_request_s = now_s + self.item_timeout_s
+    def _request(self, seq: int, now_s: float, fresh: bool = False) -> MAVLinkMessage:
+        self._asked_s = now_s if fresh else None
+        self._next_request_s = now_s + self.rtt.wait_s(self._wait)
         return mav.MAVLink_mission_request_int_message(*self._peer, seq, self._type)
 
     def _finish(self, out: Output, result: int, event: object, now_s: float) -> _Step:
@@ -144,7 +161,7 @@ class MissionServer(_Machine):
         if self._count == 0:
             self._store[mission_type] = ()
             return self._finish(out, mav.MAV_MISSION_ACCEPTED, MissionUploaded(mission_type, ()), now_s)
-        out.messages.append(self._request(0, now_s))
+        out.messages.append(self._request(0, now_s, fresh=True))
         return _Step.NEXT
 
     def _on_item(self, frame: Frame, now_s: float, out: Output) -> _Step:
@@ -162,8 +179,10 @@ class MissionServer(_Machine):
             return _Step.STAY
         self._got.append(item)
         self._progress_s = now_s
+        if self._asked_s is not None:
+            self.rtt.sample(now_s - self._asked_s)
         if len(self._got) < self._count:
-            out.messages.append(self._request(len(self._got), now_s))
+            out.messages.append(self._request(len(self._got), now_s, fresh=True))
             return _Step.STAY
         self._done = _Stored(self._peer, self._type, self._count - 1, self._store[self._type], now_s)
         self._store[self._type] = tuple(self._got)

@@ -92,7 +92,8 @@ def test_three_ground_stations_see_each_other_and_get_their_own_acks(vehicle_pro
         mp = MavProxy(proxies["mavproxy"].client_addr[1], tmp_path / "mavproxy")
         try:
             asyncio.run(asyncio.wait_for(_fly(mp, proxies), 240))
-            mp.command("link", r"link 1 OK", 5, "MAVProxy's link status")
+            m = mp.command("link", r"link 1 OK \((\d+) packets, .* (\d+\.\d)% loss", 5, "MAVProxy's link status")
+            assert int(m[1]) > 500 and float(m[2]) < 1.0, m[0]  # MAVProxy's own count of lost frames
         finally:
             mp.close()
     finally:

@@ -75,6 +75,34 @@ def test_server_cancels_after_five_seconds_of_silence_and_keeps_the_old_mission(
     assert_items_equal(server.items(), old)
 
 
+def test_server_re_requests_later_when_the_uploader_answers_slowly() -> None:
+    """A starved or slow uploader answers 0.3 s after each request: the vehicle then waits 4 round trips
+    before re-requesting instead of 250 ms (each needless re-request costs MAVSDK one of its 5 tries)."""
+    wire, server = Wire(), MissionServer(sysid=1, compid=1)
+    items = mission(20)
+    now = 0.0
+    server.handle(wire.to_vehicle(mav.MAVLink_mission_count_message(1, 1, 20, 0)), now)
+    for item in items[:12]:
+        now += 0.3
+        out = server.handle(wire.to_vehicle(item.to_message(1, 1)), now)
+        assert [m.seq for m in out.messages] == [item.seq + 1]
+    assert server.rtt.rtt_s == pytest.approx(0.3)
+    t0 = now
+    polls = {round(0.05 * k, 2): server.poll(t0 + 0.05 * k).messages for k in range(1, 30)}
+    assert [t for t, msgs in polls.items() if msgs][:1] == [1.2]  # 4 x 0.3 s, not 250 ms
+
+
+def test_after_a_stall_the_server_lets_the_caller_read_before_re_requesting() -> None:
+    wire, server = Wire(), MissionServer(sysid=1, compid=1)
+    server.handle(wire.to_vehicle(mav.MAVLink_mission_count_message(1, 1, 3, 0)), 0.0)
+    assert server.poll(0.05).messages == []
+    assert server.poll(0.6).messages == []  # not polled for 0.55 s: the item may be unread in the socket
+    out = server.handle(wire.to_vehicle(mission(3)[0].to_message(1, 1)), 0.61)  # ... and it was
+    assert [m.seq for m in out.messages] == [1]
+    polls = {round(0.6 + 0.05 * k, 2): server.poll(0.6 + 0.05 * k).messages for k in range(1, 8)}
+    assert not any(polls.values())  # item 1 is not overdue (the 0.61 s first answer also stretched the wait)
+
+
 def test_server_repeats_answers_until_the_peer_speaks_but_never_count_or_requests() -> None:
     wire, server = Wire(), MissionServer(sysid=1, compid=1)
     server.handle(wire.to_vehicle(mav.MAVLink_mission_count_message(1, 1, 1, 0)), 0.0)
