@@ -3,8 +3,9 @@
 Loss handling (what PX4's ``mavlink_mission.cpp`` does, plus answer repeats for clients with few retries):
 
 * Upload: the missing item is re-requested every ``item_timeout_s`` (250 ms; 4 median round trips of
-  first-try requests on a slower link or a starved CPU, at most 2 s: each needless re-request costs
-  MAVSDK one of its 5 tries) until ``silence_timeout_s`` (5 s, PX4's transfer timeout) pass with no
+  first-try requests on a slower link or a starved CPU, each needless re-request costing MAVSDK one of its
+  5 tries; at most ``max_item_timeout_s``, 0.4 s, below MAVSDK's 0.5 s timeout, whose every expiry
+  without a request costs a try too) until ``silence_timeout_s`` (5 s, PX4's transfer timeout) pass with no
   valid item from the uploader; only then the upload is cancelled (ACK OPERATION_CANCELLED, the previous
   mission kept). There is no per-item retry count.
 * Answers the uploader or downloader cannot ask again for (MISSION_ITEM_INT to a download request, the
@@ -72,15 +73,16 @@ class MissionServer(_Machine):
 
     Args:
         sysid: our system id. compid: our component id.
-        item_timeout_s, silence_timeout_s, answer_repeats, repeat_s, rollback_window_s: see the module
-            docstring (seconds of the caller's ``now_s``).
+        item_timeout_s, max_item_timeout_s, silence_timeout_s, answer_repeats, repeat_s, rollback_window_s:
+            see the module docstring (seconds of the caller's ``now_s``).
     """
 
     _table = _SERVER_TABLE
     _idle = _Up.IDLE
 
     def __init__(self, *, sysid: int, compid: int, item_timeout_s: float = 0.25, silence_timeout_s: float = 5.0,
-                 answer_repeats: int = 2, repeat_s: float = 0.1, rollback_window_s: float = 30.0) -> None:
+                 answer_repeats: int = 2, repeat_s: float = 0.1, rollback_window_s: float = 30.0,
+                 max_item_timeout_s: float = 0.4) -> None:
         for name, value in (("item_timeout_s", item_timeout_s), ("silence_timeout_s", silence_timeout_s),
                             ("repeat_s", repeat_s), ("rollback_window_s", rollback_window_s)):
             _positive(name, value)
@@ -97,7 +99,7 @@ class MissionServer(_Machine):
         self._done: _Stored | None = None
         self._repeats: dict[_Peer, tuple[MAVLinkMessage, float, int]] = {}  # peer -> (answer, when, left)
         self.rtt = RttEstimator()  # request -> item, first tries only (kept across uploads)
-        self._wait = MissionTimeouts(item_s=item_timeout_s, max_item_s=max(2.0, item_timeout_s))
+        self._wait = MissionTimeouts(item_s=item_timeout_s, max_item_s=max(max_item_timeout_s, item_timeout_s))
         self._asked_s: float | None = None
         self._last_seen_s = -1e9  # now_s of the last poll or handle
 

@@ -76,8 +76,9 @@ def test_server_cancels_after_five_seconds_of_silence_and_keeps_the_old_mission(
 
 
 def test_server_re_requests_later_when_the_uploader_answers_slowly() -> None:
-    """A starved or slow uploader answers 0.3 s after each request: the vehicle then waits 4 round trips
-    before re-requesting instead of 250 ms (each needless re-request costs MAVSDK one of its 5 tries)."""
+    """A starved or slow uploader answers 0.3 s after each request: the vehicle then waits longer than
+    250 ms before re-requesting (each needless re-request costs MAVSDK one of its 5 tries), but at most
+    0.4 s (MAVSDK counts every 0.5 s without a request as a try too)."""
     wire, server = Wire(), MissionServer(sysid=1, compid=1)
     items = mission(20)
     now = 0.0
@@ -89,7 +90,7 @@ def test_server_re_requests_later_when_the_uploader_answers_slowly() -> None:
     assert server.rtt.rtt_s == pytest.approx(0.3)
     t0 = now
     polls = {round(0.05 * k, 2): server.poll(t0 + 0.05 * k).messages for k in range(1, 30)}
-    assert [t for t, msgs in polls.items() if msgs][:1] == [1.2]  # 4 x 0.3 s, not 250 ms
+    assert [t for t, msgs in polls.items() if msgs][:1] == [0.4]  # 4 x 0.3 s capped at 0.4 s, not 0.25 s
 
 
 def test_after_a_stall_the_server_lets_the_caller_read_before_re_requesting() -> None:
