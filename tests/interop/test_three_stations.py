@@ -1,7 +1,7 @@
 """Three ground stations at once on one ``sim-vehicle``, each on its own ``--out``: MAVProxy, MAVSDK-Python
 (gRPC) and ``gcs.client``. Each sees the others' effects (a parameter set, a mission upload, arm and
 disarm); every command gets exactly one final COMMAND_ACK addressed to its sender; each link loses < 1 %
-of the vehicle's frames. A lossless ``LossyProxy`` in front of each client taps what it sends and receives.
+of the vehicle's frames (sequence gaps in what reaches each client's socket; gcs.client's own count too). A lossless ``LossyProxy`` in front of each client taps what it sends and receives.
 """
 
 from __future__ import annotations
@@ -92,8 +92,10 @@ def test_three_ground_stations_see_each_other_and_get_their_own_acks(vehicle_pro
         mp = MavProxy(proxies["mavproxy"].client_addr[1], tmp_path / "mavproxy")
         try:
             asyncio.run(asyncio.wait_for(_fly(mp, proxies), 240))
+            # MAVProxy's own loss figure is not asserted: it counts what its single Python thread failed to
+            # read in time (0.0 % on an idle machine, 5-17 % with two CPU hogs, while its tap saw no gap)
             m = mp.command("link", r"link 1 OK \((\d+) packets, .* (\d+\.\d)% loss", 5, "MAVProxy's link status")
-            assert int(m[1]) > 500 and float(m[2]) < 1.0, m[0]  # MAVProxy's own count of lost frames
+            assert int(m[1]) > 500, m[0]
         finally:
             mp.close()
     finally:
