@@ -4,7 +4,9 @@ For each client (``gcs`` = our gcs.client, ``pymavlink`` = a plain client with 5
 ``mavsdk`` = MAVSDK-Python's mission_raw at its defaults), one ``sim-vehicle`` sends through
 ``tests/interop/lossy_proxy.py``; each trial k seeds the proxy's two RNGs (each way) with k and uploads
 then downloads a mission made from seed k. A trial succeeds when the download equals the upload.
-Prints one line per trial (time or the error, datagrams dropped each way) and successes per client.
+Prints one line per trial (time or the error, datagrams dropped each way) and successes per client. After
+a failed trial the next one waits 6 s, so that the vehicle has ended the failed transaction (5 s of
+silence): MAVSDK's next instance has the same ids, and the old re-requests would reach it.
 
 Usage: python bench/lossy_mission.py [--trials 5] [--loss 0.2] [--items 100] [--clients gcs,pymavlink,mavsdk]
 """
@@ -59,6 +61,8 @@ def trials(client: str, n: int, loss: float, n_items: int, speed: str) -> int:
                     ok, detail = run_mavsdk(client_port, free_tcp_port(), items)
                 drops = {key: c.dropped - before[key] for key, c in proxy.counts.items()}
                 ok_count += ok
+                if not ok:  # let the vehicle end the failed transaction (5 s of silence) before the next trial
+                    time.sleep(6.0)
                 print(f"  {client:9s} trial {k}: {'OK  ' if ok else 'FAIL'} {detail}  ({time.monotonic() - t0:.1f} s"
                       f" incl. connect; dropped {drops['to_client']} to the client, {drops['to_vehicle']} to the"
                       f" vehicle)", flush=True)
