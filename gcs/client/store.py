@@ -220,7 +220,7 @@ class ParamMissionMixin:
         for want, op, fut, comp in self._param_waiters:
             if want != name or comp != component or fut.done():
                 continue
-            if op == "read" and isinstance(ev, (ParamValue, _ParamErrorEvent)):
+            if op == "read" and (isinstance(ev, ParamValue) or (isinstance(ev, _ParamErrorEvent) and ev.answers_read)):
                 fut.set_result(ev)
             elif op == "set" and isinstance(ev, ParamSetDone):
                 fut.set_result(ev)

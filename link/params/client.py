@@ -27,6 +27,10 @@ from link.service import Output, addressed_to_us
 
 # ----------------------------------------------------------------------------------------- client
 
+#: PARAM_ERROR codes that answer a PARAM_REQUEST_READ (the others refuse a PARAM_SET).
+_READ_ERRORS = frozenset({mav.MAV_PARAM_ERROR_DOES_NOT_EXIST, mav.MAV_PARAM_ERROR_PERMISSION_DENIED,
+                          mav.MAV_PARAM_ERROR_COMPONENT_NOT_FOUND})
+
 @dataclass
 class _Pending:
     messages: list[MAVLinkMessage]  # what to resend on timeout
@@ -169,11 +173,14 @@ class ParamClient:
         if not addressed_to_us(msg.target_system, msg.target_component, self.sysid, self.compid):
             return Output()
         name, index, error = _param_id(msg.param_id), msg.param_index, int(msg.error)
-        out = Output(events=[ParamError(name, index, error)])
-        if index >= 0:
-            self._index_reads.pop(index, None)
-        else:
-            self._reads.pop(name, None)
+        read_error = error in _READ_ERRORS
+        was_read = False
+        if read_error:  # a set's refusal does not end a read of the same name (the value answers that)
+            if index >= 0:
+                was_read = self._index_reads.pop(index, None) is not None
+            else:
+                was_read = self._reads.pop(name, None) is not None
+        out = Output(events=[ParamError(name, index, error, answers_read=was_read)])
         pending_set = self._sets.pop(name, None)
         if pending_set is not None:
             out.events.append(ParamSetDone(name, pending_set.value, ok=False, reason=_error_name(error)))

@@ -205,11 +205,16 @@ class ParamSetDone:
 
 @dataclass(frozen=True)
 class ParamError:
-    """Client event: PARAM_ERROR from the target (index −1 when it names the parameter by id)."""
+    """Client event: PARAM_ERROR from the target (index −1 when it names the parameter by id).
+
+    ``answers_read``: the error can answer a read of ours that was pending (a read fails only as
+    DOES_NOT_EXIST, PERMISSION_DENIED or COMPONENT_NOT_FOUND); False for a set's refusal (out of range, read
+    only), which a retried PARAM_SET can bring in after a read of the same name was sent."""
 
     name: str
     index: int
     error: int
+    answers_read: bool = False
 
 
 @dataclass(frozen=True)

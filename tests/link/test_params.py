@@ -180,9 +180,33 @@ def test_read_unknown_name_and_index_get_param_error() -> None:
         ("", 3, mav.MAV_PARAM_ERROR_DOES_NOT_EXIST, 255, 190)]
     assert pair.sides["b"].received[0].msg_id == 345
     assert of(pair.sides["b"].events, ParamError) == [
-        ParamError("NO_SUCH", -1, mav.MAV_PARAM_ERROR_DOES_NOT_EXIST),
-        ParamError("", 3, mav.MAV_PARAM_ERROR_DOES_NOT_EXIST)]
+        ParamError("NO_SUCH", -1, mav.MAV_PARAM_ERROR_DOES_NOT_EXIST, answers_read=True),
+        ParamError("", 3, mav.MAV_PARAM_ERROR_DOES_NOT_EXIST, answers_read=True)]
     assert client.poll(5.0).events == []
+
+
+def test_a_late_set_refusal_does_not_answer_a_read_of_the_same_name() -> None:
+    """A PARAM_SET refused as out of range, resent because the first answer was slow: its second PARAM_ERROR
+    arrives after the caller, told FAILED, sent a read of the same name. That error must not end the read
+    (the read is answered by the PARAM_VALUE that follows); gcs tui's params screen reported the read as
+    VALUE_OUT_OF_RANGE on a loaded machine."""
+    pair, _server, client = make_pair()
+    first = client.set("MIS_TAKEOFF_ALT", 500.0, REAL32, 0.0)
+    pair.send("b", first)
+    pair.pump(0.0)
+    assert of(pair.sides["b"].events, ParamSetDone)[0].ok is False
+    pair.sides["b"].events.clear()
+    pair.send("b", client.read("MIS_TAKEOFF_ALT", 0.1))
+    stale = mav.MAVLink_param_error_message(255, 190, b"MIS_TAKEOFF_ALT", 1, mav.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE)
+    stale_frame = Codec(sysid=255, compid=190).decode(Codec(sysid=1, compid=1).encode(stale))[0]
+    out = client.handle(stale_frame, 0.15)
+    assert out.events == [ParamError("MIS_TAKEOFF_ALT", 1, mav.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE)]
+    assert not out.events[0].answers_read
+    assert "MIS_TAKEOFF_ALT" in client._reads  # still waiting for its value
+    pair.pump(0.2)
+    values = of(pair.sides["b"].events, ParamValue)
+    assert values and values[-1].name == "MIS_TAKEOFF_ALT" and values[-1].value == pytest.approx(2.5)
+    assert "MIS_TAKEOFF_ALT" not in client._reads
 
 
 def test_read_without_answer_times_out_after_retries() -> None:
