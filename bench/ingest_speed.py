@@ -112,38 +112,18 @@ def _count_at(samples: list[tuple[int, int]], t_ns: int) -> float:
 async def side_by_side(wall_s: float) -> tuple[Run, float]:
     """One vehicle at --speed 0 sending to our recording client and to the bare receiver at once: (our
     Run, the bare receiver's messages/s over the same window)."""
-    port, bare_port = free_port(), free_port()
+    bare_port = free_port()
     bare = subprocess.Popen([sys.executable, "-c", BARE_RECEIVER, f"udpin:127.0.0.1:{bare_port}"],
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
-        with tempfile.TemporaryDirectory() as tmp:
-            path = Path(tmp) / "ingest.mcap"
-            proc, log = start_vehicle(port, 0.0, bare_port)
-            try:
-                with Recorder(path) as rec:
-                    v = await Vehicle.connect(f"udpin://127.0.0.1:{port}", timeout_s=CONNECT_TIMEOUT_S,
-                                              recorder=rec)
-                    try:
-                        await asyncio.sleep(WARMUP_S)
-                        l0, t0_ns, m0 = v.link, time.time_ns(), time.monotonic()
-                        await asyncio.sleep(wall_s)
-                        l1, t1_ns, m1 = v.link, time.time_ns(), time.monotonic()
-                    finally:
-                        stop_vehicle(proc)
-                        await asyncio.wait_for(v.close(), 10.0)
-            finally:
-                stop_vehicle(proc)
-                log.close()  # type: ignore[attr-defined]
-            r = Run(wall_s=m1 - m0, received=l1.received_frames - l0.received_frames,
-                    gaps=l1.lost_frames - l0.lost_frames)
-            r.recorded, r.att_lost, r.sim_s = count_file(path, t0_ns, t1_ns)
+        r = await run_once(0.0, wall_s, record=True, more_ports=(bare_port,))
         out, _ = bare.communicate("", timeout=10.0)
     finally:
         if bare.poll() is None:
             bare.kill()
             bare.wait()
     samples = [(int(a), int(b)) for a, b in (line.split() for line in out.splitlines() if line.strip())]
-    bare_rate = (_count_at(samples, t1_ns) - _count_at(samples, t0_ns)) / ((t1_ns - t0_ns) / 1e9)
+    bare_rate = (_count_at(samples, r.t1_ns) - _count_at(samples, r.t0_ns)) / ((r.t1_ns - r.t0_ns) / 1e9)
     return r, bare_rate
 
 
@@ -164,6 +144,8 @@ class Run:
     recorded: int | None = None  # /mavlink/* messages (not raw) in the file, log time inside the window
     att_lost: int | None = None  # ATTITUDE missing by time_boot_ms in the file, inside the window
     sim_s: float | None = None  # ATTITUDE time_boot_ms span inside the window, s
+    t0_ns: int = 0  # the window, Unix ns
+    t1_ns: int = 0
 
     @property
     def loss(self) -> float:
@@ -189,14 +171,15 @@ def count_file(path: Path, t0_ns: int, t1_ns: int) -> tuple[int, int, float]:
     return n, lost, span
 
 
-async def run_once(speed: float, wall_s: float, record: bool, sim_s: float | None = None) -> Run:
+async def run_once(speed: float, wall_s: float, record: bool, sim_s: float | None = None,
+                   more_ports: tuple[int, ...] = ()) -> Run:
     """A fresh vehicle at ``speed`` and a client (with a recorder into a temporary file if ``record``);
     after connecting and WARMUP_S, one window of ``wall_s`` wall seconds, or, with ``sim_s``, until the
     client's ``time_boot_ms`` has advanced ``sim_s`` s (bounded by ``wall_s``)."""
     port = free_port()
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "ingest.mcap"
-        proc, log = start_vehicle(port, speed)
+        proc, log = start_vehicle(port, speed, *more_ports)
         try:
             with Recorder(path) if record else _Null() as rec:
                 try:
@@ -226,7 +209,7 @@ async def run_once(speed: float, wall_s: float, record: bool, sim_s: float | Non
             stop_vehicle(proc)
             log.close()  # type: ignore[attr-defined]
         r = Run(wall_s=m1 - m0, received=l1.received_frames - l0.received_frames,
-                gaps=l1.lost_frames - l0.lost_frames)
+                gaps=l1.lost_frames - l0.lost_frames, t0_ns=t0_ns, t1_ns=t1_ns)
         if record:
             r.recorded, r.att_lost, r.sim_s = count_file(path, t0_ns, t1_ns)
     return r
