@@ -24,6 +24,7 @@ from mcap.reader import make_reader
 
 from gcs.client import Vehicle
 from gcs.recorder import Recorder
+from link import transport_udp
 from tests.gcs.lossy_proxy import DropProxy
 from tests.interop.conftest import VehicleProc, vehicle_process  # noqa: F401  (fixture)
 
@@ -68,10 +69,14 @@ def missing_between(log: list[tuple[int, int, bool, bytes]], frames: list[bytes]
 
 @pytest.mark.parametrize("case", ["proxy-drops", "starved-client"])
 def test_recording_through_a_lossy_link_reports_every_lost_frame(
-        case: str, vehicle_process: Callable[..., VehicleProc], tmp_path: Path) -> None:  # noqa: F811
+        case: str, vehicle_process: Callable[..., VehicleProc], tmp_path: Path,  # noqa: F811
+        monkeypatch: pytest.MonkeyPatch) -> None:
     """proxy-drops: the seeded pattern above. starved-client: nothing dropped on purpose, but the client's
     event loop is blocked for 2.5 s twice (a busy UI): its socket queue fills and the kernel drops the rest,
-    then the queued frames are read at once — a receiver stall and a burst hidden in it."""
+    then the queued frames are read at once — a receiver stall and a burst hidden in it. (The client asks for
+    a 4-MiB receive buffer, which holds 2.5 s of this stream; the case gives it Linux's usual 64 KiB.)"""
+    if case == "starved-client":
+        monkeypatch.setattr(transport_udp, "RECV_BUFFER_BYTES", 64 * 1024)
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))
     client_port = s.getsockname()[1]

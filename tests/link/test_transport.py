@@ -145,6 +145,27 @@ def test_open_transport_rejects_bad_url_and_busy_port() -> None:
 # --- UDP -------------------------------------------------------------------------------------------
 
 
+@pytest.mark.timeout(20)
+def test_udp_sockets_ask_for_a_large_receive_buffer() -> None:
+    """A burst waits in the kernel while the reader is busy: the socket asks for RECV_BUFFER_BYTES (4 MiB),
+    granted in full to root (SO_RCVBUFFORCE), else up to net.core.rmem_max. Linux reports twice the size."""
+    import os
+    import socket as so
+
+    from link import transport_udp
+
+    async def main() -> None:
+        t = await bounded(open_transport("udpin://127.0.0.1:0"))
+        try:
+            got = t._transport.get_extra_info("socket").getsockopt(so.SOL_SOCKET, so.SO_RCVBUF)  # type: ignore[union-attr]
+            cap = int(open("/proc/sys/net/core/rmem_max").read()) if os.geteuid() != 0 else 1 << 40
+            assert got >= min(transport_udp.RECV_BUFFER_BYTES, cap)
+        finally:
+            await close_all(t)
+
+    asyncio.run(main())
+
+
 @pytest.mark.timeout(30)
 def test_udpin_keeps_at_most_max_peers_the_most_recently_heard() -> None:
     """A flood from many source ports (a fuzzer, a spoofer) must not make every send fan out without bound:
