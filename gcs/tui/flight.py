@@ -33,7 +33,7 @@ from gcs.tui.forms import Field, FormScreen
 from gcs.tui.models import parse_number, parse_triple
 from gcs.tui.pacing import RedrawPacer
 from gcs.tui.session import Session
-from gcs.tui.status import LAW_NAMES, hover_lines, next_law, status_lines
+from gcs.tui.status import LAW_NAMES, hover_lines, next_law, printable, status_lines
 from gcs.tui.track import TrackPlot, TrackView
 from link.errors import TransportError
 
@@ -49,15 +49,6 @@ CONNECT_TIMEOUT_S = 10.0
 GUST_PRESET = (3.0, 5.0, 225.0, 25.0)
 #: STATUSTEXT severity names (MAV_SEVERITY 0..7).
 SEVERITY = ("EMERG", "ALERT", "CRIT", "ERROR", "WARN", "NOTICE", "INFO", "DEBUG")
-
-
-_CONTROL = {c: f"\\x{c:02x}" for c in (*range(0x20), 0x7F, *range(0x80, 0xA0))}
-
-
-def printable(text: str) -> str:
-    """``text`` with control characters (terminal escapes among them) shown as ``\\xNN``: a vehicle's
-    STATUSTEXT must not move the cursor or recolour the terminal."""
-    return text.translate(_CONTROL)
 
 
 def _gust_fields(lo: float, hi: float, from_deg: float, dur: float) -> dict[str, str]:

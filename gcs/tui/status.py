@@ -13,6 +13,15 @@ LAW_NAMES: dict[int, str] = {v: k for k, v in LAWS.items()}
 LAW_CYCLE: tuple[str, ...] = ("csmc", "tsta", "astrl", "pid")
 
 
+_CONTROL = {c: f"\\x{c:02x}" for c in (*range(0x20), 0x7F, *range(0x80, 0xA0))}
+
+
+def printable(text: str) -> str:
+    """``text`` with control characters (terminal escapes among them) shown as ``\\xNN``: a vehicle's
+    STATUSTEXT must not move the cursor or recolour the terminal."""
+    return text.translate(_CONTROL)
+
+
 def next_law(law: int | None) -> str:
     """The law after ``law`` (a CTL_LAW value) in ``LAW_CYCLE``; ``"csmc"`` when unknown."""
     name = LAW_NAMES.get(law) if law is not None else None
