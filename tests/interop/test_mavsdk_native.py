@@ -183,7 +183,10 @@ def fly(flight: Flight, m: Mavsdk) -> dict[str, Any]:
                       lambda p: p.relative_altitude_m > seen["takeoff_alt"] - 0.2, 30)
     flight.wait_until("hold after takeoff", telemetry.flight_mode, lambda f: f == FlightMode.HOLD, 15)
     seen["takeoff_reached_m"] = telemetry.position().relative_altitude_m
-    seen["landed_after_takeoff"] = telemetry.landed_state()
+    # HOLD comes in a HEARTBEAT (1 Hz), the landed state in EXTENDED_SYS_STATE (5 Hz): both change in the same
+    # period, but the heartbeat can arrive first; MAVLink orders no two messages. Wait for it (bounded).
+    seen["landed_after_takeoff"] = flight.wait_until("landed state after takeoff", telemetry.landed_state,
+                                                     lambda s: s == LandedState.IN_AIR, 5)
 
     # 6./7. upload 3 waypoints with speeds (2 m apart around home, 2.5 m relative), download, compare.
     deg_per_m_lat = 1.0 / 111_320.0
