@@ -36,6 +36,22 @@ class Case:
     expect: str  # "error" | "recovered" | "ok"
 
 
+def copy_messages(src: Path, w: Writer) -> int:
+    """Every message of the MCAP file ``src`` into the started writer ``w`` (schemas and channels on first use);
+    the log time of the first, ns."""
+    with open(src, "rb") as f:
+        msgs = list(make_reader(f).iter_messages(log_time_order=False))
+    schemas: dict[int, int] = {}
+    channels: dict[int, int] = {}
+    for schema, channel, message in msgs:
+        if schema.id not in schemas:
+            schemas[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
+        if channel.id not in channels:
+            channels[channel.id] = w.register_channel(channel.topic, "json", schemas[schema.id])
+        w.add_message(channels[channel.id], message.log_time, message.data, message.publish_time)
+    return msgs[0][2].log_time
+
+
 def good_flight(path: Path) -> Path:
     return write_flight(path, SynthFlight(pos=constant((0.01, 0.0, 0.0)), duration_s=6.0, gust_s=None))
 
@@ -216,19 +232,10 @@ def unchunked(name: str) -> Callable[[Path, Path], Path]:
     """Our messages in an MCAP written without chunks (a valid file other writers produce)."""
     def build(good: Path, d: Path) -> Path:
         p = d / name
-        with open(good, "rb") as f:
-            msgs = list(make_reader(f).iter_messages(log_time_order=False))
         with open(p, "wb") as out:
             w = Writer(out, use_chunking=False)
             w.start()
-            schemas: dict[int, int] = {}
-            channels: dict[int, int] = {}
-            for schema, channel, message in msgs:
-                if schema.id not in schemas:
-                    schemas[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
-                if channel.id not in channels:
-                    channels[channel.id] = w.register_channel(channel.topic, "json", schemas[schema.id])
-                w.add_message(channels[channel.id], message.log_time, message.data, message.publish_time)
+            copy_messages(good, w)
             w.finish()
         return p
     return build

@@ -166,25 +166,16 @@ def test_script_closed_pipe_ends_quietly(tmp_path: Path) -> None:
 
 
 def _many_events(src: Path, dst: Path, n: int) -> None:
-    from mcap.reader import make_reader
     from mcap.writer import Writer
 
-    with open(src, "rb") as f:
-        msgs = list(make_reader(f).iter_messages(log_time_order=False))
+    from tests.gcs.bad_files import copy_messages
+
     with open(dst, "wb") as out:
         w = Writer(out)
         w.start()
-        schemas: dict[int, int] = {}
-        channels: dict[int, int] = {}
-        for schema, channel, message in msgs:
-            if schema.id not in schemas:
-                schemas[schema.id] = w.register_schema(schema.name, schema.encoding, schema.data)
-            if channel.id not in channels:
-                channels[channel.id] = w.register_channel(channel.topic, "json", schemas[schema.id])
-            w.add_message(channels[channel.id], message.log_time, message.data, message.publish_time)
+        t0 = copy_messages(src, w)
         sid = w.register_schema("gcs.Event", "jsonschema", b'{"type": "object"}')
         cid = w.register_channel("/gcs/events", "json", sid)
-        t0 = msgs[0][2].log_time
         for k in range(n):
             w.add_message(cid, t0 + k * 1000, f'{{"kind": "note", "data": {{"k": {k}, "pad": "{"x" * 20}"}}}}'.encode(),
                           t0 + k * 1000)
