@@ -16,7 +16,7 @@ client answers the address it heard from:
     At speed 0 (and at every speed with ``--prefilter``) the vehicle is measured a second time with a
     client that drops datagrams whose header msgid is not COMMAND_ACK before decoding them, which takes
     the client's telemetry decoding out of the round trip and leaves the vehicle's share;
-  * diagnostic, only with ``--slice S``: the same vehicle at speed 0 with ``sim_vehicle.vehicle_io.SLICE_S``
+  * diagnostic, only with ``--slice S``: the same vehicle at speed 0 with ``sim_vehicle.vehicle.runner.SLICE_S``
     set to S seconds when the process starts (``python -c``; no file is changed), to show what the slice costs.
 
 Commands: MAV_CMD_REQUEST_MESSAGE (512) for AUTOPILOT_VERSION (ACK, then the message), and
@@ -147,13 +147,13 @@ def vehicle_argv(port: int, speed: float) -> list[str]:
 
 
 _PATCHED = (
-    "import sys; import sim_vehicle.vehicle_io as io; io.SLICE_S = float(sys.argv[1]); "
+    "import sys; import sim_vehicle.vehicle.runner as io; io.SLICE_S = float(sys.argv[1]); "
     "from sim_vehicle.cli import main; sys.exit(main(sys.argv[2:]))"
 )
 
 
 def patched_vehicle_argv(port: int, speed: float, burst: float) -> list[str]:
-    """Diagnostic only: the same CLI with ``sim_vehicle.vehicle_io.SLICE_S`` set at start (no file changed)."""
+    """Diagnostic only: the same CLI with ``sim_vehicle.vehicle.runner.SLICE_S`` set at start (no file changed)."""
     return [
         sys.executable,
         "-c",
@@ -320,7 +320,7 @@ def in_process(n: int) -> dict[str, float]:
     """Vehicle.receive of one COMMAND_LONG (answered UNSUPPORTED / REQUEST_MESSAGE) and Vehicle.tick."""
     from link.codec import Codec
     from link.dialect import mav
-    from sim_vehicle.vehicle import Vehicle, VehicleConfig
+    from sim_vehicle.vehicle.core import Vehicle, VehicleConfig
 
     v = Vehicle(VehicleConfig())
     gcs = Codec(sysid=GCS_SYSID, compid=GCS_COMPID)

@@ -28,8 +28,8 @@ BIN = Path(sys.executable).parent / "sim-vehicle"
 
 def ours_rate(duration_s: float) -> float:
     from controllers.presets import preset
-    from sim_vehicle.scenarios import sim2
-    from sim_vehicle.simulate import simulate
+    from sim_vehicle.paper.scenarios import sim2
+    from sim_vehicle.paper.simulate import simulate
 
     p = preset("paper-sim2", "astrl")
     simulate(sim2(), p, duration_s=10.0)  # warm-up: loads the cached kernels
@@ -73,8 +73,8 @@ def outside_rate(repeats: int = 3) -> tuple[float, float, float]:
 
 def batch_rates(n: int) -> tuple[float, float]:
     from controllers.presets import preset
-    from sim_vehicle.scenarios import exp1
-    from sim_vehicle.simulate import simulate, simulate_batch
+    from sim_vehicle.paper.scenarios import exp1
+    from sim_vehicle.paper.simulate import simulate, simulate_batch
 
     p = preset("default", "astrl")
     sc = exp1()

@@ -323,7 +323,7 @@ def wait_first(consumer: PymavlinkConsumer | _SocketConsumer, vp: VehicleProcess
 
 def tick_baseline(seconds: float) -> tuple[float, object]:
     """Vehicle.tick in this process, no I/O: simulated s per wall s (after 1 s of warm-up ticks)."""
-    from sim_vehicle.vehicle import Vehicle, VehicleConfig
+    from sim_vehicle.vehicle.core import Vehicle, VehicleConfig
 
     v = Vehicle(VehicleConfig())
     t_end = time.perf_counter() + WARMUP_S

@@ -99,3 +99,30 @@ def geodetic_to_enu(lat_deg: float, lon_deg: float, alt_m: float,
     """(lat, lon, alt) -> local ENU metres around home, shape (3,)."""
     e, n, u = pymap3d.geodetic2enu(lat_deg, lon_deg, alt_m, *home)
     return np.array([float(e), float(n), float(u)])
+
+
+class LocalFrame:
+    """Geodetic ↔ local ENU around an origin, linearised once (the tangent plane; < 2 mm off at 100 m)."""
+
+    def __init__(self, origin: tuple[float, float, float]) -> None:
+        self.origin = origin
+        lat0, lon0, alt0 = origin
+        d = 1e-4
+        e1, n1, _ = pymap3d.geodetic2enu(lat0 + d, lon0, alt0, lat0, lon0, alt0)
+        e2, n2, _ = pymap3d.geodetic2enu(lat0, lon0 + d, alt0, lat0, lon0, alt0)
+        self.n_per_deg_lat = float(n1) / d
+        self.e_per_deg_lon = float(e2) / d
+        self.e_per_deg_lat = float(e1) / d  # ~0: kept for completeness
+        self.n_per_deg_lon = float(n2) / d
+
+    def to_geodetic(self, e_m: float, n_m: float, u_m: float) -> tuple[float, float, float]:
+        """Inverse of :meth:`to_enu` (the same tangent plane)."""
+        det = self.e_per_deg_lon * self.n_per_deg_lat - self.e_per_deg_lat * self.n_per_deg_lon
+        dlon = (e_m * self.n_per_deg_lat - n_m * self.e_per_deg_lat) / det
+        dlat = (n_m * self.e_per_deg_lon - e_m * self.n_per_deg_lon) / det
+        return self.origin[0] + dlat, self.origin[1] + dlon, self.origin[2] + u_m
+
+    def to_enu(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
+        dlat, dlon = lat_deg - self.origin[0], lon_deg - self.origin[1]
+        return (self.e_per_deg_lon * dlon + self.e_per_deg_lat * dlat,
+                self.n_per_deg_lat * dlat + self.n_per_deg_lon * dlon, alt_m - self.origin[2])

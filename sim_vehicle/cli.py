@@ -109,8 +109,8 @@ def _one_law(text: str) -> str:
 #: Modules that each register one more subcommand: ``register(sub)`` adds its parser to the subparsers
 #: ``sub`` and sets ``func=run`` (``run(args) -> int``, heavy imports inside).
 SUBCOMMANDS: tuple[str, ...] = (
-    "sim_vehicle.hil.cli",  # sim-vehicle hil
-    "sim_vehicle.hil.autopilot_cli",  # sim-vehicle autopilot
+    "sim_vehicle.hil.simulator.cli",  # sim-vehicle hil
+    "sim_vehicle.hil.fc.cli",  # sim-vehicle autopilot
 )
 
 
@@ -160,9 +160,9 @@ def _check_writable(args: argparse.Namespace, parser: argparse.ArgumentParser) -
 
 
 def _reproduce(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from sim_vehicle.plots import FIGURES
-    from sim_vehicle.reproduce import DEFAULT_LAWS, format_table, reproduce, to_json_text
-    from sim_vehicle.scenarios import SCENARIOS
+    from sim_vehicle.paper.plots import FIGURES
+    from sim_vehicle.paper.reproduce import DEFAULT_LAWS, format_table, reproduce, to_json_text
+    from sim_vehicle.paper.scenarios import SCENARIOS
 
     _check_writable(args, parser)
     laws = args.law or DEFAULT_LAWS
@@ -181,9 +181,9 @@ def _vehicle(args: argparse.Namespace) -> int:
     import asyncio
 
     from link.frames import DEFAULT_HOME
-    from sim_vehicle.vehicle import Vehicle, VehicleConfig
+    from sim_vehicle.vehicle.core import Vehicle, VehicleConfig
     from controllers._jit import hold
-    from sim_vehicle.vehicle_io import DEFAULT_OUTPUTS, VehicleRunner
+    from sim_vehicle.vehicle.runner import DEFAULT_OUTPUTS, VehicleRunner
 
     if args.verbose:
         logging.getLogger().setLevel(logging.INFO)

@@ -31,7 +31,7 @@ def _fly_vehicle() -> None:
 
     from link.command import CommandRequest
     from link.dialect import mav
-    from sim_vehicle.vehicle import Vehicle, VehicleConfig
+    from sim_vehicle.vehicle.core import Vehicle, VehicleConfig
 
     v = Vehicle(VehicleConfig())
     nan = (math.nan,) * 7
@@ -56,8 +56,8 @@ def main() -> float:
     from controllers.interface import hold_reference
     from controllers.law import control_step
     from controllers.presets import preset
-    from sim_vehicle.scenarios import exp1, sim1, sim2
-    from sim_vehicle.simulate import simulate, simulate_batch
+    from sim_vehicle.paper.scenarios import exp1, sim1, sim2
+    from sim_vehicle.paper.simulate import simulate, simulate_batch
 
     control_step(0.0, np.zeros(12), np.zeros(6), hold_reference((0.0, 0.0, 1.0)), preset("default", "astrl"))
     simulate(sim1(), preset("paper-sim1", "astrl"), duration_s=0.05)
@@ -72,8 +72,8 @@ def vehicle_kernels() -> None:
     """Compile (or load) the kernels ``sim-vehicle`` calls, for the types it calls them with, into the cache; the
     vehicle runs this as a child process at start (``Vehicle.prime_kernels``), without clearing the cache."""
     from controllers._jit import exit_with_parent, wait_compiled
-    from sim_vehicle.vehicle import Vehicle, VehicleConfig
-    from sim_vehicle.vehicle_io import prime_kernels
+    from sim_vehicle.vehicle.core import Vehicle, VehicleConfig
+    from sim_vehicle.vehicle.runner import prime_kernels
 
     exit_with_parent()
     prime_kernels(Vehicle(VehicleConfig()), child=False)

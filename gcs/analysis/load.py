@@ -2,7 +2,7 @@
 
 Vehicle time: t = seconds since the first LOCAL_POSITION_NED sample of the file, from its ``time_boot_ms``.
 Messages with ``time_usec`` (WIND_COV, DEBUG_FLOAT_ARRAY) carry the same vehicle boot clock in µs
-(``sim_vehicle/autopilot/telemetry.py``: both are the simulation time), so t = time_usec/1e6 − t0. Messages
+(``sim_vehicle/vehicle/telemetry.py``: both are the simulation time), so t = time_usec/1e6 − t0. Messages
 without a vehicle timestamp (HEARTBEAT, MISSION_CURRENT, events) are placed on that time base through their
 log (receive) time, interpolated between the position samples' log times and clamped to the position record.
 

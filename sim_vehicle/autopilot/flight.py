@@ -13,7 +13,7 @@ from controllers import smc as _smc
 from controllers._jit import background
 from link.dialect import mav
 from sim_vehicle.autopilot.modes import LANDED_IN_AIR, LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF, Mode
-from sim_vehicle import mixer as _mixer
+from sim_vehicle.physics import mixer as _mixer
 
 # The vehicle never waits for numba: until compiled, these run as plain Python (controllers._jit.background).
 control = background(_law.control)

@@ -1,9 +1,8 @@
-"""Hardware in the loop over PX4's simulator MAVLink API.
+"""Hardware in the loop over PX4's simulator MAVLink API (docs/hil.md), both sides of the seam.
 
-The simulator side (``sim-vehicle hil``): ``sensors`` (pure sensor models), ``motors`` (HIL_ACTUATOR_CONTROLS →
-rotor speeds), ``messages`` (the HIL messages), ``bridge`` (the sans-IO lockstep core), ``bridge_io`` (asyncio
-links, pacing), ``cli``. The flight-controller side (``sim-vehicle autopilot``, our autopilot on its own):
-``remote_plant`` (the seam's remote side: HIL state in, command out), ``estimator`` (attitude and position
-without ground truth), ``hil_client`` (sans-IO PX4-style HIL client around the one ``Vehicle``),
-``autopilot_io`` (asyncio links), ``autopilot_cli``.
+``simulator`` (``sim-vehicle hil``): our plant and sensor models as the simulator side — ``bridge`` (sans-IO
+lockstep core), ``messages`` (the HIL messages), ``runner`` (asyncio links, pacing), ``cli``.
+``fc`` (``sim-vehicle autopilot``): our autopilot as a PX4-style HIL client — ``remote_plant`` (HIL state in,
+command out), ``client`` (sans-IO, around the one ``Vehicle``), ``runner``, ``cli``.
+``motors`` (PX4's quad-X actuator order ↔ our rotor order) is the one fact both sides share.
 """

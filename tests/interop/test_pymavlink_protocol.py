@@ -54,7 +54,7 @@ CUSTOM_FLAG = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 REAL32, INT32 = mavlink.MAV_PARAM_TYPE_REAL32, mavlink.MAV_PARAM_TYPE_INT32
 CMD = mavlink  # MAV_CMD_* live in the dialect module
 GROUND_SPEED = 5.0  # vehicle speed of both fixtures (x real time)
-CTL_LAW_INDEX = 37  # "law" in the CTL layout (sim_vehicle/autopilot/telemetry.py CTL_LAYOUT)
+CTL_LAW_INDEX = 37  # "law" in the CTL layout (sim_vehicle/vehicle/telemetry.py CTL_LAYOUT)
 
 
 @pytest.fixture(scope="class")

@@ -9,12 +9,12 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sim_vehicle.airframes import MAMBO
-from sim_vehicle.dynamics import accelerations, actuate, plant_deriv
-from sim_vehicle.integrator import ode3
-from sim_vehicle.kernel import make_workspace, plant_step
-from sim_vehicle.mixer import mix, rotor_speeds, unmix
-from sim_vehicle.params import Plant
+from sim_vehicle.physics.airframes import MAMBO
+from sim_vehicle.physics.dynamics import accelerations, actuate, plant_deriv
+from sim_vehicle.physics.integrator import ode3
+from sim_vehicle.physics.kernel import make_workspace, plant_step
+from sim_vehicle.physics.mixer import mix, rotor_speeds, unmix
+from sim_vehicle.physics.params import Plant
 
 HOVER = np.array([MAMBO.m * MAMBO.g, 0.0, 0.0, 0.0])
 
@@ -77,7 +77,7 @@ def test_roll_moves_y_negative_and_pitch_moves_x_positive() -> None:
 
 
 def test_wind_from_225_pushes_toward_north_east() -> None:
-    from sim_vehicle.environment import wind_unit_from
+    from sim_vehicle.physics.wind import wind_unit_from
 
     q = Plant(wind_model="linear+quadratic", ground=False).vector()
     a = accelerations(np.array([0, 0, 1.0] + [0.0] * 9), HOVER, q, wind=4.0 * wind_unit_from(225.0))

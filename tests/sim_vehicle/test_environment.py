@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from sim_vehicle.environment import GaussianWind, GustWind, SensorNoise, SteadyWind, wind_unit_from
+from sim_vehicle.physics.sensors import SensorNoise
+from sim_vehicle.physics.wind import GaussianWind, GustWind, SteadyWind, wind_unit_from
 from sim_vehicle.errors import SimParamError
 
 

@@ -10,11 +10,11 @@ import pytest
 from link.codec import Codec
 from link.dialect import mav
 from link.params import REAL32
-from sim_vehicle.airframes import IRIS, MAMBO
-from sim_vehicle.hil.bridge import BRIDGE_COMPID, Bridge, BridgeConfig, HilError, Phase
+from sim_vehicle.physics.airframes import IRIS, MAMBO
+from sim_vehicle.hil.simulator.bridge import BRIDGE_COMPID, Bridge, BridgeConfig, HilError, Phase
 from sim_vehicle.hil.motors import PX4_TO_ROTOR, motor_command
-from sim_vehicle.hil.sensors import isa_pressure_hpa
-from sim_vehicle.params import Q_L, Q_LP, Plant
+from sim_vehicle.physics.sensors import isa_pressure_hpa
+from sim_vehicle.physics.params import Q_L, Q_LP, Plant
 
 HOME = (37.2939, 126.9754, 60.0)
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from link.frames import DEFAULT_HOME
-from sim_vehicle.hil.sensors import (
+from sim_vehicle.physics.sensors import (
     HOME_FIELD_NED_GAUSS,
     NO_NOISE,
     WMM_EPOCH_YEAR,

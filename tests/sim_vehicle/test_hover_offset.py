@@ -17,7 +17,7 @@ from link.command import CommandServer
 from link.dialect import mav
 from link.frames import DEFAULT_HOME, enu_to_geodetic
 from sim_vehicle.autopilot.modes import LANDED_IN_AIR
-from sim_vehicle.vehicle import Vehicle, VehicleConfig
+from sim_vehicle.vehicle.core import Vehicle, VehicleConfig
 
 GCS = Codec(sysid=255, compid=190)
 SPEED = 10.0  # wall s = vehicle s / SPEED, as sim-vehicle --speed 10

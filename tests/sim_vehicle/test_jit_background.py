@@ -15,7 +15,7 @@ import numpy as np
 from controllers import _jit
 from link.command import CommandRequest
 from link.dialect import mav
-from sim_vehicle.vehicle import Vehicle, VehicleConfig
+from sim_vehicle.vehicle.core import Vehicle, VehicleConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -57,10 +57,10 @@ def test_plain_python_path_compiles_nothing() -> None:
         import math
         from controllers import _jit
         from controllers import law, smc, pid
-        from sim_vehicle import kernel, mixer, dynamics
+        from sim_vehicle.physics import kernel, mixer, dynamics
         from link.command import CommandRequest
         from link.dialect import mav
-        from sim_vehicle.vehicle import Vehicle, VehicleConfig
+        from sim_vehicle.vehicle.core import Vehicle, VehicleConfig
         for b in _jit._BACKGROUND.values():
             b._queued = True  # keep the background worker out of it
         v = Vehicle(VehicleConfig())

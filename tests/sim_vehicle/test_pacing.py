@@ -7,8 +7,8 @@ import math
 from link.codec import Codec
 from link.command import CommandRequest
 from link.dialect import mav
-from sim_vehicle.vehicle import H_S, Vehicle, VehicleConfig
-from sim_vehicle.vehicle_io import DATAGRAM_BUDGET_B, MAX_LAG_S, Pacer, pack
+from sim_vehicle.vehicle.core import H_S, Vehicle, VehicleConfig
+from sim_vehicle.vehicle.runner import DATAGRAM_BUDGET_B, MAX_LAG_S, Pacer, pack
 
 
 def _run_paced(pacer: Pacer, wall_s: list[float], sim_s: float) -> tuple[float, list[int]]:
@@ -103,7 +103,7 @@ def test_runner_starved_twice_says_so_once_and_slips_instead_of_bursting() -> No
     import socket
     import time
 
-    from sim_vehicle.vehicle_io import VehicleRunner
+    from sim_vehicle.vehicle.runner import VehicleRunner
 
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(("127.0.0.1", 0))

@@ -12,12 +12,12 @@ import pytest
 from link.codec import Codec
 from link.dialect import mav
 from link.frames import DEFAULT_HOME
-from sim_vehicle.hil.autopilot_cli import build
-from sim_vehicle.hil.bridge import Bridge, BridgeConfig
-from sim_vehicle.hil.messages import hil_state_quaternion
+from sim_vehicle.hil.fc.cli import build
+from sim_vehicle.hil.simulator.bridge import Bridge, BridgeConfig
+from sim_vehicle.hil.simulator.messages import hil_state_quaternion
 from sim_vehicle.hil.motors import PX4_TO_ROTOR, motor_command
-from sim_vehicle.hil.remote_plant import TRUTH_STALE_S, RemotePlant, state_from_hil_state
-from sim_vehicle.vehicle import Vehicle, VehicleConfig
+from sim_vehicle.hil.fc.remote_plant import TRUTH_STALE_S, RemotePlant, state_from_hil_state
+from sim_vehicle.vehicle.core import Vehicle, VehicleConfig
 
 OMEGA_MAX = 2631.0
 
@@ -158,7 +158,7 @@ def test_hil_client_against_the_bridge_in_memory() -> None:
 @pytest.mark.parametrize("seed", [0, 1])
 def test_fast_hil_state_quaternion_matches_the_vector_helpers(seed: int) -> None:
     from link.frames import enu_to_geodetic, enu_to_ned, euler_enu_to_ned, flu_to_frd, quaternion_from_euler
-    from sim_vehicle.hil.sensors import G0, body_rates_flu, specific_force_frd
+    from sim_vehicle.physics.sensors import G0, body_rates_flu, specific_force_frd
 
     rng = np.random.default_rng(seed)
     x = np.concatenate([rng.uniform(-50, 50, 3), rng.uniform(-0.7, 0.7, 3), rng.uniform(-3, 3, 6)])
@@ -176,7 +176,7 @@ def test_fast_hil_state_quaternion_matches_the_vector_helpers(seed: int) -> None
 
 def test_iris_airframe_flies_the_iris_bridge() -> None:
     """``--airframe iris``: the controllers get the Iris model (scaled gains) and its rotor limits."""
-    from sim_vehicle.airframes import IRIS
+    from sim_vehicle.physics.airframes import IRIS
 
     b = Bridge(BridgeConfig(airframe="iris"))
     c = build(argparse.Namespace(home=None, airframe="iris", state="auto", law="astrl", preset="default", seed=0,

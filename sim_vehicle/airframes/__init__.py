@@ -1,8 +1,0 @@
-"""Airframes: one module each, a unit on every line."""
-
-from sim_vehicle.airframes.iris import IRIS
-from sim_vehicle.airframes.mambo import MAMBO
-
-AIRFRAMES = {"mambo": MAMBO, "iris": IRIS}
-
-__all__ = ["AIRFRAMES", "IRIS", "MAMBO"]

@@ -1,0 +1,380 @@
+"""The software vehicle: plant + autopilot + MAVLink services, without I/O.
+
+``Vehicle.tick(wall_s)`` advances one control period and returns the encoded frames to send;
+``Vehicle.receive(data, wall_s)`` takes one received datagram (or stream chunk) and returns the encoded
+replies. ``sim_vehicle.vehicle.runner`` runs it on asyncio transports and paces it.
+
+The seam: ``Vehicle`` flies whatever plant-side object it is given (``PlantLike``): ``PlantSim`` in
+memory for the one-process ``sim-vehicle`` (10 ms periods, the default), or ``sim_vehicle.hil.fc.remote_plant
+.RemotePlant`` for ``sim-vehicle autopilot``, which holds the latest state from a simulator (HIL) and
+records the command to send. A plant that does not simulate the wind (``simulates_wind`` False) gets no
+WIND_COV, no ``SIM_WIND_*`` parameters and no gust command: those belong to whoever runs the physics.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, replace
+from typing import Protocol
+
+import numpy as np
+
+from controllers import ControllerParamError
+from controllers.params import ControlParams, PlantModel
+from controllers.presets import preset
+from link.codec import Codec, Frame
+from link.command import CommandRequest, CommandServer
+from link.dialect import MAVLinkMessage, mav
+from link.frames import DEFAULT_HOME, geodetic_to_enu, ned_to_enu, yaw_ned_to_enu
+from link.ftp import FtpResponder
+from link.heartbeat import PeerTracker
+from link.mission import MissionServer, MissionSetCurrent, MissionUploaded
+from link.params import ParamChanged, ParamServer
+from link.service import Output, addressed_to_us
+from sim_vehicle.physics.airframes import MAMBO
+from sim_vehicle.autopilot.autopilot import Autopilot
+from sim_vehicle.autopilot.modes import Mode, mode_from_px4
+from sim_vehicle.autopilot.params import apply_gain, base_specs, gain_specs, law_name
+from sim_vehicle.vehicle.telemetry import Telemetry
+from sim_vehicle.physics.sensors import SensorNoise
+from sim_vehicle.physics.params import Airframe, Plant
+from sim_vehicle.physics.plant import PlantSim
+from sim_vehicle.vehicle.wind_control import WIND_PARAM_NAMES, apply_gust_command, apply_wind_param
+
+log = logging.getLogger(__name__)
+
+SYSID, COMPID = 1, mav.MAV_COMP_ID_AUTOPILOT1
+H_S, N_SUB = 0.01, 5
+FORCE = 21196.0
+INT32_MAX = 2**31 - 1
+KNOWN_COMMANDS = frozenset({
+    mav.MAV_CMD_COMPONENT_ARM_DISARM, mav.MAV_CMD_NAV_TAKEOFF, mav.MAV_CMD_NAV_LAND, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    mav.MAV_CMD_DO_SET_MODE, mav.MAV_CMD_MISSION_START, mav.MAV_CMD_DO_REPOSITION, mav.MAV_CMD_SET_MESSAGE_INTERVAL,
+    mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_USER_1})
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    law: str = "astrl"
+    preset: str = "default"
+    seed: int = 0
+    home: tuple[float, float, float] = DEFAULT_HOME
+
+
+class PlantLike(Protocol):
+    """The plant side of the seam as the vehicle uses it.
+
+    ``t_s``: simulation time of the state ``measure()`` returns; ``h_s``: the control period (s) that ends
+    at ``t_s``'s next step; ``step(w_sq)``: apply squared rotor speeds (rad²/s², our rotor order) for one
+    period; ``w_sq``: the rotor speeds² being delivered (SERVO_OUTPUT_RAW); ``x``: the state, ENU (12,);
+    ``simulates_wind``: True when ``wind_m_s`` is the true wind and gusts can be applied (``PlantSim``).
+    """
+
+    t_s: float
+    h_s: float
+    w_sq: np.ndarray
+    x: np.ndarray
+    simulates_wind: bool
+
+    def measure(self) -> np.ndarray: ...
+
+    def step(self, w_sq_cmd: np.ndarray) -> None: ...
+
+
+def _finite(*vals: float) -> bool:
+    return all(math.isfinite(v) for v in vals)
+
+
+class Vehicle:
+    """One simulated PX4-profile quadrotor (sysid 1, compid 1)."""
+
+    def __init__(self, config: VehicleConfig, plant: PlantLike | None = None, *, airframe: Airframe = MAMBO) -> None:
+        """``plant`` None: the in-memory Mambo plant (``PlantSim``, 10 ms periods, seeded by ``config.seed``).
+        ``airframe``: the model the autopilot's controllers and mixer fly (mass, inertia, arm, b, k, rotor
+        limits)."""
+        self.config = config
+        self.airframe = airframe
+        tunings = tunings_for(config.preset, airframe)
+        self.simulates_wind = plant is None or bool(getattr(plant, "simulates_wind", False))
+        specs = base_specs()
+        if not self.simulates_wind:
+            specs = [s for s in specs if s.name not in WIND_PARAM_NAMES]
+        self.codec = Codec(sysid=SYSID, compid=COMPID)
+        self.params = ParamServer(specs + gain_specs(tunings), sysid=SYSID, compid=COMPID)
+        self.params.set("CTL_LAW", float(("csmc", "tsta", "astrl", "pid").index(config.law)))
+        if plant is None:
+            rng = np.random.default_rng(config.seed)
+            plant = PlantSim(plant=Plant(wind_model="linear+quadratic", drag=tunings[config.law].model.drag),
+                             rng=rng, noise=SensorNoise(), h_s=H_S, n_sub=N_SUB)
+        self.plant: PlantLike = plant
+        self.autopilot = Autopilot(tunings=tunings, law=config.law, home=config.home, param=self.params.get,
+                                   b=airframe.b, k=airframe.k, omega_min=airframe.omega_min,
+                                   omega_max=airframe.omega_max, h_s=plant.h_s)
+        self.telemetry = Telemetry(self.autopilot, self.plant, u1_max_n=4 * airframe.b * airframe.omega_max**2,
+                                   omega_max_rad_s=airframe.omega_max, wind=self.simulates_wind)
+        self.commands = CommandServer(sysid=SYSID, compid=COMPID)
+        self.missions = MissionServer(sysid=SYSID, compid=COMPID)
+        self.ftp = FtpResponder(sysid=SYSID, compid=COMPID)
+        self.peers = PeerTracker(own_sysid=SYSID, own_compid=COMPID)
+        self.gcs_heartbeat_wall_s: float | None = None
+        self.autopilot.x_meas = self.plant.measure()
+
+    @property
+    def t_s(self) -> float:
+        return self.plant.t_s
+
+    # ------------------------------------------------------------------ time
+    def tick(self, wall_s: float) -> list[bytes]:
+        """One control period of simulation time: ``control`` then ``report``."""
+        self.control(wall_s)
+        return self.report(wall_s)
+
+    def tick_split(self, wall_s: float) -> tuple[list[bytes], list[bytes]]:
+        """``tick`` with its frames apart: (telemetry, answers). Telemetry may be packed into shared datagrams;
+        answers (the autopilot's events and status texts, the services' timers: parameter streaming, mission
+        re-requests, command progress) go out alone (``sim_vehicle.vehicle.runner``)."""
+        self.control(wall_s)
+        return self.report_split(wall_s)
+
+    def control(self, wall_s: float) -> None:
+        """The control law and the plant's step (under HIL: the motor command to send)."""
+        x_meas = self.plant.measure()
+        self.autopilot.h = self.plant.h_s
+        w_sq = self.autopilot.step(self.plant.t_s, x_meas, wall_s, self.gcs_heartbeat_wall_s)
+        self.plant.step(w_sq)
+
+    def report(self, wall_s: float) -> list[bytes]:
+        """What the last ``control`` leaves to send: telemetry due, the autopilot's messages and status texts,
+        the protocol services' timers. Encoded frames."""
+        telemetry, answers = self.report_split(wall_s)
+        return answers + telemetry
+
+    def report_split(self, wall_s: float) -> tuple[list[bytes], list[bytes]]:
+        """``report`` as (telemetry, answers), each encoded in send order."""
+        due = self.telemetry.due(self.plant.t_s)
+        out = self._drain()
+        for s in (self.missions, self.params, self.commands):
+            if hasattr(s, "poll"):
+                out.extend(s.poll(wall_s))  # protocol timers run on the link's clock, not the physics'
+        answers = [self.codec.encode(m) for m in out.messages]  # encoded first: sent first, in sequence order
+        return [self.codec.encode(m) for m in due], answers
+
+    # ------------------------------------------------------------------ input
+    def receive(self, data: bytes, wall_s: float, *, datagram: bool = True, address: object | None = None) -> list[bytes]:
+        frames = self.codec.decode_datagram(data) if datagram else self.codec.decode(data)
+        out: list[MAVLinkMessage] = []
+        for frame in frames:
+            try:
+                out.extend(self.handle_frame(frame, wall_s, address))
+            except Exception:  # a bug must not take the vehicle down; it is logged and counted
+                log.exception("error while handling %s", frame.name)
+                self.codec.stats.bad += 1
+        return [self.codec.encode(m) for m in out]
+
+    def handle_frame(self, frame: Frame, wall_s: float, address: object | None = None) -> list[MAVLinkMessage]:
+        now = self.plant.t_s
+        self.peers.handle(frame, now, address)
+        name = frame.name
+        msg = frame.msg
+        if name == "HEARTBEAT" and msg.type == mav.MAV_TYPE_GCS:
+            self.gcs_heartbeat_wall_s = wall_s
+        out = Output()
+        if name in ("COMMAND_LONG", "COMMAND_INT"):
+            res = self.commands.handle(frame, wall_s)  # dedupe window: the client's retries are wall time
+            out.extend(res)
+            for ev in res.events:
+                if isinstance(ev, CommandRequest):
+                    out.extend(self._command(ev, wall_s))
+        elif name.startswith("MISSION_"):
+            res = self.missions.handle(frame, wall_s)
+            out.extend(res)
+            for ev in res.events:
+                if isinstance(ev, MissionUploaded) and ev.mission_type == mav.MAV_MISSION_TYPE_MISSION:
+                    self.autopilot.set_mission(ev.items)
+                elif isinstance(ev, MissionSetCurrent):
+                    self.autopilot.set_current(ev.seq)
+        elif name.startswith("PARAM_"):
+            res = self.params.handle(frame, wall_s)
+            out.extend(res)
+            for ev in res.events:
+                if isinstance(ev, ParamChanged):
+                    out.extend(self._param_changed(ev))
+        elif name == "FILE_TRANSFER_PROTOCOL":
+            out.extend(self.ftp.handle(frame, wall_s))
+        elif name == "SET_POSITION_TARGET_LOCAL_NED":
+            self._offboard(msg, wall_s)
+        elif name == "PING" and msg.target_system == 0:
+            out.messages.append(mav.MAVLink_ping_message(msg.time_usec, msg.seq, frame.src_system, frame.src_component))
+        # REQUEST_DATA_STREAM is ignored, as PX4 does (MAVProxy sends it every 15 s)
+        out.extend(self._drain())
+        return out.messages
+
+    def _drain(self) -> Output:
+        out = Output()
+        out.messages.extend(self.autopilot.messages)  # type: ignore[arg-type]
+        self.autopilot.messages.clear()
+        for st in self.autopilot.statustexts:
+            out.messages.append(mav.MAVLink_statustext_message(st.severity, st.text.encode(), 0, 0))
+        self.autopilot.statustexts.clear()
+        return out
+
+    # ------------------------------------------------------------------ parameters
+    def _param_changed(self, ev: ParamChanged) -> Output:
+        out = Output()
+        ap = self.autopilot
+        if ev.name == "CTL_LAW":
+            ap.set_law(law_name(ev.new))
+        elif self.simulates_wind and apply_wind_param(self.plant, ev.name, self.params.get):  # type: ignore[arg-type]
+            pass
+        else:
+            try:
+                tunings = apply_gain(ap.tunings, ev.name, ev.new)
+            except ControllerParamError as exc:
+                ap.say(f"{ev.name} rejected: {exc}"[:50], mav.MAV_SEVERITY_WARNING)
+                out.extend(self.params.set(ev.name, ev.old))
+                return out
+            if tunings is not None:
+                ap.set_tunings(tunings)
+        return out
+
+    # ------------------------------------------------------------------ offboard
+    def _offboard(self, msg: MAVLinkMessage, wall_s: float) -> None:
+        if not addressed_to_us(msg.target_system, msg.target_component, SYSID, COMPID):
+            return
+        if msg.coordinate_frame not in (mav.MAV_FRAME_LOCAL_NED,):
+            return
+        mask = int(msg.type_mask)
+        pos = vel = None
+        if not mask & 0b111:
+            p = np.array([msg.x, msg.y, msg.z], dtype=float)
+            if not np.all(np.isfinite(p)):
+                return
+            pos = ned_to_enu(p)
+        if not mask & 0b111000:
+            v = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
+            if not np.all(np.isfinite(v)):
+                return
+            vel = ned_to_enu(v)
+        if pos is None and vel is None:
+            return
+        yaw = None
+        if not mask & 0x400 and math.isfinite(msg.yaw):
+            yaw = yaw_ned_to_enu(float(msg.yaw))
+        self.autopilot.offboard_setpoint(pos, vel, yaw, wall_s)
+
+    # ------------------------------------------------------------------ commands
+    def _command(self, req: CommandRequest, wall_s: float) -> Output:
+        result, extra = self.execute(req, wall_s)
+        out = self.commands.ack(req, result, wall_s)
+        out.messages.extend(extra)
+        return out
+
+    def execute(self, req: CommandRequest, wall_s: float) -> tuple[int, list[MAVLinkMessage]]:
+        """Run one command; returns (MAV_RESULT, messages to send after the ACK)."""
+        ap, c, p = self.autopilot, req.command, req.params
+        if c == mav.MAV_CMD_USER_1 and not self.simulates_wind:  # the simulator's component has the gust
+            return mav.MAV_RESULT_UNSUPPORTED, []
+        if any(math.isinf(v) for v in p):  # NaN may mean "default / current"; ±inf never means anything
+            return (mav.MAV_RESULT_DENIED if c in KNOWN_COMMANDS else mav.MAV_RESULT_UNSUPPORTED), []
+        if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+            if not _finite(p[0]) or p[0] not in (0.0, 1.0):
+                return mav.MAV_RESULT_DENIED, []
+            return ap.arm(p[0] == 1.0, force=p[1] == FORCE), []
+        if c == mav.MAV_CMD_NAV_TAKEOFF:
+            return ap.start_takeoff(p[6]), []
+        if c == mav.MAV_CMD_NAV_LAND:
+            return ap.set_mode(Mode.LAND), []
+        if c == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return ap.set_mode(Mode.RTL), []
+        if c == mav.MAV_CMD_DO_SET_MODE:
+            if not _finite(p[0], p[1]) or not int(p[0]) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                return mav.MAV_RESULT_DENIED, []
+            mode = mode_from_px4(int(p[1]), int(p[2]) if _finite(p[2]) else 0)
+            if mode is None:
+                ap.say(f"Mode {int(p[1])}/{int(p[2]) if _finite(p[2]) else 0} not supported", mav.MAV_SEVERITY_WARNING)
+                return mav.MAV_RESULT_DENIED, []
+            return ap.set_mode(mode), []
+        if c == mav.MAV_CMD_MISSION_START:
+            if not ap.mission:
+                return mav.MAV_RESULT_DENIED, []
+            first = int(p[0]) if _finite(p[0]) and 0 <= p[0] < len(ap.mission) else 0
+            ap.mission_seq, ap.mission_state = first, mav.MISSION_STATE_NOT_STARTED
+            return ap.set_mode(Mode.MISSION), []
+        if c == mav.MAV_CMD_DO_REPOSITION:
+            return self._reposition(req), []
+        if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
+            if not _finite(p[0], p[1]):
+                return mav.MAV_RESULT_DENIED, []
+            ok = self.telemetry.set_interval(int(p[0]), p[1])
+            return (mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_UNSUPPORTED), []
+        if c == mav.MAV_CMD_REQUEST_MESSAGE:
+            if not _finite(p[0]) or int(p[0]) not in self.telemetry.builders:
+                return mav.MAV_RESULT_UNSUPPORTED, []
+            return mav.MAV_RESULT_ACCEPTED, self.telemetry.builders[int(p[0])]()
+        if c == mav.MAV_CMD_USER_1:
+            return self._gust(p), []
+        return mav.MAV_RESULT_UNSUPPORTED, []
+
+    def _reposition(self, req: CommandRequest) -> int:
+        """DO_REPOSITION: COMMAND_LONG carries lat/lon in degrees and an AMSL altitude (PX4); COMMAND_INT
+        carries lat/lon in degE7 (INT32_MAX = keep) and an altitude in its frame's reference."""
+        ap, p = self.autopilot, req.params
+        lat, lon, alt = p[4], p[5], p[6]
+        relative_alt = False
+        if req.is_int:
+            if req.frame not in (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                 mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT):
+                return mav.MAV_RESULT_DENIED
+            keep = req.x == INT32_MAX or req.y == INT32_MAX
+            lat, lon = (math.nan, math.nan) if keep else (req.x * 1e-7, req.y * 1e-7)
+            relative_alt = req.frame in (mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+        target = ap.sp.pos.copy()
+        if _finite(lat, lon) and abs(lat) <= 90.0 and abs(lon) <= 180.0:
+            e, n, _ = geodetic_to_enu(lat, lon, ap.home[2], ap.home)
+            target[0], target[1] = e, n
+        elif not (math.isnan(lat) and math.isnan(lon)):
+            return mav.MAV_RESULT_DENIED
+        if _finite(alt):
+            target[2] = alt if relative_alt else alt - ap.home[2]
+        elif not math.isnan(alt):
+            return mav.MAV_RESULT_DENIED
+        yaw = None
+        if _finite(p[3]):
+            yaw = yaw_ned_to_enu(math.radians(p[3]))
+        elif not math.isnan(p[3]):
+            return mav.MAV_RESULT_DENIED
+        return ap.reposition(target, yaw)
+
+    def _gust(self, p: tuple[float, ...]) -> int:
+        """MAV_CMD_USER_1 (``sim_vehicle.vehicle.wind_control.apply_gust_command``), announced by STATUSTEXT."""
+        res = apply_gust_command(self.plant, p)  # type: ignore[arg-type]
+        self.autopilot.say(res.text, mav.MAV_SEVERITY_WARNING if res.warning else mav.MAV_SEVERITY_INFO)
+        return mav.MAV_RESULT_ACCEPTED if res.accepted else mav.MAV_RESULT_DENIED
+
+
+def tunings_for(preset_name: str, airframe: Airframe = MAMBO) -> dict[str, ControlParams]:
+    """The preset's gains per law, for ``airframe``: the Mambo gets the presets unchanged; another airframe gets
+    its own nominal model (m, g, l, I, r) and the presets rescaled to it (``scale_to_airframe``)."""
+    tunings = {law: preset(preset_name, law) for law in ("csmc", "tsta", "astrl", "pid")}
+    if airframe is MAMBO:
+        return tunings
+    return {law: scale_to_airframe(p, airframe) for law, p in tunings.items()}
+
+
+def scale_to_airframe(p: ControlParams, af: Airframe) -> ControlParams:
+    """A Mambo tuning moved to another airframe: the controller's model becomes ``af``'s; gains in the
+    acceleration frame (position) are kept (they act on accelerations); gains in the actuator frame
+    (attitude: input units) and the input limits are scaled by G⁻¹ of the new model over the Mambo's
+    (roll/pitch: I/l, yaw: Iz; U1..U3 limits: weight; U4: Iz). [assumption: not tuned on the Iris.]"""
+    m0 = p.model
+    model = PlantModel(m=af.m, g=af.g, l=af.l, Ix=af.Ix, Iy=af.Iy, Iz=af.Iz, r=af.r, drag=m0.drag)
+    att = (af.Ix / af.l / (m0.Ix / m0.l), af.Iy / af.l / (m0.Iy / m0.l), af.Iz / m0.Iz)
+    scale = (1.0, 1.0, 1.0) + att
+    def sc(v: tuple[float, ...]) -> tuple[float, ...]:
+        return tuple(x * (s if f == "actuator" else 1.0) for x, s, f in zip(v, scale, p.frame, strict=True))
+    w = af.m / m0.m
+    u_scale = (w, w, w, af.Iz / m0.Iz)
+    return replace(p, model=model, k=sc(p.k), k1=sc(p.k1), k2=sc(p.k2),
+                   u_min=tuple(u * s for u, s in zip(p.u_min, u_scale, strict=True)),
+                   u_max=tuple(u * s for u, s in zip(p.u_max, u_scale, strict=True)))
