@@ -5,8 +5,9 @@ sequence-number gaps (mod 256), the receive rate and the peer's HEARTBEAT identi
 than 128 is a restart or a late (reordered) frame, never loss; a late frame that fills an earlier gap
 takes its loss back (``PeerInfo._record`` has the rules).
 
-PX4 packs its flight mode into ``HEARTBEAT.custom_mode`` as ``main_mode << 16 | sub_mode << 24``
-(MAVLINK_CLIENTS.md §3A.3): AUTO (4) . LOITER (3) is 0x03040000.
+PX4 packs its flight mode into ``HEARTBEAT.custom_mode`` as ``main_mode << 16 | sub_mode << 24``:
+AUTO (4) . LOITER (3) is 0x03040000. The packing lives here; the mode tables and their names are our MAVLink
+profile's (``link.profile``: ``MAIN_*``, ``SUB_*``, ``px4_mode_name``).
 """
 
 from __future__ import annotations

@@ -1,9 +1,14 @@
 """The autopilot: arming, modes, takeoff/land/RTL/mission/offboard, failsafes and the control law.
 
-``Autopilot.step(t_s, x_meas, wall_s)`` runs once per 10 ms of simulation time and returns the squared
-rotor-speed commands; commands arrive through ``handle_command`` and return a MAV_RESULT. Flight timers
-run on simulation time; the two ground-station timers (heartbeat loss, offboard set-point loss) on wall
+``Autopilot.step(t_s, x_meas, wall_s)`` runs once per control period of simulation time and returns the
+squared rotor-speed commands; the vehicle's commands arrive as its public methods (``arm``, ``set_mode``,
+``start_takeoff``, ``start_mission``, ``reposition``, ``set_law``, ...), each returning a MAV_RESULT. Flight
+timers run on simulation time; the two ground-station timers (heartbeat loss, offboard set-point loss) on wall
 time. All positions are ENU metres around home.
+
+The autopilot is composed of parts that hold their own state: ``loop`` (``flight.ControlLoop``: set-point,
+heading, the law and its integrators, rotor commands), ``mission`` (``mission_exec.MissionExecutor``),
+``rtl`` (``flight.Rtl``), ``touchdown`` (``flight.Touchdown``) and ``gcs_failsafe`` (``flight.GcsFailsafe``).
 """
 
 from __future__ import annotations
@@ -15,25 +20,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.interface import REF_SIZE
-from controllers.params import D_SIZE, ControlParams
-from link.dialect import mav
-from link.frames import geodetic_to_enu
+from controllers.params import ControlParams
+from link.dialect import MAVLinkMessage, mav
 from link.mission import MissionItem
-from sim_vehicle.autopilot.flight import FlightMixin
+from sim_vehicle.autopilot.flight import ControlLoop, GcsFailsafe, Rtl, Touchdown
 from sim_vehicle.autopilot.handover import handover_integrators
-from sim_vehicle.autopilot.mission_exec import MissionMixin
+from sim_vehicle.autopilot.mission_exec import MissionExecutor
 from sim_vehicle.autopilot.modes import LANDED_IN_AIR, LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF, Mode
 from sim_vehicle.autopilot.navigator import Limits, Setpoint
 
 log = logging.getLogger(__name__)
-
-MS_NOT_STARTED, MS_ACTIVE, MS_COMPLETE, MS_NO_MISSION = (
-    mav.MISSION_STATE_NOT_STARTED, mav.MISSION_STATE_ACTIVE, mav.MISSION_STATE_COMPLETE, mav.MISSION_STATE_NO_MISSION)
-GLOBAL_FRAMES_REL = (mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
-GLOBAL_FRAMES_AMSL = (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT)
-IDLE_W_SQ = 1.0  # any positive command: the plant spins each rotor at its minimum speed
-FORCE_MAGIC = 21196.0
 
 
 @dataclass(frozen=True)
@@ -42,8 +38,8 @@ class StatusText:
     text: str
 
 
-class Autopilot(MissionMixin, FlightMixin):
-    """One vehicle's flight logic (mission execution in ``mission_exec``, the 100 Hz step in ``flight``).
+class Autopilot:
+    """One vehicle's flight logic.
 
     Args:
         tunings: gain set per law ("csmc", "tsta", "astrl", "pid").
@@ -60,50 +56,70 @@ class Autopilot(MissionMixin, FlightMixin):
                  h_s: float = 0.01) -> None:
         self.tunings = dict(tunings)
         self.law = law
-        self.p = self.tunings[law].vector()
         self.home = home
         self.param = param
-        self.b, self.k, self.h = b, k, h_s
-        self.w_sq_min, self.w_sq_max = omega_min**2, omega_max**2
+        self.loop = ControlLoop(self.tunings[law].vector(), b=b, k=k, omega_min=omega_min, omega_max=omega_max,
+                                h_s=h_s)
+        self.mission = MissionExecutor()
+        self.rtl = Rtl()
+        self.touchdown = Touchdown()
+        self.gcs_failsafe = GcsFailsafe()
         self.armed = False
         self.mode = Mode.LOITER
         self.landed_state = LANDED_ON_GROUND
-        self.sp = Setpoint(np.zeros(3))
-        self.yaw_ref = 0.0  # heading fed to the controller (ENU rad), slewed toward yaw_target
-        self.yaw_target = 0.0
-        self.w = np.zeros(6)
-        self.w_dot = np.zeros(6)
-        self.u = np.zeros(4)
-        self.diag = np.zeros(D_SIZE)
-        self.ref = np.zeros(REF_SIZE)
-        self.u_avg = np.zeros(4)  # outputs low-passed over AVG_TAU_S (handover from CSMC)
-        self.w_sq = np.zeros(4)
         self.x_meas = np.zeros(12)
         self.t_s = 0.0
-        self.messages: list[object] = []  # MAVLink messages the autopilot wants sent (mission progress)
+        self.messages: list[MAVLinkMessage] = []  # MAVLink messages the autopilot wants sent (mission progress)
         self.statustexts: list[StatusText] = []
-        # mission
-        self.mission: tuple[MissionItem, ...] = ()
-        self.mission_seq = 0
-        self.mission_state = MS_NO_MISSION
-        self.mission_last = -1
-        self._item_phase = 0
-        self._hold_until = math.inf
-        self.cruise_m_s: float | None = None
-        # landing / rtl / takeoff bookkeeping
-        self._touchdown_since: float | None = None
-        self._landed_at: float | None = None
         self._takeoff_alt = 0.0
-        self._rtl_phase = 0
-        self._after_land_mission_done = False
-        # failsafes (wall time)
+        # offboard set-points (wall time)
         self.offboard_target: np.ndarray | None = None
         self.offboard_vel: np.ndarray | None = None
         self.offboard_last_wall: float | None = None
-        self.failsafe = ""
-        self._gcs_lost_since: float | None = None
         self.armed_since: float | None = None
         self.battery = 1.0
+
+    # ------------------------------------------------------------------ the control loop's state, read-only
+    # (the rest, e.g. the airframe's b, k and rotor limits: ``loop``)
+    @property
+    def sp(self) -> Setpoint:
+        """The set-point the law tracks (``loop.sp``)."""
+        return self.loop.sp
+
+    @property
+    def u(self) -> np.ndarray:
+        """The law's last output U1..U4 (N, N·m)."""
+        return self.loop.u
+
+    @property
+    def w(self) -> np.ndarray:
+        """The law's integrators."""
+        return self.loop.w
+
+    @property
+    def diag(self) -> np.ndarray:
+        """The law's diagnostics (``controllers.params.D_*``)."""
+        return self.loop.diag
+
+    @property
+    def ref(self) -> np.ndarray:
+        """The last reference fed to the law (``controllers.interface.REF_*``)."""
+        return self.loop.ref
+
+    @property
+    def p(self) -> np.ndarray:
+        """The flying law's parameter vector."""
+        return self.loop.p
+
+    @property
+    def w_sq(self) -> np.ndarray:
+        """The squared rotor-speed commands (rad²/s²)."""
+        return self.loop.w_sq
+
+    @property
+    def failsafe(self) -> str:
+        """The active failsafe ("gcs") or ""."""
+        return self.gcs_failsafe.active
 
     # ------------------------------------------------------------------ helpers
     def say(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
@@ -121,24 +137,67 @@ class Autopilot(MissionMixin, FlightMixin):
     def limits(self) -> Limits:
         """Set-point limits now: the mission's DO_CHANGE_SPEED overrides the cruise speed."""
         landing = self.landed_state == LANDED_LANDING
-        return Limits(xy_speed_m_s=self.cruise_m_s or self.param("MPC_XY_CRUISE"),
+        return Limits(xy_speed_m_s=self.mission.cruise_m_s or self.param("MPC_XY_CRUISE"),
                       up_speed_m_s=self.param("MPC_Z_VEL_MAX_UP"),
                       down_speed_m_s=self.param("MPC_LAND_SPEED") if landing else self.param("MPC_Z_VEL_MAX_DN"))
 
-    def item_to_enu(self, item: MissionItem) -> np.ndarray:
-        """Position of a mission item in ENU (NaN/zero lat-lon means 'here')."""
-        if item.frame in GLOBAL_FRAMES_REL + GLOBAL_FRAMES_AMSL:
-            if item.x == 0 and item.y == 0:
-                e, n = self.pos[0], self.pos[1]
-            else:
-                e, n, _ = geodetic_to_enu(item.x * 1e-7, item.y * 1e-7, self.home[2], self.home)
-            z = item.z if item.frame in GLOBAL_FRAMES_REL else item.z - self.home[2]
-            if not math.isfinite(z):
-                z = self.sp.pos[2]
-            return np.array([e, n, z])
-        if item.frame in (mav.MAV_FRAME_LOCAL_NED,):
-            return np.array([item.y * 1e-4, item.x * 1e-4, -item.z])
-        return np.array([self.pos[0], self.pos[1], item.z])
+    # ------------------------------------------------------------------ the control period
+    def step(self, t_s: float, x_meas: np.ndarray, wall_s: float,
+             gcs_heartbeat_wall_s: float | None = None) -> np.ndarray:
+        """One control period: returns the squared rotor-speed commands (rad²/s², shape (4,))."""
+        self.t_s = t_s
+        self.x_meas = np.asarray(x_meas, dtype=float)
+        self._battery_step()
+        self.gcs_failsafe.step(self, wall_s, gcs_heartbeat_wall_s)
+        self._mode_logic()
+        loop = self.loop
+        if not self.armed:
+            loop.sp.reset(np.array([self.pos[0], self.pos[1], max(0.0, self.pos[2])]))
+            loop.stop()
+        elif self.landed_state == LANDED_ON_GROUND:
+            loop.sp.reset(np.array([self.pos[0], self.pos[1], 0.0]))
+            loop.idle()
+            if self.touchdown.disarm_due(self.t_s, self.param("COM_DISARM_LAND")):
+                self.say("Auto-disarm after landing")
+                self._disarm()
+        else:
+            loop.fly(self.t_s, self.x_meas, self.limits())
+            self.touchdown.detect(self)
+        return loop.w_sq
+
+    def set_period(self, h_s: float) -> None:
+        """The control period from now on (a HIL simulator's may vary)."""
+        self.loop.h = h_s
+
+    def _battery_step(self) -> None:
+        """PX4 SITL's simulated battery: armed, it drains linearly, full to empty in ``SIM_BAT_DRAIN`` s of
+        simulation time, never below ``SIM_BAT_MIN_PCT`` %; disarmed, it is full again."""
+        if self.armed:
+            self.battery -= self.loop.h / max(1.0, self.param("SIM_BAT_DRAIN"))
+        else:
+            self.battery = 1.0
+        self.battery = max(self.battery, self.param("SIM_BAT_MIN_PCT") / 100.0)
+
+    def _mode_logic(self) -> None:
+        sp = self.loop.sp
+        if self.mode == Mode.TAKEOFF and self.landed_state == LANDED_TAKEOFF:
+            if sp.arrived(0.02) and abs(self.pos[2] - self._takeoff_alt) < 0.15:
+                self.landed_state = LANDED_IN_AIR
+                self.say("Takeoff complete")
+                self.enter(Mode.LOITER)
+        elif self.mode == Mode.MISSION:
+            self.mission.step(self)
+        elif self.mode == Mode.RTL:
+            self.rtl.step(self)
+        elif self.mode == Mode.OFFBOARD:
+            if self.offboard_target is not None:
+                sp.target = self.offboard_target.copy()
+            elif self.offboard_vel is not None:
+                sp.target = sp.pos + self.offboard_vel * 1.0
+            if self.landed_state == LANDED_TAKEOFF and self.pos[2] > 0.3:
+                self.landed_state = LANDED_IN_AIR
+        if self.landed_state == LANDED_TAKEOFF and self.mode in (Mode.LOITER, Mode.POSCTL) and self.pos[2] > 0.3:
+            self.landed_state = LANDED_IN_AIR
 
     # ------------------------------------------------------------------ mode changes
     def set_mode(self, mode: Mode) -> int:
@@ -147,37 +206,36 @@ class Autopilot(MissionMixin, FlightMixin):
             return mav.MAV_RESULT_ACCEPTED
         if mode == Mode.TAKEOFF:
             return self.start_takeoff(math.nan)
-        if mode == Mode.OFFBOARD and not self._offboard_fresh():
+        if mode == Mode.OFFBOARD and not self.offboard_fresh():
             self.say("Offboard refused: no recent set-points", mav.MAV_SEVERITY_WARNING)
             return mav.MAV_RESULT_TEMPORARILY_REJECTED
-        if mode in (Mode.MISSION,) and not self.mission:
+        if mode in (Mode.MISSION,) and not self.mission.items:
             self.say("Mission refused: no mission uploaded", mav.MAV_SEVERITY_WARNING)
             return mav.MAV_RESULT_DENIED
         if mode in (Mode.LAND, Mode.RTL) and not (self.armed and self.in_air):
             return mav.MAV_RESULT_ACCEPTED if mode == Mode.LAND else mav.MAV_RESULT_DENIED
-        self._enter(mode)
+        self.enter(mode)
         return mav.MAV_RESULT_ACCEPTED
 
-    def _enter(self, mode: Mode) -> None:
+    def enter(self, mode: Mode) -> None:
+        """Enter ``mode`` without the checks of ``set_mode`` (the autopilot's own transitions)."""
         prev, self.mode = self.mode, mode
+        sp = self.loop.sp
         if mode in (Mode.LOITER, Mode.POSCTL):
-            self.sp.target = self.sp.pos.copy() if self.in_air else self.pos.copy()
+            sp.target = sp.pos.copy() if self.in_air else self.pos.copy()
             if not self.in_air:
-                self.sp.reset(self.pos)
+                sp.reset(self.pos)
         elif mode == Mode.LAND:
             self.landed_state = LANDED_LANDING if self.in_air else self.landed_state
-            self.sp.target = np.array([self.sp.pos[0], self.sp.pos[1], -1.0])
+            sp.target = np.array([sp.pos[0], sp.pos[1], -1.0])
         elif mode == Mode.RTL:
-            self._rtl_phase = 0
+            self.rtl.restart()
         elif mode == Mode.MISSION:
-            if self.mission_state in (MS_COMPLETE, MS_NO_MISSION) or self.mission_seq >= len(self.mission):
-                self.mission_seq = 0
-            self.mission_state = MS_ACTIVE
-            self._item_phase = 0
+            self.mission.activate()
             self._queue_current()
             if not self.in_air and self.armed:
                 self.landed_state = LANDED_TAKEOFF
-                self.sp.reset(np.array([self.pos[0], self.pos[1], 0.0]))
+                sp.reset(np.array([self.pos[0], self.pos[1], 0.0]))
         if prev != mode:
             self.say(f"Mode {mode.label}")
 
@@ -200,8 +258,8 @@ class Autopilot(MissionMixin, FlightMixin):
             self.say(f"Takeoff denied: altitude {alt:.1f} m", mav.MAV_SEVERITY_WARNING)
             return mav.MAV_RESULT_DENIED
         self._takeoff_alt = alt
-        self.sp.reset(np.array([self.pos[0], self.pos[1], 0.0]))
-        self.sp.target = np.array([self.pos[0], self.pos[1], alt])
+        self.loop.sp.reset(np.array([self.pos[0], self.pos[1], 0.0]))
+        self.loop.sp.target = np.array([self.pos[0], self.pos[1], alt])
         self.landed_state = LANDED_TAKEOFF
         self.mode = Mode.TAKEOFF
         self.say(f"Takeoff to {alt:.1f} m")
@@ -218,9 +276,9 @@ class Autopilot(MissionMixin, FlightMixin):
                 return mav.MAV_RESULT_DENIED
             self.armed = True
             self.armed_since = self.t_s
-            self.yaw_ref = self.yaw_target = float(self.x_meas[5])
-            self.w[:] = 0.0
-            self.sp.reset(np.array([self.pos[0], self.pos[1], max(0.0, self.pos[2])]))
+            self.loop.yaw_ref = self.loop.yaw_target = float(self.x_meas[5])
+            self.loop.w[:] = 0.0
+            self.loop.sp.reset(np.array([self.pos[0], self.pos[1], max(0.0, self.pos[2])]))
             self.say("Armed")
             return mav.MAV_RESULT_ACCEPTED
         if self.in_air and not force:
@@ -233,13 +291,13 @@ class Autopilot(MissionMixin, FlightMixin):
         self.armed = False
         self.armed_since = None
         self.landed_state = LANDED_ON_GROUND
-        self.w[:] = 0.0
+        self.loop.w[:] = 0.0
         if self.mode in (Mode.TAKEOFF, Mode.LAND, Mode.RTL, Mode.OFFBOARD):
             self.mode = Mode.LOITER
         self.say("Disarmed")
 
     def prearm_failure(self) -> str:
-        """Why arming is refused, or '' (DESIGN.md: landed, home, position, no failsafe, battery)."""
+        """Why arming is refused, or '': not landed, a failsafe active, battery low, no valid position."""
         if self.in_air:
             return "not landed"
         if self.failsafe:
@@ -256,22 +314,23 @@ class Autopilot(MissionMixin, FlightMixin):
         first output equals the old law's last output (see ``handover``)."""
         if law == self.law:
             return
+        loop = self.loop
         new_p = self.tunings[law].vector()
         if self.armed and self.in_air:
             # CSMC's output switches every period and its tilt command jumps by ±K·m/U1: only its averaged
             # thrust is handed over; the other integrators start at rest, as in a hover without wind
             thrust_only = self.law == "csmc"
-            u_prev = self.u_avg if thrust_only else self.u
-            self.w = handover_integrators(self.t_s, self.x_meas, self.ref, new_p, u_prev, self.diag,
+            u_prev = loop.u_avg if thrust_only else loop.u
+            loop.w = handover_integrators(self.t_s, self.x_meas, loop.ref, new_p, u_prev, loop.diag,
                                           thrust_only=thrust_only)
         else:
-            self.w[:] = 0.0
-        self.law, self.p = law, new_p
+            loop.w[:] = 0.0
+        self.law, loop.p = law, new_p
         self.say(f"Control law {law.upper()}")
 
     def set_tunings(self, tunings: dict[str, ControlParams]) -> None:
         self.tunings = dict(tunings)
-        self.p = self.tunings[self.law].vector()
+        self.loop.p = self.tunings[self.law].vector()
 
     # ------------------------------------------------------------------ set-points from outside
     def offboard_setpoint(self, pos_enu: np.ndarray | None, vel_enu: np.ndarray | None, yaw_enu: float | None,
@@ -279,10 +338,11 @@ class Autopilot(MissionMixin, FlightMixin):
         self.offboard_target = None if pos_enu is None else np.array(pos_enu, dtype=float)
         self.offboard_vel = None if vel_enu is None else np.array(vel_enu, dtype=float)
         if yaw_enu is not None and self.mode == Mode.OFFBOARD:
-            self.yaw_target = yaw_enu
+            self.loop.yaw_target = yaw_enu
         self.offboard_last_wall = wall_s
 
-    def _offboard_fresh(self, wall_s: float | None = None) -> bool:
+    def offboard_fresh(self, wall_s: float | None = None) -> bool:
+        """An offboard set-point has arrived (``wall_s`` None), or within COM_OF_LOSS_T before ``wall_s``."""
         if self.offboard_last_wall is None:
             return False
         if wall_s is None:
@@ -292,33 +352,34 @@ class Autopilot(MissionMixin, FlightMixin):
     def reposition(self, pos_enu: np.ndarray, yaw_enu: float | None) -> int:
         if not (self.armed and self.in_air):
             return mav.MAV_RESULT_DENIED
-        self._enter(Mode.LOITER)
-        self.sp.target = np.array(pos_enu, dtype=float)
+        self.enter(Mode.LOITER)
+        self.loop.sp.target = np.array(pos_enu, dtype=float)
         if yaw_enu is not None:
-            self.yaw_target = yaw_enu
+            self.loop.yaw_target = yaw_enu
         return mav.MAV_RESULT_ACCEPTED
 
     # ------------------------------------------------------------------ mission
     def set_mission(self, items: tuple[MissionItem, ...]) -> None:
-        self.mission = tuple(i for i in items if i.mission_type == mav.MAV_MISSION_TYPE_MISSION)
-        self.mission_seq = 0
-        self.mission_state = MS_NOT_STARTED if self.mission else MS_NO_MISSION
-        self.mission_last = -1
+        self.mission.load(items)
         if self.mode == Mode.MISSION:
-            self._enter(Mode.LOITER)
+            self.enter(Mode.LOITER)
         self._queue_current()
 
     def set_current(self, seq: int) -> bool:
-        if not 0 <= seq < len(self.mission):
+        if not self.mission.set_current(seq):
             return False
-        self.mission_seq = seq
-        self._item_phase = 0
         self._queue_current()
         return True
+
+    def start_mission(self, first: int) -> int:
+        """MAV_CMD_MISSION_START from item ``first`` (0 when outside the mission); returns a MAV_RESULT."""
+        if not self.mission.items:
+            return mav.MAV_RESULT_DENIED
+        self.mission.rewind(first)
+        return self.set_mode(Mode.MISSION)
 
     def _queue_current(self) -> None:
         self.messages.append(self.mission_current_message())
 
-    def mission_current_message(self) -> object:
-        return mav.MAVLink_mission_current_message(self.mission_seq, len(self.mission), self.mission_state, 0)
-
+    def mission_current_message(self) -> MAVLinkMessage:
+        return self.mission.current_message()

@@ -206,11 +206,14 @@ class Estimator:
         self.q = quaternion_from_euler(roll, pitch, math.remainder(yaw, 2 * math.pi))
         self.att_ready = True
 
+    def _each_axis(self) -> tuple[_Axis | _AxisWithBias, ...]:
+        return self.axes
+
     def reset_to(self, x_enu: np.ndarray) -> None:
         """Take over from a known 12-state (ENU): attitude, position and velocity; the gyro bias is kept."""
         r, p, y = euler_enu_to_ned(float(x_enu[3]), float(x_enu[4]), float(x_enu[5]))
         self.q = quaternion_from_euler(r, p, y)
-        for i, ax in enumerate(self.axes):
+        for i, ax in enumerate(self._each_axis()):
             ax.reset(float(x_enu[i]), float(x_enu[6 + i]))
         self.att_ready = self.pos_ready = True
 
@@ -273,12 +276,12 @@ class Estimator:
         c = self.c
         sh, sv = max(eph_m, c.min_gps_sigma_m), max(epv_m, c.min_gps_sigma_m)
         if not self.pos_ready:
-            for i, ax in enumerate(self.axes):
+            for i, ax in enumerate(self._each_axis()):
                 ax.reset(float(pos_enu_m[i]), float(vel_enu_m_s[i]), sh if i < 2 else sv, 0.2)
             self.pos_ready = True
             return
         rv = c.gps_vel_sigma_m_s**2
-        for i, ax in enumerate(self.axes):
+        for i, ax in enumerate(self._each_axis()):
             ax.update_p(float(pos_enu_m[i]), (sh if i < 2 else sv) ** 2)
             ax.update_v(float(vel_enu_m_s[i]), rv)
 

@@ -1,4 +1,8 @@
-"""The 100 Hz flight step: failsafes, mode logic, set-point, control law, rotor commands."""
+"""The 100 Hz flight step's parts, each a small object with its own state that ``Autopilot`` owns and runs in
+``Autopilot.step``: the control loop (set-point and heading -> control law -> rotor commands), the
+return-to-launch sequence, touchdown detection with the auto-disarm after landing, and the ground-station
+failsafes (wall time). The parts that change the autopilot's mode or landed state take it as an argument and
+use only its public interface."""
 
 from __future__ import annotations
 
@@ -7,12 +11,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from controllers.interface import REF_ACC, REF_POS, REF_VEL, REF_YAW, REF_YAW_RATE
 from controllers import law as _law
 from controllers import smc as _smc
 from controllers._jit import background
+from controllers.interface import REF_ACC, REF_POS, REF_SIZE, REF_VEL, REF_YAW, REF_YAW_RATE
+from controllers.params import D_SIZE
 from link.dialect import mav
-from sim_vehicle.autopilot.modes import LANDED_IN_AIR, LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF, Mode
+from sim_vehicle.autopilot.modes import LANDED_LANDING, LANDED_ON_GROUND, Mode
+from sim_vehicle.autopilot.navigator import Limits, Setpoint
 from sim_vehicle.physics import mixer as _mixer
 
 # The vehicle never waits for numba: until compiled, these run as plain Python (controllers._jit.background).
@@ -29,44 +35,58 @@ TOUCHDOWN_VZ_M_S = 0.2
 TOUCHDOWN_HOLD_S = 0.5
 AVG_TAU_S = 0.2  # time constant of the output averages used when handing over from CSMC
 YAW_RATE_MAX = math.radians(45.0)  # heading set-point slew, rad/s (PX4's MPC_YAWRAUTO_MAX)
+IDLE_FLOOR = 1.0  # rad²/s²: any positive command spins each rotor at the plant's minimum speed
 
 
-class FlightMixin:
-    """Methods of ``Autopilot`` run every control period (self is the Autopilot)."""
+class ControlLoop:
+    """The law's side of the flight step: the set-point ``sp`` it tracks, the heading ``yaw_ref`` slewed toward
+    ``yaw_target`` (ENU rad), the law's integrators ``w`` and outputs ``u`` (N, N·m) with their diagnostics
+    ``diag``, and the squared rotor-speed commands ``w_sq`` (rad²/s², our rotor order).
 
-    def step(self: Autopilot, t_s: float, x_meas: np.ndarray, wall_s: float,
-             gcs_heartbeat_wall_s: float | None = None) -> np.ndarray:
-        """One control period: returns the squared rotor-speed commands (rad²/s², shape (4,))."""
-        self.t_s = t_s
-        self.x_meas = np.asarray(x_meas, dtype=float)
-        self._battery_step()
-        self._failsafes(wall_s, gcs_heartbeat_wall_s)
-        self._mode_logic(wall_s)
-        if not self.armed:
-            self.sp.reset(np.array([self.pos[0], self.pos[1], max(0.0, self.pos[2])]))
-            self.w[:] = 0.0
-            self.u[:] = 0.0
-            self.w_sq[:] = 0.0
-            return self.w_sq
-        if self.landed_state == LANDED_ON_GROUND:
-            self._on_ground_idle()
-            return self.w_sq
-        self.sp.step(self.h, self.limits())
+    Args:
+        p: the flying law's parameter vector (``ControlParams.vector()``).
+        b, k: the airframe's rotor coefficients (for the inverse mixer).
+        omega_min, omega_max: rotor speed limits (rad/s), for yaw desaturation.
+        h_s: control period.
+    """
+
+    def __init__(self, p: np.ndarray, *, b: float, k: float, omega_min: float, omega_max: float,
+                 h_s: float = 0.01) -> None:
+        self.p = p
+        self.b, self.k, self.h = b, k, h_s
+        self.w_sq_min, self.w_sq_max = omega_min**2, omega_max**2
+        self.sp = Setpoint(np.zeros(3))
+        self.yaw_ref = 0.0  # heading fed to the controller (ENU rad), slewed toward yaw_target
+        self.yaw_target = 0.0
+        self.w = np.zeros(6)
+        self.w_dot = np.zeros(6)
+        self.u = np.zeros(4)
+        self.diag = np.zeros(D_SIZE)
+        self.ref = np.zeros(REF_SIZE)
+        self.u_avg = np.zeros(4)  # outputs low-passed over AVG_TAU_S (handover from CSMC)
+        self.w_sq = np.zeros(4)
+        self.t_s = 0.0  # time and measured state of the last evaluation of the law
+        self.x_meas = np.zeros(12)
+
+    def stop(self) -> None:
+        """Disarmed: rotors stopped, integrators and outputs at rest."""
+        self.w[:] = 0.0
+        self.u[:] = 0.0
+        self.w_sq[:] = 0.0
+
+    def idle(self) -> None:
+        """Armed on the ground: rotors at idle, integrators and outputs at rest."""
+        self.w[:] = 0.0
+        self.u[:] = 0.0
+        self.w_sq[:] = IDLE_FLOOR
+
+    def fly(self, t_s: float, x_meas: np.ndarray, limits: Limits) -> None:
+        """One period in the air: the set-point moves within ``limits``, then the law flies it."""
+        self.t_s, self.x_meas = t_s, x_meas
+        self.sp.step(self.h, limits)
         self._fly()
-        self._detect_touchdown()
-        return self.w_sq
 
-    def _battery_step(self: Autopilot) -> None:
-        """PX4 SITL's simulated battery: armed, it drains linearly, full to empty in ``SIM_BAT_DRAIN`` s of
-        simulation time, never below ``SIM_BAT_MIN_PCT`` %; disarmed, it is full again."""
-        if self.armed:
-            self.battery -= self.h / max(1.0, self.param("SIM_BAT_DRAIN"))
-        else:
-            self.battery = 1.0
-        self.battery = max(self.battery, self.param("SIM_BAT_MIN_PCT") / 100.0)
-
-    # ------------------------------------------------------------------ control
-    def _fly(self: Autopilot) -> None:
+    def _fly(self) -> None:
         ref = self.ref
         ref[:] = 0.0
         ref[REF_POS : REF_POS + 3] = self.sp.pos
@@ -83,98 +103,99 @@ class FlightMixin:
         unmix(self.u, self.b, self.k, self.w_sq)
         np.maximum(self.w_sq, IDLE_FLOOR, out=self.w_sq)
 
-    def _on_ground_idle(self: Autopilot) -> None:
-        """Armed on the ground and not taking off: rotors at idle, integrators at rest."""
-        self.sp.reset(np.array([self.pos[0], self.pos[1], 0.0]))
-        self.w[:] = 0.0
-        self.u[:] = 0.0
-        self.w_sq[:] = IDLE_FLOOR
-        delay = self.param("COM_DISARM_LAND")
-        if self._landed_at is not None and delay >= 0 and self.t_s - self._landed_at >= delay:
-            self._landed_at = None
-            self.say("Auto-disarm after landing")
-            self._disarm()
 
-    def _detect_touchdown(self: Autopilot) -> None:
-        if self.landed_state != LANDED_LANDING:
-            self._touchdown_since = None
-            return
-        low = self.pos[2] < TOUCHDOWN_Z_M and abs(self.x_meas[8]) < TOUCHDOWN_VZ_M_S and self.sp.pos[2] < 0.0
-        if not low:
-            self._touchdown_since = None
-            return
-        if self._touchdown_since is None:
-            self._touchdown_since = self.t_s
-        elif self.t_s - self._touchdown_since >= TOUCHDOWN_HOLD_S:
-            self.landed_state = LANDED_ON_GROUND
-            self._landed_at = self.t_s
-            self._touchdown_since = None
-            self.say("Landed")
-            if self.mode in (Mode.LAND, Mode.RTL):
-                self.mode = Mode.LOITER
+class Rtl:
+    """Return to launch: climb to RTL_RETURN_ALT (or stay higher), fly home at that altitude, land."""
 
-    # ------------------------------------------------------------------ modes
-    def _mode_logic(self: Autopilot, wall_s: float) -> None:
-        if self.mode == Mode.TAKEOFF and self.landed_state == LANDED_TAKEOFF:
-            if self.sp.arrived(0.02) and abs(self.pos[2] - self._takeoff_alt) < 0.15:
-                self.landed_state = LANDED_IN_AIR
-                self.say("Takeoff complete")
-                self._enter(Mode.LOITER)
-        elif self.mode == Mode.MISSION:
-            self.mission_step()
-        elif self.mode == Mode.RTL:
-            self.rtl_step()
-        elif self.mode == Mode.OFFBOARD:
-            if self.offboard_target is not None:
-                self.sp.target = self.offboard_target.copy()
-            elif self.offboard_vel is not None:
-                self.sp.target = self.sp.pos + self.offboard_vel * 1.0
-            if self.landed_state == LANDED_TAKEOFF and self.pos[2] > 0.3:
-                self.landed_state = LANDED_IN_AIR
-        if self.landed_state == LANDED_TAKEOFF and self.mode in (Mode.LOITER, Mode.POSCTL) and self.pos[2] > 0.3:
-            self.landed_state = LANDED_IN_AIR
+    def __init__(self) -> None:
+        self.phase = 0
+        self.alt_m = 0.0
 
-    def rtl_step(self: Autopilot) -> bool:
-        """Climb to RTL_RETURN_ALT, fly home, land. Returns True once landed."""
-        alt = max(self.param("RTL_RETURN_ALT"), self.sp.pos[2])
-        if self._rtl_phase == 0:
-            self.sp.target = np.array([self.sp.pos[0], self.sp.pos[1], alt])
-            self._rtl_alt = alt
-            self._rtl_phase = 1
-        elif self._rtl_phase == 1 and self.sp.arrived(0.05):
-            self.sp.target = np.array([0.0, 0.0, self._rtl_alt])
-            self._rtl_phase = 2
-        elif self._rtl_phase == 2 and self.sp.arrived(0.05):
-            self.landed_state = LANDED_LANDING
-            self.sp.target = np.array([0.0, 0.0, -1.0])
-            self._rtl_phase = 3
-        elif self._rtl_phase == 3 and self.landed_state == LANDED_ON_GROUND:
+    def restart(self) -> None:
+        self.phase = 0
+
+    def step(self, ap: Autopilot) -> bool:
+        """Advance the sequence once per control period. Returns True once landed."""
+        sp = ap.loop.sp
+        alt = max(ap.param("RTL_RETURN_ALT"), sp.pos[2])
+        if self.phase == 0:
+            sp.target = np.array([sp.pos[0], sp.pos[1], alt])
+            self.alt_m = alt
+            self.phase = 1
+        elif self.phase == 1 and sp.arrived(0.05):
+            sp.target = np.array([0.0, 0.0, self.alt_m])
+            self.phase = 2
+        elif self.phase == 2 and sp.arrived(0.05):
+            ap.landed_state = LANDED_LANDING
+            sp.target = np.array([0.0, 0.0, -1.0])
+            self.phase = 3
+        elif self.phase == 3 and ap.landed_state == LANDED_ON_GROUND:
             return True
         return False
 
-    # ------------------------------------------------------------------ failsafes (wall time)
-    def _failsafes(self: Autopilot, wall_s: float, gcs_wall_s: float | None) -> None:
-        flying = self.armed and self.in_air
-        if self.mode == Mode.OFFBOARD and not self._offboard_fresh(wall_s):
-            self.say("Offboard set-points lost: holding", mav.MAV_SEVERITY_WARNING)
-            self._enter(Mode.LOITER)
+
+class Touchdown:
+    """Landing detection (low, slow and commanded below ground for TOUCHDOWN_HOLD_S) and the auto-disarm
+    COM_DISARM_LAND s after it; simulation time."""
+
+    def __init__(self) -> None:
+        self.since_s: float | None = None  # when the landing vehicle was first seen low and slow
+        self.landed_at_s: float | None = None
+
+    def detect(self, ap: Autopilot) -> None:
+        """Once per period in the air, after the law."""
+        if ap.landed_state != LANDED_LANDING:
+            self.since_s = None
+            return
+        low = ap.pos[2] < TOUCHDOWN_Z_M and abs(ap.x_meas[8]) < TOUCHDOWN_VZ_M_S and ap.loop.sp.pos[2] < 0.0
+        if not low:
+            self.since_s = None
+            return
+        if self.since_s is None:
+            self.since_s = ap.t_s
+        elif ap.t_s - self.since_s >= TOUCHDOWN_HOLD_S:
+            ap.landed_state = LANDED_ON_GROUND
+            self.landed_at_s = ap.t_s
+            self.since_s = None
+            ap.say("Landed")
+            if ap.mode in (Mode.LAND, Mode.RTL):
+                ap.mode = Mode.LOITER
+
+    def disarm_due(self, t_s: float, delay_s: float) -> bool:
+        """True once, ``delay_s`` (>= 0; < 0: never) after the last touchdown."""
+        if self.landed_at_s is not None and delay_s >= 0 and t_s - self.landed_at_s >= delay_s:
+            self.landed_at_s = None
+            return True
+        return False
+
+
+class GcsFailsafe:
+    """The ground-station failsafes, on wall time: offboard set-points lost for COM_OF_LOSS_T -> hold; GCS
+    heartbeat lost for COM_DL_LOSS_T -> hold, still lost COM_DLL_LAND_T later -> land; regained -> cleared."""
+
+    def __init__(self) -> None:
+        self.active = ""  # "" or the failsafe that holds ("gcs")
+        self.lost_since_wall_s: float | None = None
+
+    def step(self, ap: Autopilot, wall_s: float, gcs_wall_s: float | None) -> None:
+        flying = ap.armed and ap.in_air
+        if ap.mode == Mode.OFFBOARD and not ap.offboard_fresh(wall_s):
+            ap.say("Offboard set-points lost: holding", mav.MAV_SEVERITY_WARNING)
+            ap.enter(Mode.LOITER)
         if gcs_wall_s is None:
             return
-        lost = wall_s - gcs_wall_s > self.param("COM_DL_LOSS_T")
-        if lost and flying and not self.failsafe:
-            self.failsafe = "gcs"
-            self._gcs_lost_since = wall_s
-            self.say("GCS connection lost: holding", mav.MAV_SEVERITY_CRITICAL)
-            if self.mode not in (Mode.LAND, Mode.RTL):
-                self._enter(Mode.LOITER)
-        elif lost and self.failsafe == "gcs" and self._gcs_lost_since is not None:
-            if flying and self.mode != Mode.LAND and wall_s - self._gcs_lost_since > self.param("COM_DLL_LAND_T"):
-                self.say("GCS still lost: landing", mav.MAV_SEVERITY_CRITICAL)
-                self._enter(Mode.LAND)
-        elif not lost and self.failsafe == "gcs":
-            self.failsafe = ""
-            self._gcs_lost_since = None
-            self.say("GCS connection regained")
-
-
-IDLE_FLOOR = 1.0  # rad²/s²: any positive command spins each rotor at the plant's minimum speed
+        lost = wall_s - gcs_wall_s > ap.param("COM_DL_LOSS_T")
+        if lost and flying and not self.active:
+            self.active = "gcs"
+            self.lost_since_wall_s = wall_s
+            ap.say("GCS connection lost: holding", mav.MAV_SEVERITY_CRITICAL)
+            if ap.mode not in (Mode.LAND, Mode.RTL):
+                ap.enter(Mode.LOITER)
+        elif lost and self.active == "gcs" and self.lost_since_wall_s is not None:
+            if flying and ap.mode != Mode.LAND and wall_s - self.lost_since_wall_s > ap.param("COM_DLL_LAND_T"):
+                ap.say("GCS still lost: landing", mav.MAV_SEVERITY_CRITICAL)
+                ap.enter(Mode.LAND)
+        elif not lost and self.active == "gcs":
+            self.active = ""
+            self.lost_since_wall_s = None
+            ap.say("GCS connection regained")

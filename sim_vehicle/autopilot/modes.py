@@ -1,13 +1,13 @@
-"""PX4 mode layout (custom_mode = main << 16 | sub << 24) and landed states, as MAVSDK and QGC expect."""
+"""The modes this autopilot flies, on PX4's layout (``link.profile``: custom_mode = main << 16 | sub << 24), and
+the landed states, as MAVSDK and QGC expect them."""
 
 from __future__ import annotations
 
 from enum import Enum
 
 from link.dialect import mav
-
-MAIN_MANUAL, MAIN_ALTCTL, MAIN_POSCTL, MAIN_AUTO, MAIN_ACRO, MAIN_OFFBOARD, MAIN_STABILIZED = 1, 2, 3, 4, 5, 6, 7
-SUB_READY, SUB_TAKEOFF, SUB_LOITER, SUB_MISSION, SUB_RTL, SUB_LAND = 1, 2, 3, 4, 5, 6
+from link.profile import MAIN_AUTO, MAIN_OFFBOARD, MAIN_POSCTL, SUB_LAND, SUB_LOITER, SUB_MISSION, SUB_READY, SUB_RTL
+from link.profile import SUB_TAKEOFF, px4_mode_name
 
 
 class Mode(Enum):
@@ -29,8 +29,8 @@ class Mode(Enum):
 
     @property
     def label(self) -> str:
-        return {"READY": "AUTO.READY", "TAKEOFF": "AUTO.TAKEOFF", "LOITER": "AUTO.LOITER", "MISSION": "AUTO.MISSION",
-                "RTL": "AUTO.RTL", "LAND": "AUTO.LAND", "OFFBOARD": "OFFBOARD", "POSCTL": "POSCTL"}[self.name]
+        """PX4's name of the mode: ``AUTO.LOITER``, ``OFFBOARD``, ... (``link.profile.px4_mode_name``)."""
+        return px4_mode_name(self.custom_mode)
 
 
 def mode_from_px4(main: int, sub: int) -> Mode | None:

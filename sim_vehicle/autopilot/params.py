@@ -10,9 +10,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Any
 
-from controllers.params import LAW_NAMES, ControlParams
+from controllers.params import ControlParams, PlantModel
+from controllers.presets import preset
 from link.params import INT32, REAL32, ParamSpec
+from link.profile import LAW_CODES, LAW_NAMES
+from sim_vehicle.physics.airframes import MAMBO
+from sim_vehicle.physics.params import Airframe
 
 CHANNELS = ("X", "Y", "Z", "ROLL", "PTCH", "YAW")
 _GAIN_FIELDS = {  # param prefix -> (law-set, ControlParams field)
@@ -26,6 +31,8 @@ _GAIN_FIELDS = {  # param prefix -> (law-set, ControlParams field)
     "PID_KD": ("pid", "pid_kd"),
 }
 _POSITIVE = 1e-9  # gains and slopes must be > 0; PID gains may be 0
+#: CTL_LAW's codes are our MAVLink profile's (``link.profile.LAW_CODES``), not the kernel's index
+_CTL_LAW_DOC = "control law: " + ", ".join(f"{code} {name.upper()}" for code, name in enumerate(LAW_NAMES))
 
 
 def base_specs() -> list[ParamSpec]:
@@ -33,7 +40,7 @@ def base_specs() -> list[ParamSpec]:
     return [
         ParamSpec("MIS_TAKEOFF_ALT", 2.5, REAL32, 0.3, 100.0, "takeoff height above home, m"),
         ParamSpec("RTL_RETURN_ALT", 10.0, REAL32, 0.5, 150.0, "return altitude above home, m"),
-        ParamSpec("CTL_LAW", 2, INT32, 0, 3, "control law: 0 CSMC, 1 TSTA, 2 ASTRL, 3 PID"),
+        ParamSpec("CTL_LAW", LAW_CODES["astrl"], INT32, 0, len(LAW_NAMES) - 1, _CTL_LAW_DOC),
         ParamSpec("SIM_WIND_SPD", 0.0, REAL32, 0.0, 30.0, "steady wind speed, m/s"),
         ParamSpec("SIM_WIND_DIR", 0.0, REAL32, 0.0, 360.0, "steady wind from, deg clockwise from north"),
         ParamSpec("SIM_WIND_TURB", 0.0, REAL32, 0.0, 10.0, "turbulence std dev per axis, m/s"),
@@ -72,8 +79,8 @@ def apply_gain(tunings: dict[str, ControlParams], name: str, value: float) -> di
     Raises ``controllers.ControllerParamError`` when the result is not a valid gain set.
     """
     if name in ("ASTRL_ALPHA", "ASTRL_BETA"):
-        fld = "alpha" if name == "ASTRL_ALPHA" else "beta"
-        return tunings | {law: replace(tunings[law], **{fld: value}) for law in ("tsta", "astrl")}
+        change: dict[str, Any] = {"alpha" if name == "ASTRL_ALPHA" else "beta": value}
+        return tunings | {law: replace(tunings[law], **change) for law in ("tsta", "astrl")}
     for prefix, (which, fld) in _GAIN_FIELDS.items():
         if name.startswith(prefix + "_") and name[len(prefix) + 1:] in CHANNELS:
             i = CHANNELS.index(name[len(prefix) + 1:])
@@ -82,14 +89,41 @@ def apply_gain(tunings: dict[str, ControlParams], name: str, value: float) -> di
             for law in laws:
                 vals = list(getattr(out[law], fld))
                 vals[i] = value
-                out[law] = replace(out[law], **{fld: tuple(vals)})
+                change = {fld: tuple(vals)}
+                out[law] = replace(out[law], **change)
             return out
     return None
 
 
 def law_name(ctl_law: float) -> str:
-    """CTL_LAW value -> law name."""
-    i = int(ctl_law)
-    if not (0 <= i < len(LAW_NAMES)) or not math.isfinite(ctl_law):
-        raise ValueError(f"CTL_LAW must be 0..3, got {ctl_law}")
-    return LAW_NAMES[i]
+    """CTL_LAW value -> law name (``link.profile.LAW_NAMES``). Raises ValueError for a value that is no code."""
+    if not math.isfinite(ctl_law) or not 0 <= int(ctl_law) < len(LAW_NAMES):
+        raise ValueError(f"CTL_LAW must be 0..{len(LAW_NAMES) - 1}, got {ctl_law}")
+    return LAW_NAMES[int(ctl_law)]
+
+
+def tunings_for(preset_name: str, airframe: Airframe = MAMBO) -> dict[str, ControlParams]:
+    """The preset's gains per law, for ``airframe``: the Mambo gets the presets unchanged; another airframe gets
+    its own nominal model (m, g, l, I, r) and the presets rescaled to it (``scale_to_airframe``)."""
+    tunings = {law: preset(preset_name, law) for law in LAW_NAMES}
+    if airframe is MAMBO:
+        return tunings
+    return {law: scale_to_airframe(p, airframe) for law, p in tunings.items()}
+
+
+def scale_to_airframe(p: ControlParams, af: Airframe) -> ControlParams:
+    """A Mambo tuning moved to another airframe: the controller's model becomes ``af``'s; gains in the
+    acceleration frame (position) are kept (they act on accelerations); gains in the actuator frame
+    (attitude: input units) and the input limits are scaled by G⁻¹ of the new model over the Mambo's
+    (roll/pitch: I/l, yaw: Iz; U1..U3 limits: weight; U4: Iz). [assumption: not tuned on the Iris.]"""
+    m0 = p.model
+    model = PlantModel(m=af.m, g=af.g, l=af.l, Ix=af.Ix, Iy=af.Iy, Iz=af.Iz, r=af.r, drag=m0.drag)
+    att = (af.Ix / af.l / (m0.Ix / m0.l), af.Iy / af.l / (m0.Iy / m0.l), af.Iz / m0.Iz)
+    scale = (1.0, 1.0, 1.0) + att
+    def sc(v: tuple[float, ...]) -> tuple[float, ...]:
+        return tuple(x * (s if f == "actuator" else 1.0) for x, s, f in zip(v, scale, p.frame, strict=True))
+    w = af.m / m0.m
+    u_scale = (w, w, w, af.Iz / m0.Iz)
+    return replace(p, model=model, k=sc(p.k), k1=sc(p.k1), k2=sc(p.k2),
+                   u_min=tuple(u * s for u, s in zip(p.u_min, u_scale, strict=True)),
+                   u_max=tuple(u * s for u, s in zip(p.u_max, u_scale, strict=True)))

@@ -15,14 +15,13 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from collections.abc import Callable
 from typing import Protocol
 
 import numpy as np
 
 from controllers import ControllerParamError
-from controllers.params import ControlParams, PlantModel
-from controllers.presets import preset
 from link.codec import Codec, Frame
 from link.command import CommandRequest, CommandServer
 from link.dialect import MAVLinkMessage, mav
@@ -31,11 +30,12 @@ from link.ftp import FtpResponder
 from link.heartbeat import PeerTracker
 from link.mission import MissionServer, MissionSetCurrent, MissionUploaded
 from link.params import ParamChanged, ParamServer
+from link.profile import LAW_CODES, MAV_CMD_GUST, VEHICLE_COMPID, VEHICLE_SYSID
 from link.service import Output, addressed_to_us
 from sim_vehicle.physics.airframes import MAMBO
 from sim_vehicle.autopilot.autopilot import Autopilot
 from sim_vehicle.autopilot.modes import Mode, mode_from_px4
-from sim_vehicle.autopilot.params import apply_gain, base_specs, gain_specs, law_name
+from sim_vehicle.autopilot.params import apply_gain, base_specs, gain_specs, law_name, tunings_for
 from sim_vehicle.vehicle.telemetry import Telemetry
 from sim_vehicle.physics.sensors import SensorNoise
 from sim_vehicle.physics.params import Airframe, Plant
@@ -44,14 +44,13 @@ from sim_vehicle.vehicle.wind_control import WIND_PARAM_NAMES, apply_gust_comman
 
 log = logging.getLogger(__name__)
 
-SYSID, COMPID = 1, mav.MAV_COMP_ID_AUTOPILOT1
+SYSID, COMPID = VEHICLE_SYSID, VEHICLE_COMPID  # our MAVLink profile's vehicle identity (link.profile)
 H_S, N_SUB = 0.01, 5
-FORCE = 21196.0
+FORCE = 21196.0  # ARM_DISARM param2: arm or disarm despite the checks (PX4's magic number)
 INT32_MAX = 2**31 - 1
-KNOWN_COMMANDS = frozenset({
-    mav.MAV_CMD_COMPONENT_ARM_DISARM, mav.MAV_CMD_NAV_TAKEOFF, mav.MAV_CMD_NAV_LAND, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH,
-    mav.MAV_CMD_DO_SET_MODE, mav.MAV_CMD_MISSION_START, mav.MAV_CMD_DO_REPOSITION, mav.MAV_CMD_SET_MESSAGE_INTERVAL,
-    mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_USER_1})
+
+#: A command's result: (MAV_RESULT, messages to send after the ACK).
+CommandResult = tuple[int, list[MAVLinkMessage]]
 
 
 @dataclass(frozen=True)
@@ -68,14 +67,26 @@ class PlantLike(Protocol):
     ``t_s``: simulation time of the state ``measure()`` returns; ``h_s``: the control period (s) that ends
     at ``t_s``'s next step; ``step(w_sq)``: apply squared rotor speeds (rad²/s², our rotor order) for one
     period; ``w_sq``: the rotor speeds² being delivered (SERVO_OUTPUT_RAW); ``x``: the state, ENU (12,);
-    ``simulates_wind``: True when ``wind_m_s`` is the true wind and gusts can be applied (``PlantSim``).
+    ``simulates_wind`` (optional, read with ``getattr``; False when absent, except for the vehicle's own
+    ``PlantSim``): True when ``wind_m_s`` is the true wind and gusts can be applied.
+    Only the vehicle (telemetry's ground truth, the wind commands) reads ``x`` and ``wind_m_s``; the autopilot
+    gets ``measure()``.
     """
 
-    t_s: float
-    h_s: float
-    w_sq: np.ndarray
-    x: np.ndarray
-    simulates_wind: bool
+    @property
+    def t_s(self) -> float: ...
+
+    @property
+    def h_s(self) -> float: ...
+
+    @property
+    def w_sq(self) -> np.ndarray: ...
+
+    @property
+    def x(self) -> np.ndarray: ...
+
+    @property
+    def wind_m_s(self) -> np.ndarray | None: ...
 
     def measure(self) -> np.ndarray: ...
 
@@ -102,12 +113,13 @@ class Vehicle:
             specs = [s for s in specs if s.name not in WIND_PARAM_NAMES]
         self.codec = Codec(sysid=SYSID, compid=COMPID)
         self.params = ParamServer(specs + gain_specs(tunings), sysid=SYSID, compid=COMPID)
-        self.params.set("CTL_LAW", float(("csmc", "tsta", "astrl", "pid").index(config.law)))
+        self.params.set("CTL_LAW", float(LAW_CODES[config.law]))
         if plant is None:
             rng = np.random.default_rng(config.seed)
             plant = PlantSim(plant=Plant(wind_model="linear+quadratic", drag=tunings[config.law].model.drag),
                              rng=rng, noise=SensorNoise(), h_s=H_S, n_sub=N_SUB)
         self.plant: PlantLike = plant
+        assert plant is not None
         self.autopilot = Autopilot(tunings=tunings, law=config.law, home=config.home, param=self.params.get,
                                    b=airframe.b, k=airframe.k, omega_min=airframe.omega_min,
                                    omega_max=airframe.omega_max, h_s=plant.h_s)
@@ -119,6 +131,22 @@ class Vehicle:
         self.peers = PeerTracker(own_sysid=SYSID, own_compid=COMPID)
         self.gcs_heartbeat_wall_s: float | None = None
         self.autopilot.x_meas = self.plant.measure()
+        # dispatch tables: received message name (or its "MISSION_"/"PARAM_" family) -> handler; command id ->
+        # handler. A plant without wind has no gust command: the simulator's component answers it.
+        self._on_message: dict[str, Callable[[Frame, float, Output], None]] = {
+            "HEARTBEAT": self._on_heartbeat, "COMMAND_LONG": self._on_command, "COMMAND_INT": self._on_command,
+            "MISSION_": self._on_mission, "PARAM_": self._on_param, "FILE_TRANSFER_PROTOCOL": self._on_ftp,
+            "SET_POSITION_TARGET_LOCAL_NED": self._on_offboard, "PING": self._on_ping,
+        }  # REQUEST_DATA_STREAM is ignored, as PX4 does (MAVProxy sends it every 15 s)
+        self._commands: dict[int, Callable[[CommandRequest], CommandResult]] = {
+            mav.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm, mav.MAV_CMD_NAV_TAKEOFF: self._cmd_takeoff,
+            mav.MAV_CMD_NAV_LAND: self._cmd_land, mav.MAV_CMD_NAV_RETURN_TO_LAUNCH: self._cmd_rtl,
+            mav.MAV_CMD_DO_SET_MODE: self._cmd_set_mode, mav.MAV_CMD_MISSION_START: self._cmd_mission_start,
+            mav.MAV_CMD_DO_REPOSITION: self._cmd_reposition, mav.MAV_CMD_SET_MESSAGE_INTERVAL: self._cmd_interval,
+            mav.MAV_CMD_REQUEST_MESSAGE: self._cmd_request_message,
+        }
+        if self.simulates_wind:
+            self._commands[MAV_CMD_GUST] = self._cmd_gust
 
     @property
     def t_s(self) -> float:
@@ -140,7 +168,7 @@ class Vehicle:
     def control(self, wall_s: float) -> None:
         """The control law and the plant's step (under HIL: the motor command to send)."""
         x_meas = self.plant.measure()
-        self.autopilot.h = self.plant.h_s
+        self.autopilot.set_period(self.plant.h_s)
         w_sq = self.autopilot.step(self.plant.t_s, x_meas, wall_s, self.gcs_heartbeat_wall_s)
         self.plant.step(w_sq)
 
@@ -173,42 +201,53 @@ class Vehicle:
         return [self.codec.encode(m) for m in out]
 
     def handle_frame(self, frame: Frame, wall_s: float, address: object | None = None) -> list[MAVLinkMessage]:
-        now = self.plant.t_s
-        self.peers.handle(frame, now, address)
+        """One decoded frame: its handler by name (``_on_message``); returns the replies."""
+        self.peers.handle(frame, self.plant.t_s, address)
         name = frame.name
-        msg = frame.msg
-        if name == "HEARTBEAT" and msg.type == mav.MAV_TYPE_GCS:
-            self.gcs_heartbeat_wall_s = wall_s
+        handler = self._on_message.get(name) or self._on_message.get(name.partition("_")[0] + "_")
         out = Output()
-        if name in ("COMMAND_LONG", "COMMAND_INT"):
-            res = self.commands.handle(frame, wall_s)  # dedupe window: the client's retries are wall time
-            out.extend(res)
-            for ev in res.events:
-                if isinstance(ev, CommandRequest):
-                    out.extend(self._command(ev, wall_s))
-        elif name.startswith("MISSION_"):
-            res = self.missions.handle(frame, wall_s)
-            out.extend(res)
-            for ev in res.events:
-                if isinstance(ev, MissionUploaded) and ev.mission_type == mav.MAV_MISSION_TYPE_MISSION:
-                    self.autopilot.set_mission(ev.items)
-                elif isinstance(ev, MissionSetCurrent):
-                    self.autopilot.set_current(ev.seq)
-        elif name.startswith("PARAM_"):
-            res = self.params.handle(frame, wall_s)
-            out.extend(res)
-            for ev in res.events:
-                if isinstance(ev, ParamChanged):
-                    out.extend(self._param_changed(ev))
-        elif name == "FILE_TRANSFER_PROTOCOL":
-            out.extend(self.ftp.handle(frame, wall_s))
-        elif name == "SET_POSITION_TARGET_LOCAL_NED":
-            self._offboard(msg, wall_s)
-        elif name == "PING" and msg.target_system == 0:
-            out.messages.append(mav.MAVLink_ping_message(msg.time_usec, msg.seq, frame.src_system, frame.src_component))
-        # REQUEST_DATA_STREAM is ignored, as PX4 does (MAVProxy sends it every 15 s)
+        if handler is not None:
+            handler(frame, wall_s, out)
         out.extend(self._drain())
         return out.messages
+
+    def _on_heartbeat(self, frame: Frame, wall_s: float, out: Output) -> None:
+        if frame.msg.type == mav.MAV_TYPE_GCS:
+            self.gcs_heartbeat_wall_s = wall_s
+
+    def _on_command(self, frame: Frame, wall_s: float, out: Output) -> None:
+        res = self.commands.handle(frame, wall_s)  # dedupe window: the client's retries are wall time
+        out.extend(res)
+        for ev in res.events:
+            if isinstance(ev, CommandRequest):
+                out.extend(self._command(ev, wall_s))
+
+    def _on_mission(self, frame: Frame, wall_s: float, out: Output) -> None:
+        res = self.missions.handle(frame, wall_s)
+        out.extend(res)
+        for ev in res.events:
+            if isinstance(ev, MissionUploaded) and ev.mission_type == mav.MAV_MISSION_TYPE_MISSION:
+                self.autopilot.set_mission(ev.items)
+            elif isinstance(ev, MissionSetCurrent):
+                self.autopilot.set_current(ev.seq)
+
+    def _on_param(self, frame: Frame, wall_s: float, out: Output) -> None:
+        res = self.params.handle(frame, wall_s)
+        out.extend(res)
+        for ev in res.events:
+            if isinstance(ev, ParamChanged):
+                out.extend(self._param_changed(ev))
+
+    def _on_ftp(self, frame: Frame, wall_s: float, out: Output) -> None:
+        out.extend(self.ftp.handle(frame, wall_s))
+
+    def _on_offboard(self, frame: Frame, wall_s: float, out: Output) -> None:
+        self._offboard(frame.msg, wall_s)
+
+    def _on_ping(self, frame: Frame, wall_s: float, out: Output) -> None:
+        msg = frame.msg
+        if msg.target_system == 0:
+            out.messages.append(mav.MAVLink_ping_message(msg.time_usec, msg.seq, frame.src_system, frame.src_component))
 
     def _drain(self) -> Output:
         out = Output()
@@ -270,51 +309,63 @@ class Vehicle:
         out.messages.extend(extra)
         return out
 
-    def execute(self, req: CommandRequest, wall_s: float) -> tuple[int, list[MAVLinkMessage]]:
-        """Run one command; returns (MAV_RESULT, messages to send after the ACK)."""
-        ap, c, p = self.autopilot, req.command, req.params
-        if c == mav.MAV_CMD_USER_1 and not self.simulates_wind:  # the simulator's component has the gust
+    def execute(self, req: CommandRequest, wall_s: float) -> CommandResult:
+        """Run one command by its handler in ``_commands``; returns (MAV_RESULT, messages to send after the ACK)."""
+        handler = self._commands.get(req.command)
+        if handler is None:
             return mav.MAV_RESULT_UNSUPPORTED, []
-        if any(math.isinf(v) for v in p):  # NaN may mean "default / current"; ±inf never means anything
-            return (mav.MAV_RESULT_DENIED if c in KNOWN_COMMANDS else mav.MAV_RESULT_UNSUPPORTED), []
-        if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
-            if not _finite(p[0]) or p[0] not in (0.0, 1.0):
-                return mav.MAV_RESULT_DENIED, []
-            return ap.arm(p[0] == 1.0, force=p[1] == FORCE), []
-        if c == mav.MAV_CMD_NAV_TAKEOFF:
-            return ap.start_takeoff(p[6]), []
-        if c == mav.MAV_CMD_NAV_LAND:
-            return ap.set_mode(Mode.LAND), []
-        if c == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            return ap.set_mode(Mode.RTL), []
-        if c == mav.MAV_CMD_DO_SET_MODE:
-            if not _finite(p[0], p[1]) or not int(p[0]) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                return mav.MAV_RESULT_DENIED, []
-            mode = mode_from_px4(int(p[1]), int(p[2]) if _finite(p[2]) else 0)
-            if mode is None:
-                ap.say(f"Mode {int(p[1])}/{int(p[2]) if _finite(p[2]) else 0} not supported", mav.MAV_SEVERITY_WARNING)
-                return mav.MAV_RESULT_DENIED, []
-            return ap.set_mode(mode), []
-        if c == mav.MAV_CMD_MISSION_START:
-            if not ap.mission:
-                return mav.MAV_RESULT_DENIED, []
-            first = int(p[0]) if _finite(p[0]) and 0 <= p[0] < len(ap.mission) else 0
-            ap.mission_seq, ap.mission_state = first, mav.MISSION_STATE_NOT_STARTED
-            return ap.set_mode(Mode.MISSION), []
-        if c == mav.MAV_CMD_DO_REPOSITION:
-            return self._reposition(req), []
-        if c == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
-            if not _finite(p[0], p[1]):
-                return mav.MAV_RESULT_DENIED, []
-            ok = self.telemetry.set_interval(int(p[0]), p[1])
-            return (mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_UNSUPPORTED), []
-        if c == mav.MAV_CMD_REQUEST_MESSAGE:
-            if not _finite(p[0]) or int(p[0]) not in self.telemetry.builders:
-                return mav.MAV_RESULT_UNSUPPORTED, []
-            return mav.MAV_RESULT_ACCEPTED, self.telemetry.builders[int(p[0])]()
-        if c == mav.MAV_CMD_USER_1:
-            return self._gust(p), []
-        return mav.MAV_RESULT_UNSUPPORTED, []
+        if any(math.isinf(v) for v in req.params):  # NaN may mean "default / current"; ±inf never means anything
+            return mav.MAV_RESULT_DENIED, []
+        return handler(req)
+
+    def _cmd_arm(self, req: CommandRequest) -> CommandResult:
+        p = req.params
+        if not _finite(p[0]) or p[0] not in (0.0, 1.0):
+            return mav.MAV_RESULT_DENIED, []
+        return self.autopilot.arm(p[0] == 1.0, force=p[1] == FORCE), []
+
+    def _cmd_takeoff(self, req: CommandRequest) -> CommandResult:
+        return self.autopilot.start_takeoff(req.params[6]), []
+
+    def _cmd_land(self, req: CommandRequest) -> CommandResult:
+        return self.autopilot.set_mode(Mode.LAND), []
+
+    def _cmd_rtl(self, req: CommandRequest) -> CommandResult:
+        return self.autopilot.set_mode(Mode.RTL), []
+
+    def _cmd_set_mode(self, req: CommandRequest) -> CommandResult:
+        ap, p = self.autopilot, req.params
+        if not _finite(p[0], p[1]) or not int(p[0]) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return mav.MAV_RESULT_DENIED, []
+        sub = int(p[2]) if _finite(p[2]) else 0
+        mode = mode_from_px4(int(p[1]), sub)
+        if mode is None:
+            ap.say(f"Mode {int(p[1])}/{sub} not supported", mav.MAV_SEVERITY_WARNING)
+            return mav.MAV_RESULT_DENIED, []
+        return ap.set_mode(mode), []
+
+    def _cmd_mission_start(self, req: CommandRequest) -> CommandResult:
+        first = req.params[0]
+        return self.autopilot.start_mission(int(first) if _finite(first) else 0), []
+
+    def _cmd_reposition(self, req: CommandRequest) -> CommandResult:
+        return self._reposition(req), []
+
+    def _cmd_interval(self, req: CommandRequest) -> CommandResult:
+        p = req.params
+        if not _finite(p[0], p[1]):
+            return mav.MAV_RESULT_DENIED, []
+        ok = self.telemetry.set_interval(int(p[0]), p[1])
+        return (mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_UNSUPPORTED), []
+
+    def _cmd_request_message(self, req: CommandRequest) -> CommandResult:
+        p = req.params
+        if not _finite(p[0]) or int(p[0]) not in self.telemetry.builders:
+            return mav.MAV_RESULT_UNSUPPORTED, []
+        return mav.MAV_RESULT_ACCEPTED, self.telemetry.builders[int(p[0])]()
+
+    def _cmd_gust(self, req: CommandRequest) -> CommandResult:
+        return self._gust(req.params), []
 
     def _reposition(self, req: CommandRequest) -> int:
         """DO_REPOSITION: COMMAND_LONG carries lat/lon in degrees and an AMSL altitude (PX4); COMMAND_INT
@@ -347,34 +398,7 @@ class Vehicle:
         return ap.reposition(target, yaw)
 
     def _gust(self, p: tuple[float, ...]) -> int:
-        """MAV_CMD_USER_1 (``sim_vehicle.vehicle.wind_control.apply_gust_command``), announced by STATUSTEXT."""
+        """MAV_CMD_GUST (``sim_vehicle.vehicle.wind_control.apply_gust_command``), announced by STATUSTEXT."""
         res = apply_gust_command(self.plant, p)  # type: ignore[arg-type]
         self.autopilot.say(res.text, mav.MAV_SEVERITY_WARNING if res.warning else mav.MAV_SEVERITY_INFO)
         return mav.MAV_RESULT_ACCEPTED if res.accepted else mav.MAV_RESULT_DENIED
-
-
-def tunings_for(preset_name: str, airframe: Airframe = MAMBO) -> dict[str, ControlParams]:
-    """The preset's gains per law, for ``airframe``: the Mambo gets the presets unchanged; another airframe gets
-    its own nominal model (m, g, l, I, r) and the presets rescaled to it (``scale_to_airframe``)."""
-    tunings = {law: preset(preset_name, law) for law in ("csmc", "tsta", "astrl", "pid")}
-    if airframe is MAMBO:
-        return tunings
-    return {law: scale_to_airframe(p, airframe) for law, p in tunings.items()}
-
-
-def scale_to_airframe(p: ControlParams, af: Airframe) -> ControlParams:
-    """A Mambo tuning moved to another airframe: the controller's model becomes ``af``'s; gains in the
-    acceleration frame (position) are kept (they act on accelerations); gains in the actuator frame
-    (attitude: input units) and the input limits are scaled by G⁻¹ of the new model over the Mambo's
-    (roll/pitch: I/l, yaw: Iz; U1..U3 limits: weight; U4: Iz). [assumption: not tuned on the Iris.]"""
-    m0 = p.model
-    model = PlantModel(m=af.m, g=af.g, l=af.l, Ix=af.Ix, Iy=af.Iy, Iz=af.Iz, r=af.r, drag=m0.drag)
-    att = (af.Ix / af.l / (m0.Ix / m0.l), af.Iy / af.l / (m0.Iy / m0.l), af.Iz / m0.Iz)
-    scale = (1.0, 1.0, 1.0) + att
-    def sc(v: tuple[float, ...]) -> tuple[float, ...]:
-        return tuple(x * (s if f == "actuator" else 1.0) for x, s, f in zip(v, scale, p.frame, strict=True))
-    w = af.m / m0.m
-    u_scale = (w, w, w, af.Iz / m0.Iz)
-    return replace(p, model=model, k=sc(p.k), k1=sc(p.k1), k2=sc(p.k2),
-                   u_min=tuple(u * s for u, s in zip(p.u_min, u_scale, strict=True)),
-                   u_max=tuple(u * s for u, s in zip(p.u_max, u_scale, strict=True)))

@@ -107,12 +107,12 @@ def prime_kernels(vehicle: Vehicle, *, child: bool = True) -> None:
     process (``python -m sim_vehicle.precompile --vehicle``) that fills the cache, so that its compiler never
     holds this process's GIL; this process then only loads the cache (where none can be written: in-process)."""
     prime_plant(vehicle.plant, child=child)
-    ap = vehicle.autopilot
-    flight.control(ap.t_s, np.nan_to_num(ap.x_meas), ap.w.copy(), ap.ref.copy(), ap.p.copy(), ap.u.copy(),
-                   ap.w_dot.copy(), ap.diag.copy())
-    u = ap.u.copy()
-    flight.limit_yaw(u, ap.b, ap.k, ap.w_sq_min, ap.w_sq_max)
-    flight.unmix(u, ap.b, ap.k, ap.w_sq.copy())
+    ap, loop = vehicle.autopilot, vehicle.autopilot.loop
+    flight.control(ap.t_s, np.nan_to_num(ap.x_meas), loop.w.copy(), loop.ref.copy(), loop.p.copy(), loop.u.copy(),
+                   loop.w_dot.copy(), loop.diag.copy())
+    u = loop.u.copy()
+    flight.limit_yaw(u, loop.b, loop.k, loop.w_sq_min, loop.w_sq_max)
+    flight.unmix(u, loop.b, loop.k, loop.w_sq.copy())
     flight.wrap_pi(0.0)
 
 

@@ -1,8 +1,20 @@
-"""Telemetry: one builder per message (NED/FRD on the wire, from the autopilot's measured state) and the
-stream scheduler that SET_MESSAGE_INTERVAL and REQUEST_MESSAGE act on. Rates are in simulation time.
+"""Telemetry: one builder per message (NED/FRD on the wire) and the stream scheduler that SET_MESSAGE_INTERVAL
+and REQUEST_MESSAGE act on. Rates are in simulation time.
 
-``DEBUG_FLOAT_ARRAY`` named ``CTL`` (array_id 1) carries the controller's internals; its layout is
-``CTL_LAYOUT`` (also in the README).
+Where each message's numbers come from (the vehicle is the composition root: it may read the plant, the
+autopilot may not):
+
+* the autopilot's view — its measured (in HIL: estimated) state ``Autopilot.x_meas`` and its own state:
+  ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED, GLOBAL_POSITION_INT, GPS_RAW_INT, VFR_HUD; HEARTBEAT,
+  SYS_STATUS, EXTENDED_SYS_STATE, BATTERY_STATUS, HOME_POSITION, MISSION_CURRENT, AUTOPILOT_VERSION; the
+  law's internals ATTITUDE_TARGET, DEBUG_FLOAT_ARRAY ``CTL`` and NAMED_VALUE_FLOAT U1..U4;
+* the plant side — SERVO_OUTPUT_RAW: the rotor speeds the plant delivers (``PlantLike.w_sq``: in memory the
+  simulated rotors', under HIL the clipped command being sent);
+* ground truth — WIND_COV: the simulated wind at the vehicle's true position (only when the plant simulates
+  the wind; the autopilot estimates no wind).
+
+``DEBUG_FLOAT_ARRAY`` named ``CTL`` (array_id 1) carries the controller's internals; its layout is our
+MAVLink profile's ``link.profile.CTL_LAYOUT`` (named indices ``link.profile.Ctl``; also in the README).
 """
 
 from __future__ import annotations
@@ -13,18 +25,18 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from controllers.params import D_ATT, D_E, D_EDOT, D_L, D_SIGMA, LAW_NAMES
+from controllers.params import D_ATT, D_E, D_EDOT, D_L, D_SIGMA
 from link.dialect import MAVLinkMessage, mav
 from link.frames import enu_to_geodetic, enu_to_ned, euler_enu_to_ned, flu_to_frd, quaternion_from_euler
+from link.profile import CTL_ARRAY_ID, CTL_ARRAY_NAME, CTL_LAYOUT, LAW_CODES, Ctl
 
 if TYPE_CHECKING:
     from sim_vehicle.autopilot.autopilot import Autopilot
-    from sim_vehicle.physics.plant import PlantSim
+    from sim_vehicle.vehicle.core import PlantLike
 
-#: index -> meaning of the CTL array (channels x, y, z, roll, pitch, yaw; ENU/FLU, SI, rad)
-CTL_LAYOUT = (["U1", "U2", "U3", "U4"] + [f"sigma_{c}" for c in "xyzrpY"] + [f"e_{c}" for c in "xyzrpY"]
-              + [f"edot_{c}" for c in "xyzrpY"] + [f"L_{c}" for c in "xyzrpY"] + [f"w_{c}" for c in "xyzrpY"]
-              + ["phi_d", "theta_d", "psi_d", "law"])
+__all__ = ["CTL_LAYOUT", "DEFAULT_RATES_HZ", "Telemetry"]
+#: DEBUG_FLOAT_ARRAY's data field holds 58 floats; the CTL values first, zeros after
+DEBUG_ARRAY_LEN = 58
 SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCEL | mav.MAV_SYS_STATUS_SENSOR_3D_MAG
            | mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | mav.MAV_SYS_STATUS_SENSOR_GPS
            | mav.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | mav.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
@@ -59,12 +71,13 @@ DEFAULT_RATES_HZ: dict[int, float] = {
 
 
 class Telemetry:
-    """Builds messages from the autopilot (measured state) and the plant (true wind, rotors).
+    """Builds messages from the autopilot (its measured state) and the plant (the delivered rotor speeds, the
+    true wind): the module's docstring lists which message carries what.
 
     ``wind`` False: the plant does not know the wind (an autopilot flying a remote simulator): no WIND_COV.
     """
 
-    def __init__(self, ap: Autopilot, plant: PlantSim, *, u1_max_n: float, omega_max_rad_s: float,
+    def __init__(self, ap: Autopilot, plant: PlantLike, *, u1_max_n: float, omega_max_rad_s: float,
                  wind: bool = True) -> None:
         self.ap, self.plant = ap, plant
         self.u1_max_n, self.omega_max = u1_max_n, omega_max_rad_s
@@ -232,26 +245,37 @@ class Telemetry:
                                                   cells, -1, -1, -1, pct)
 
     def wind_cov(self) -> MAVLinkMessage:
-        w = enu_to_ned(self.plant.wind_m_s)  # the true wind at the vehicle, NED, m/s (toward)
-        alt_amsl = float(self.ap.home[2]) + float(self.plant.x[2])  # wind_alt is AMSL (MAVLink common.xml)
+        """Ground truth: the simulated wind at the vehicle's true position (``wind`` plants only)."""
+        plant = self.plant
+        w = enu_to_ned(np.asarray(plant.wind_m_s, dtype=float))  # the true wind at the vehicle, NED, m/s (toward)
+        alt_amsl = float(self.ap.home[2]) + float(plant.x[2])  # wind_alt is AMSL (MAVLink common.xml)
         return mav.MAVLink_wind_cov_message(self.usec, float(w[0]), float(w[1]), float(w[2]), 0.0, 0.0,
                                             alt_amsl, 0.0, 0.0)
 
     def servo_output(self) -> MAVLinkMessage:
+        """The plant side: the rotor speeds being delivered (``PlantLike.w_sq``) as PWM 1000..2000, 900 disarmed."""
         omega = np.sqrt(np.maximum(self.plant.w_sq, 0.0))
         pwm = [int(round(1000 + 1000 * min(1.0, float(o) / self.omega_max))) if self.ap.armed else 900 for o in omega]
         return mav.MAVLink_servo_output_raw_message(self.usec & 0xFFFFFFFF, 0, *pwm, 0, 0, 0, 0)
 
     def ctl_values(self) -> list[float]:
+        """The CTL array's ``Ctl.SIZE`` values (``link.profile.Ctl`` indices), the law at ``Ctl.LAW``."""
         ap, d = self.ap, self.ap.diag
-        vals = (list(ap.u) + list(d[D_SIGMA:D_SIGMA + 6]) + list(d[D_E:D_E + 6]) + list(d[D_EDOT:D_EDOT + 6])
-                + list(d[D_L:D_L + 6]) + list(ap.w) + list(d[D_ATT:D_ATT + 3]) + [float(LAW_NAMES.index(ap.law))])
+        vals = np.empty(Ctl.SIZE)
+        vals[Ctl.U] = ap.u
+        vals[Ctl.SIGMA] = d[D_SIGMA:D_SIGMA + 6]
+        vals[Ctl.E] = d[D_E:D_E + 6]
+        vals[Ctl.EDOT] = d[D_EDOT:D_EDOT + 6]
+        vals[Ctl.L] = d[D_L:D_L + 6]
+        vals[Ctl.W] = ap.w
+        vals[Ctl.ATT_D] = d[D_ATT:D_ATT + 3]
+        vals[Ctl.LAW] = LAW_CODES[ap.law]
         return [float(v) for v in vals]
 
     def ctl_array(self) -> MAVLinkMessage:
         vals = self.ctl_values()
-        data = vals + [0.0] * (58 - len(vals))
-        return mav.MAVLink_debug_float_array_message(self.usec, b"CTL", 1, data)
+        data = vals + [0.0] * (DEBUG_ARRAY_LEN - len(vals))
+        return mav.MAVLink_debug_float_array_message(self.usec, CTL_ARRAY_NAME.encode(), CTL_ARRAY_ID, data)
 
     def named_values(self) -> list[MAVLinkMessage]:
         return [mav.MAVLink_named_value_float_message(self.boot_ms, f"U{i + 1}".encode(), float(self.ap.u[i]))

@@ -25,9 +25,10 @@ from dataclasses import dataclass, field
 
 from link.codec import Codec, Frame
 from link.dialect import MAVLinkMessage, mav
+from link.profile import VEHICLE_COMPID, VEHICLE_SYSID
 from sim_vehicle.hil.motors import MODE_FLAG_ARMED, PX4_TO_ROTOR
 from sim_vehicle.hil.fc.remote_plant import RemotePlant
-from sim_vehicle.vehicle.core import COMPID, SYSID, Vehicle
+from sim_vehicle.vehicle.core import Vehicle
 
 log = logging.getLogger(__name__)
 
@@ -59,8 +60,8 @@ class HilClient:
             raise ValueError("the vehicle must fly this RemotePlant")
         self.vehicle, self.plant, self.route = vehicle, plant, route
         self.omega_max_sq = vehicle.airframe.omega_max**2
-        self._rx = Codec(sysid=SYSID, compid=COMPID)
-        self._tx = Codec(sysid=SYSID, compid=COMPID)
+        self._rx = Codec(sysid=VEHICLE_SYSID, compid=VEHICLE_COMPID)
+        self._tx = Codec(sysid=VEHICLE_SYSID, compid=VEHICLE_COMPID)
         self._garbage_before = 0
         self._pending: MAVLinkMessage | None = None
         self._last_usec: int | None = None
@@ -79,7 +80,7 @@ class HilClient:
         """A (new) simulator connection: fresh decoder; PX4's greeting."""
         self.stats.connects += 1
         self._garbage_before += self._rx.stats.bad
-        self._rx = Codec(sysid=SYSID, compid=COMPID)
+        self._rx = Codec(sysid=VEHICLE_SYSID, compid=VEHICLE_COMPID)
         self._pending = None
         msgs = [mav.MAVLink_command_long_message(0, 0, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
                                                  mav.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, STATE_INTERVAL_USEC,
@@ -109,7 +110,7 @@ class HilClient:
             elif name == "HIL_GPS":
                 self.plant.on_gps(frame.msg)
             elif name == "COMMAND_ACK" and frame.msg.command == mav.MAV_CMD_SET_MESSAGE_INTERVAL \
-                    and frame.src_component != COMPID and self.state_ack is None:
+                    and frame.src_component != VEHICLE_COMPID and self.state_ack is None:
                 self.state_ack = int(frame.msg.result)
                 log.info("simulator answered SET_MESSAGE_INTERVAL(HIL_STATE_QUATERNION): result %d", self.state_ack)
             elif self.route and not name.startswith("HIL_"):

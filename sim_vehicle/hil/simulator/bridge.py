@@ -39,6 +39,7 @@ from link.dialect import MAVLinkMessage, mav
 from link.frames import DEFAULT_HOME
 from link.ftp import FtpResponder
 from link.params import ParamChanged, ParamServer
+from link.profile import BRIDGE_COMPID, MAV_CMD_GUST, VEHICLE_SYSID
 from sim_vehicle.physics.airframes import AIRFRAMES
 from sim_vehicle.errors import SimParamError
 from sim_vehicle.hil.simulator.messages import hil_gps, hil_sensor, hil_state_quaternion, wind_cov
@@ -55,7 +56,6 @@ H_S, N_SUB = STEP_USEC * 1e-6, 2  # s; two 2 ms ODE3 sub-steps, as the vehicle's
 GPS_EVERY = 25  # steps: HIL_GPS at 10 Hz of simulation time
 WIND_EVERY = 25  # steps: WIND_COV at 10 Hz of simulation time
 STATE_DEFAULT_INTERVAL_USEC = 20_000  # HIL_STATE_QUATERNION before (or at interval 0 of) SET_MESSAGE_INTERVAL
-BRIDGE_COMPID = mav.MAV_COMP_ID_USER1  # 25: the bridge's own component toward ground stations
 HEARTBEAT_S = 1.0  # wall s between the bridge's HEARTBEATs
 SILENT_S = 1.0  # wall s without a reply in lockstep before the controller is reported silent
 HARD_TOUCHDOWN_M_S = 2.0  # m/s: touching down faster is reported (a normal landing descends at 0.7 m/s)
@@ -132,15 +132,16 @@ class Bridge:
         self.plant = PlantSim(plant=Plant(airframe=self.airframe, wind_model="linear+quadratic"), rng=wind_rng,
                               noise=None, h_s=H_S, n_sub=N_SUB)
         self.sensors = SensorSuite(rng=sensor_rng, home=config.home, spec=config.sensors)
-        self.sysid = 1
-        self._gcs_tx = Codec(sysid=1, compid=BRIDGE_COMPID)
-        self._fc_tx = Codec(sysid=1, compid=BRIDGE_COMPID)
-        self._fc_rx = Codec(sysid=1, compid=BRIDGE_COMPID)
+        self.sysid = VEHICLE_SYSID  # the flight controller's system; follows it (_set_sysid)
+        self._gcs_tx = Codec(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID)
+        self._fc_tx = Codec(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID)
+        self._fc_rx = Codec(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID)
         self._gcs_rx: dict[object, Codec] = {}
         self._garbage_before = 0
-        self.commands = CommandServer(sysid=1, compid=BRIDGE_COMPID)
-        self.params = ParamServer(wind_param_specs(), sysid=1, compid=BRIDGE_COMPID)
-        self.ftp = FtpResponder(sysid=1, compid=BRIDGE_COMPID)  # NAKs: MAVProxy's param fetch falls back at once
+        self.commands = CommandServer(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID)
+        self.params = ParamServer(wind_param_specs(), sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID)
+        # NAKs: MAVProxy's param fetch falls back at once
+        self.ftp = FtpResponder(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID)
         self.stats = BridgeStats()
         self.phase = Phase.NO_FC
         self.steps = 0
@@ -334,7 +335,7 @@ class Bridge:
     # ------------------------------------------------------------------ ground-station links
     def receive_gcs(self, data: bytes, wall_s: float, *, link: object = None, datagram: bool = True) -> BridgeOutput:
         """Bytes from a ground-station link (``link`` names it, for a stream decoder of its own)."""
-        rx = self._gcs_rx.setdefault(link, Codec(sysid=1, compid=BRIDGE_COMPID))
+        rx = self._gcs_rx.setdefault(link, Codec(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID))
         frames = rx.decode_datagram(data) if datagram else rx.decode(data)
         out = BridgeOutput()
         for frame in frames:
@@ -366,7 +367,7 @@ class Bridge:
 
     def _gcs_command(self, req: CommandRequest, wall_s: float) -> list[MAVLinkMessage]:
         extra: list[MAVLinkMessage] = []
-        if req.command != mav.MAV_CMD_USER_1:
+        if req.command != MAV_CMD_GUST:
             result = mav.MAV_RESULT_UNSUPPORTED
         elif any(math.isinf(v) for v in req.params):
             result = mav.MAV_RESULT_DENIED
