@@ -66,7 +66,7 @@ class Ctl:
     SIGMA = slice(4, 10)  # sliding variables per channel
     E = slice(10, 16)  # tracking errors
     EDOT = slice(16, 22)  # their rates
-    L = slice(22, 28)  # ASTRL's adaptive gains (NaN for the other laws)
+    L = slice(22, 28)  # ASTRL's adaptive gains (1.0 for the other laws)
     W = slice(28, 34)  # super-twisting integral states
     ATT_D = slice(34, 37)  # desired roll, pitch, yaw, rad
     LAW = 37  # CTL_LAW code of the law that produced this sample
