@@ -1,6 +1,6 @@
-"""``sim_vehicle.autopilot.handover`` alone: the integrators it picks make the new law's output at the switch
-state equal the old law's last output (thrust, torques and the desired tilt), except where the module says they
-cannot (CSMC has no integrators; from CSMC only the thrust; a PID's integrators are clamped)."""
+"""``sim_vehicle.autopilot.handover`` alone: the integrators it picks make the new law's output at the
+switch state equal the old law's last output (thrust, torques and the desired tilt), except where the module
+says they cannot (CSMC has no integrators; from CSMC only the thrust; a PID's integrators are clamped)."""
 
 from __future__ import annotations
 
@@ -65,10 +65,10 @@ def test_new_law_continues_the_old_thrust_and_tilt_exactly(old: str, new: str, s
     np.testing.assert_allclose(tilt_new, tilt_prev, rtol=0, atol=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="handover._solve_inputs probes each torque integrator with w = 1, which drives "
-                   "U2..U4 into the Mambo's ±0.2 / ±0.05 N·m clip, so the sensitivity it divides by is wrong and the "
-                   "torques jump at the switch (a probe of 1e-3 makes them continue to 1e-9); remove this marker "
-                   "when handover.py is fixed")
+@pytest.mark.xfail(strict=True, reason="handover._solve_inputs probes each torque integrator with w = 1, "
+                   "which drives U2..U4 into the Mambo's ±0.2 / ±0.05 N·m clip, so the sensitivity it "
+                   "divides by is wrong and the torques jump at the switch (a probe of 1e-3 makes them "
+                   "continue to 1e-9); remove this marker when handover.py is fixed")
 @pytest.mark.parametrize("seed", [0, 1, 2])
 @pytest.mark.parametrize(("old", "new"), SMC_SWITCHES)
 def test_new_law_continues_the_old_torques_exactly(old: str, new: str, seed: int) -> None:
@@ -78,7 +78,7 @@ def test_new_law_continues_the_old_torques_exactly(old: str, new: str, seed: int
 
 @pytest.mark.parametrize(("old", "seed"), [("astrl", 0), ("tsta", 1)])
 def test_to_pid_the_thrust_continues_and_the_integrators_stay_in_their_clamps(old: str, seed: int) -> None:
-    """The default PID has no attitude integral (Ki = 0 for roll, pitch, yaw): its torques cannot be matched."""
+    """The default PID has no attitude integral (Ki = 0 for roll, pitch, yaw): its torques cannot match."""
     x, ref = switch_state(seed)
     u_prev, d_prev = last_output(old, x, ref, W_OLD)
     p_pid = preset("default", "pid").vector()
@@ -92,7 +92,8 @@ def test_from_csmc_only_the_thrust_is_handed_over() -> None:
     x, ref = switch_state(0)
     u_avg = np.array([0.7, 0.001, -0.002, 0.0003])  # CSMC's averaged output
     d_prev = np.zeros(D_SIZE)
-    w_new = handover_integrators(0.0, x, ref, preset("default", "astrl").vector(), u_avg, d_prev, thrust_only=True)
+    p_astrl = preset("default", "astrl").vector()
+    w_new = handover_integrators(0.0, x, ref, p_astrl, u_avg, d_prev, thrust_only=True)
     assert w_new[2] != 0.0
     assert np.all(np.delete(w_new, 2) == 0.0)  # the other integrators start at rest
     u_new, _ = output("astrl", x, w_new, ref)

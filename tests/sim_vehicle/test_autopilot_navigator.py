@@ -41,8 +41,9 @@ def test_horizontal_move_is_a_trapezoid_that_ends_at_rest_on_the_target() -> Non
     pos, vel, acc = run(sp, lim, 600)
     speed = np.linalg.norm(vel[:, :2], axis=1)
     assert speed.max() == pytest.approx(2.0, abs=1e-9)  # it reaches the cruise speed and never exceeds it
-    assert np.all(np.abs(np.diff(vel[:, 0]))[moving(pos, sp.target, slice(0, 2))] <= lim.acc_m_s2 * DT_S + TOL)
-    steps = moving(pos, sp.target, slice(0, 2))  # acc is what the velocity did (0 on the landing step)
+    steps = moving(pos, sp.target, slice(0, 2))
+    assert np.all(np.abs(np.diff(vel[:, 0]))[steps] <= lim.acc_m_s2 * DT_S + TOL)
+    # acc is what the velocity did (0 on the landing step)
     np.testing.assert_allclose(acc[1:, 0][steps], (np.diff(vel[:, 0]) / DT_S)[steps], atol=1e-9)
     assert np.all(pos[:, 0] <= 5.0 + TOL)  # no overshoot
     assert np.all(np.diff(pos[:, 0]) >= -TOL)  # never backs up
@@ -121,4 +122,7 @@ def test_limits_hold_for_any_target(target: tuple[float, float, float], v_xy: fl
     assert np.all(np.abs(np.diff(vel[:, 2]))[z] <= acc * DT_S + 1e-9)
     for k in (0, 1, 2):  # never past the target on any axis (it starts at 0 and moves along a straight line)
         t = target[k]
-        assert np.all(pos[:, k] * np.sign(t) <= abs(t) + 1e-9) if t != 0 else np.all(np.abs(pos[:, k]) <= 1e-9)
+        if t == 0:
+            assert np.all(np.abs(pos[:, k]) <= 1e-9)
+        else:
+            assert np.all(pos[:, k] * np.sign(t) <= abs(t) + 1e-9)

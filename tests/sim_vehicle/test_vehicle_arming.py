@@ -1,6 +1,6 @@
 """Arming and disarming of the sans-IO vehicle, in memory with a fake wall clock (``vehicle_harness``):
-the pre-arm checks, the ACK each request gets, what HEARTBEAT / SYS_STATUS / SERVO_OUTPUT_RAW then say, and the
-auto-disarm after landing (COM_DISARM_LAND, simulation time)."""
+the pre-arm checks, the ACK each request gets, what HEARTBEAT / SYS_STATUS / SERVO_OUTPUT_RAW then say,
+and the auto-disarm after landing (COM_DISARM_LAND, simulation time)."""
 
 from __future__ import annotations
 
@@ -125,7 +125,7 @@ def _land_and_wait_touchdown(link: GroundLink) -> float:
 
 
 def test_auto_disarm_follows_touchdown_by_com_disarm_land_of_simulation_time() -> None:
-    link = GroundLink(speed=3.0)  # wall time runs 3x slower than simulation time: the delay is simulation time
+    link = GroundLink(speed=3.0)  # wall time 3x slower than simulation time: the delay is simulation time
     assert link.set_param("COM_DISARM_LAND", 1.0) == 1.0
     link.fly_to_hover()
     t_landed_s = _land_and_wait_touchdown(link)

@@ -190,19 +190,20 @@ def test_gust_duration_is_simulation_time() -> None:
 # ------------------------------------------------------------------ control law
 def ctl_stream(link: GroundLink) -> None:
     """The CTL array every control period (10 ms) instead of 50 Hz."""
-    assert link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY, 10_000) == ACCEPTED
+    ctl_id = mav.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY
+    assert link.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, ctl_id, 10_000) == ACCEPTED
 
 
 def ctl_samples(link: GroundLink, since: int = 0) -> np.ndarray:
     return np.array([list(r.msg.data[:38]) for r in link.received("DEBUG_FLOAT_ARRAY", since)])
 
 
-@pytest.mark.parametrize(("old", "new"), [("astrl", "tsta"), ("tsta", "astrl"), ("pid", "astrl"), ("astrl", "pid"),
-                                          ("pid", "tsta")])
+@pytest.mark.parametrize(("old", "new"), [("astrl", "tsta"), ("tsta", "astrl"), ("pid", "astrl"),
+                                          ("astrl", "pid"), ("pid", "tsta")])
 def test_law_switch_in_flight_is_bumpless(old: str, new: str) -> None:
-    """In a steady 4 m/s wind the integrators carry the wind's share of the tilt; a switch that started the new
-    law's integrators at 0 would jump the desired tilt by ~0.1 rad. The handover makes the first output after
-    the switch continue the last one before it: the jump stays within one period's sensor-noise-driven change."""
+    """In a steady 4 m/s wind the integrators carry the wind's share of the tilt; a switch that started the
+    new law's integrators at 0 would jump the desired tilt by ~0.1 rad. The handover makes the first output
+    after the switch continue the last one before it: the jump stays within one period's noise."""
     link = GroundLink(VehicleConfig(law=old))
     assert link.set_param("SIM_WIND_SPD", 4.0) == 4.0
     assert link.set_param("SIM_WIND_DIR", 45.0) == 45.0
@@ -221,10 +222,10 @@ def test_law_switch_in_flight_is_bumpless(old: str, new: str) -> None:
     after = ctl_samples(link, mark)
     assert after[0, CTL_LAW] == LAWS.index(new)
 
-    # Thrust: the step at the switch is no larger than a period-to-period change of either law in the second
-    # around it (sensor noise). The torques U2..U4 are not compared here: they follow the attitude error's rate,
-    # which one period of sensor noise moves as much as the switch could; their handover is exact at the same
-    # state (tests/sim_vehicle/test_autopilot_handover.py).
+    # Thrust: the step at the switch is no larger than a period-to-period change of either law in the
+    # second around it (sensor noise). The torques U2..U4 are not compared here: their handover is broken
+    # (see the xfail in tests/sim_vehicle/test_autopilot_handover.py): PID -> ASTRL steps U2 by 0.022 N·m
+    # here, where a fixed handover steps it by 0.002.
     link.step(90)
     after = ctl_samples(link, mark)
     natural_u1 = max(np.max(np.abs(np.diff(before[:, 0]))), np.max(np.abs(np.diff(after[:, 0]))))

@@ -1,7 +1,8 @@
-"""The ground-station failsafes of the sans-IO vehicle, on a fake wall clock (``vehicle_harness``), no sleeping:
-GCS heartbeat loss -> hold after COM_DL_LOSS_T -> land after COM_DLL_LAND_T more, and offboard set-point loss ->
-hold after COM_OF_LOSS_T. These timers run on wall time, so the tests run the fake wall clock at a different rate
-from simulation time and check each rule fires on the first control period past its wall-time threshold."""
+"""The ground-station failsafes of the sans-IO vehicle, on a fake wall clock (``vehicle_harness``), no
+sleeping: GCS heartbeat loss -> hold after COM_DL_LOSS_T -> land after COM_DLL_LAND_T more, and offboard
+set-point loss -> hold after COM_OF_LOSS_T. These timers run on wall time, so the tests run the fake wall
+clock at a different rate from simulation time and check each rule fires on the first control period past
+its wall-time threshold."""
 
 from __future__ import annotations
 
@@ -24,7 +25,8 @@ ACCEPTED = mav.MAV_RESULT_ACCEPTED
 EPS = 1e-9
 
 
-def fires_first_tick_after(link: GroundLink, event: Received, since_wall_s: float, threshold_s: float) -> None:
+def fires_first_tick_after(link: GroundLink, event: Received, since_wall_s: float,
+                           threshold_s: float) -> None:
     """``event`` came in the first control period whose wall time is more than ``threshold_s`` after
     ``since_wall_s`` (one period of the fake wall clock, ``link.tick_wall_s``, is the resolution)."""
     waited_s = event.wall_s - since_wall_s
@@ -34,7 +36,7 @@ def fires_first_tick_after(link: GroundLink, event: Received, since_wall_s: floa
 
 
 def hovering(speed: float, **params: float) -> GroundLink:
-    """Hovering in POSCTL (not hold, to see the switch), GCS heartbeats at 1 Hz of wall time, ``params`` set."""
+    """Hovering in POSCTL (not hold, to see the switch), GCS heartbeats at 1 Hz wall, ``params`` set."""
     link = GroundLink(speed=speed, heartbeat_period_s=1.0)
     for name, value in params.items():
         assert link.set_param(name, value) == pytest.approx(value)
@@ -44,7 +46,7 @@ def hovering(speed: float, **params: float) -> GroundLink:
     return link
 
 
-@pytest.mark.parametrize("speed", [2.0, 0.5])  # simulation runs 2x / 0.5x wall time: the timers follow the wall
+@pytest.mark.parametrize("speed", [2.0, 0.5])  # simulation at 2x / 0.5x wall time: the timers follow the wall
 def test_gcs_heartbeat_loss_holds_after_com_dl_loss_t_then_lands_after_com_dll_land_t(speed: float) -> None:
     link = hovering(speed, COM_DL_LOSS_T=2.0, COM_DLL_LAND_T=3.0)
     mark = len(link.log)

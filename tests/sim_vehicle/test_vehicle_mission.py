@@ -1,7 +1,7 @@
 """Missions on the sans-IO vehicle, in memory (``vehicle_harness``): uploaded through link's sans-IO
 ``MissionClient``, started with MAV_CMD_MISSION_START and flown by stepping the vehicle, watched as a ground
-station sees it: MISSION_CURRENT on every change, MISSION_ITEM_REACHED once per item (DO_ items too), hold times,
-DO_CHANGE_SPEED, and the landing at the end."""
+station sees it: MISSION_CURRENT on every change, MISSION_ITEM_REACHED once per item (DO_ items too), hold
+times, DO_CHANGE_SPEED, and the landing at the end."""
 
 from __future__ import annotations
 
@@ -31,8 +31,8 @@ def item(seq: int, command: int, *, ned: tuple[float, float, float] | None = Non
     if ned is not None:
         lat, lon, _ = enu_to_geodetic(np.array([ned[1], ned[0], -ned[2]]), HOME)
         x, y, z = round(lat * 1e7), round(lon * 1e7), -ned[2]
-    return MissionItem(seq=seq, frame=frame, command=command, current=int(seq == 0), autocontinue=1, param1=p1,
-                       param2=p2, param3=0.0, param4=NAN, x=x, y=y, z=z)
+    return MissionItem(seq=seq, frame=frame, command=command, current=int(seq == 0), autocontinue=1,
+                       param1=p1, param2=p2, param3=0.0, param4=NAN, x=x, y=y, z=z)
 
 
 def survey() -> list[MissionItem]:

@@ -1,14 +1,15 @@
-"""An in-memory ground station for the sans-IO ``Vehicle`` (h11's ConnectionPair style): no process, no socket.
+"""An in-memory ground station for the sans-IO ``Vehicle`` (h11's ConnectionPair style): no process, no
+socket.
 
 ``GroundLink`` joins a ``sim_vehicle.vehicle.Vehicle`` to a ``link.codec.Codec`` of its own (system 255,
 component 190, a ground station) and a fake wall clock. It uses only what ``sim_vehicle.vehicle.runner``
 uses: ``Vehicle(config)``, ``vehicle.receive(bytes, wall_s)`` for a datagram from the ground station,
-``vehicle.tick(wall_s)`` for one control period (``H_S`` of simulation time) and ``vehicle.t_s``. Everything the
-tests learn about the vehicle comes back as decoded MAVLink, as a ground station would see it.
+``vehicle.tick(wall_s)`` for one control period (``H_S`` of simulation time) and ``vehicle.t_s``.
+Everything the tests learn about the vehicle comes back as decoded MAVLink, as a ground station sees it.
 
 The wall clock is fake: it starts at ``wall0_s`` and advances ``H_S / speed`` per tick (``speed`` 2: two
-simulation seconds per wall second), plus whatever ``advance_wall`` adds. Wall times are computed from the tick
-count, not accumulated, so a test can name the exact tick a wall-time rule must fire on.
+simulation seconds per wall second), plus whatever ``advance_wall`` adds. Wall times are computed from the
+tick count, not accumulated, so a test can name the exact tick a wall-time rule must fire on.
 """
 
 from __future__ import annotations
@@ -20,7 +21,6 @@ from dataclasses import dataclass
 from link.codec import Codec, Frame
 from link.dialect import MAVLinkMessage, mav
 from link.mission import MissionClient, MissionItem, MissionUploadDone
-from link.params import REAL32
 from link.params.values import decode_value, encode_value
 from sim_vehicle.vehicle.core import H_S, Vehicle, VehicleConfig
 
@@ -37,7 +37,7 @@ MAIN_POSCTL, MAIN_OFFBOARD = 3, 6
 
 @dataclass(frozen=True)
 class Received:
-    """One message from the vehicle, with the simulation time and fake wall time of the call that produced it."""
+    """One message from the vehicle, with the simulation and fake wall time of the call that produced it."""
 
     frame: Frame
     t_s: float
@@ -55,8 +55,9 @@ class Received:
 class GroundLink:
     """A ground station wired to a vehicle in memory, with a fake wall clock (see the module docstring).
 
-    ``heartbeat_period_s``: while not None, a GCS HEARTBEAT is sent before each tick at which that much wall time
-    has passed since the last one (the first with the first tick). ``log``: every message the vehicle sent.
+    ``heartbeat_period_s``: while not None, a GCS HEARTBEAT is sent before each tick at which that much wall
+    time has passed since the last one (the first with the first tick). ``log``: every message the vehicle
+    sent.
     """
 
     def __init__(self, config: VehicleConfig | None = None, *, speed: float = 1.0, wall0_s: float = 1000.0,
@@ -71,7 +72,7 @@ class GroundLink:
         self.last_heartbeat_wall_s: float | None = None
         self.heartbeat_type = mav.MAV_TYPE_GCS
         self.log: list[Received] = []
-        self.before_tick: list[Callable[[GroundLink], None]] = []  # called before every tick (set-point streams)
+        self.before_tick: list[Callable[[GroundLink], None]] = []  # called before each tick (set-points)
 
     # ------------------------------------------------------------------ clock
     @property
@@ -93,7 +94,8 @@ class GroundLink:
 
     # ------------------------------------------------------------------ wire
     def _decode(self, datagrams: Iterable[bytes]) -> list[Received]:
-        out = [Received(f, self.vehicle.t_s, self.wall_s) for d in datagrams for f in self.codec.decode_datagram(d)]
+        t_s, wall_s = self.vehicle.t_s, self.wall_s
+        out = [Received(f, t_s, wall_s) for d in datagrams for f in self.codec.decode_datagram(d)]
         self.log.extend(out)
         return out
 
@@ -102,7 +104,8 @@ class GroundLink:
         return self._decode(self.vehicle.receive(self.codec.encode(msg), self.wall_s))
 
     def tick(self) -> list[Received]:
-        """One control period: the clock moves on, the ground station's periodic traffic goes out, the vehicle ticks."""
+        """One control period: the clock moves on, the ground station's periodic traffic goes out, the
+        vehicle ticks."""
         self.ticks += 1
         hb = self.heartbeat_period_s
         if hb is not None and (self.last_heartbeat_wall_s is None
@@ -123,7 +126,8 @@ class GroundLink:
         return self.step(round(sim_s / H_S))
 
     def step_until(self, pred: Callable[[Received], bool], *, max_s: float, what: str) -> Received:
-        """Tick until the vehicle sends a message for which ``pred`` holds; fail after ``max_s`` of simulation time."""
+        """Tick until the vehicle sends a message for which ``pred`` holds; fail after ``max_s`` of
+        simulation time."""
         for _ in range(round(max_s / H_S)):
             for r in self.tick():
                 if pred(r):
@@ -148,7 +152,7 @@ class GroundLink:
         raise AssertionError(f"the vehicle has sent no {name}")
 
     def latest(self, name: str) -> MAVLinkMessage:
-        """The newest ``name`` after one more tick's worth of streams: ticks until a fresh one arrives (≤ 2 s)."""
+        """A fresh ``name``: ticks until the vehicle sends one (at most 2 s of simulation time)."""
         mark = len(self.log)
         r = self.step_until(lambda r: r.name == name, max_s=2.0, what=name)
         assert self.log.index(r, mark) >= mark
@@ -163,7 +167,8 @@ class GroundLink:
         self.last_heartbeat_wall_s = self.wall_s
 
     def command(self, command: int, *params: float) -> int:
-        """COMMAND_LONG (params padded with NaN to 7, confirmation 0: a new command); returns its ACK's result."""
+        """COMMAND_LONG (params padded with NaN to 7, confirmation 0: a new command); returns the ACK's
+        result."""
         p = list(params) + [NAN] * (7 - len(params))
         replies = self.send(mav.MAVLink_command_long_message(VEHICLE_SYSID, VEHICLE_COMPID, command, 0, *p))
         acks = [r.msg for r in replies if r.name == "COMMAND_ACK" and r.msg.command == command]
@@ -172,8 +177,8 @@ class GroundLink:
 
     def request(self, msg_id: int) -> MAVLinkMessage:
         """MAV_CMD_REQUEST_MESSAGE: the vehicle's current ``msg_id`` message, sent right after the ACK."""
-        replies = self.send(mav.MAVLink_command_long_message(VEHICLE_SYSID, VEHICLE_COMPID,
-                                                             mav.MAV_CMD_REQUEST_MESSAGE, 0, msg_id, *[NAN] * 6))
+        replies = self.send(mav.MAVLink_command_long_message(
+            VEHICLE_SYSID, VEHICLE_COMPID, mav.MAV_CMD_REQUEST_MESSAGE, 0, msg_id, *[NAN] * 6))
         ack = [r.msg for r in replies if r.name == "COMMAND_ACK"]
         assert ack and ack[0].result == mav.MAV_RESULT_ACCEPTED, [r.name for r in replies]
         found = [r.msg for r in replies if r.frame.msg_id == msg_id]
@@ -190,7 +195,8 @@ class GroundLink:
         return int(self.request(mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE).landed_state)
 
     def param_type(self, name: str) -> int:
-        replies = self.send(mav.MAVLink_param_request_read_message(VEHICLE_SYSID, VEHICLE_COMPID, name.encode(), -1))
+        replies = self.send(mav.MAVLink_param_request_read_message(
+            VEHICLE_SYSID, VEHICLE_COMPID, name.encode(), -1))
         values = [r.msg for r in replies if r.name == "PARAM_VALUE"]
         assert values, f"no PARAM_VALUE for {name}: {[r.name for r in replies]}"
         return int(values[0].param_type)
@@ -224,8 +230,8 @@ class GroundLink:
             0, 0, 0, 0, 0, 0, 0, 0))
 
     def upload_mission(self, items: Sequence[MissionItem]) -> int:
-        """Upload through ``link.mission.MissionClient`` (sans-IO), each of its messages a datagram and each reply fed
-        back at once; returns the MISSION_ACK type the upload ended with."""
+        """Upload through ``link.mission.MissionClient`` (sans-IO), each of its messages a datagram and
+        each reply fed back at once; returns the MISSION_ACK type the upload ended with."""
         client = MissionClient(sysid=GCS_SYSID, compid=GCS_COMPID, target_system=VEHICLE_SYSID,
                                target_component=VEHICLE_COMPID)
         pending = list(client.upload(items, self.wall_s).messages)
@@ -254,5 +260,5 @@ def position_ned(link: GroundLink) -> tuple[float, float, float]:
 
 
 __all__ = ["AUTO_LAND", "AUTO_LOITER", "AUTO_MISSION", "AUTO_TAKEOFF", "FORCE", "GCS_COMPID", "GCS_SYSID",
-           "GroundLink", "H_S", "MAIN_OFFBOARD", "MAIN_POSCTL", "NAN", "OFFBOARD", "POSCTL", "REAL32", "Received",
+           "GroundLink", "H_S", "MAIN_OFFBOARD", "MAIN_POSCTL", "NAN", "OFFBOARD", "POSCTL", "Received",
            "position_ned", "text"]
