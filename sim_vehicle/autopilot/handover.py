@@ -1,8 +1,10 @@
 """Bumpless law switching: choose the new law's integrators so its first output equals the old one's.
 
 Every law is affine in its integrators w on the channels that matter here: U1 depends on w_z, U2..U4 on
-w_φ, w_θ, w_ψ, and the desired tilt (φ_d, θ_d) on (w_x, w_y). So two evaluations per channel (w = 0 and
-w = unit) give the sensitivity, and one division gives the w that reproduces the last output. For CSMC,
+w_φ, w_θ, w_ψ, and the desired tilt (φ_d, θ_d) on (w_x, w_y) — inside the input limits: the outputs are
+clipped (U2..U4 to ±0.2 / ±0.05 N·m on the Mambo), so the sensitivity is taken with a small probe
+(``PROBE``), never a unit step that would reach the clip. Two evaluations per channel give the sensitivity,
+and one division gives the w that reproduces the last output. For CSMC,
 which has no integrators, the switch keeps w = 0 and its first output jumps by at most its gain K. From
 CSMC, whose output switches every period, only its averaged thrust is handed over (the other integrators
 start at 0): matching its instantaneous tilt command, which jumps by ±K·m/U1, would wind the new law up.
@@ -18,6 +20,8 @@ from controllers.law import control as _control
 from controllers.params import D_ATT, D_SIZE, LAW_CSMC, LAW_PID, P_LAW, P_PID_ILIM
 
 control = background(_control)  # never compiles on the vehicle's thread
+#: integrator step used to measure each sensitivity: small enough to stay inside the input limits
+PROBE = 1e-3
 
 
 def _eval(t_s: float, x: np.ndarray, w: np.ndarray, ref: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -33,9 +37,9 @@ def _solve_inputs(t_s: float, x: np.ndarray, w: np.ndarray, ref: np.ndarray, p: 
         w[channel] = 0.0
         u0, _ = _eval(t_s, x, w, ref, p)
         e = w.copy()
-        e[channel] = 1.0
+        e[channel] = PROBE
         u1, _ = _eval(t_s, x, e, ref, p)
-        sens = u1[inp] - u0[inp]
+        sens = (u1[inp] - u0[inp]) / PROBE
         if abs(sens) > 1e-12:
             w[channel] = (u_want[inp] - u0[inp]) / sens
 
@@ -59,9 +63,9 @@ def handover_integrators(t_s: float, x_meas: np.ndarray, ref: np.ndarray, p_new:
     jac = np.zeros((2, 2))
     for j, channel in enumerate((0, 1)):
         e = w.copy()
-        e[channel] += 1.0
+        e[channel] += PROBE
         _, d1 = _eval(t_s, x_meas, e, ref, p_new)
-        jac[:, j] = d1[D_ATT : D_ATT + 2] - d0[D_ATT : D_ATT + 2]
+        jac[:, j] = (d1[D_ATT : D_ATT + 2] - d0[D_ATT : D_ATT + 2]) / PROBE
     want = diag_prev[D_ATT : D_ATT + 2] - d0[D_ATT : D_ATT + 2]
     if abs(np.linalg.det(jac)) > 1e-12:
         w[0:2] = np.linalg.solve(jac, want)

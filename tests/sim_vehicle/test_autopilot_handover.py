@@ -65,10 +65,6 @@ def test_new_law_continues_the_old_thrust_and_tilt_exactly(old: str, new: str, s
     np.testing.assert_allclose(tilt_new, tilt_prev, rtol=0, atol=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="handover._solve_inputs probes each torque integrator with w = 1, "
-                   "which drives U2..U4 into the Mambo's ±0.2 / ±0.05 N·m clip, so the sensitivity it "
-                   "divides by is wrong and the torques jump at the switch (a probe of 1e-3 makes them "
-                   "continue to 1e-9); remove this marker when handover.py is fixed")
 @pytest.mark.parametrize("seed", [0, 1, 2])
 @pytest.mark.parametrize(("old", "new"), SMC_SWITCHES)
 def test_new_law_continues_the_old_torques_exactly(old: str, new: str, seed: int) -> None:

@@ -223,13 +223,15 @@ def test_law_switch_in_flight_is_bumpless(old: str, new: str) -> None:
     assert after[0, CTL_LAW] == LAWS.index(new)
 
     # Thrust: the step at the switch is no larger than a period-to-period change of either law in the
-    # second around it (sensor noise). The torques U2..U4 are not compared here: their handover is broken
-    # (see the xfail in tests/sim_vehicle/test_autopilot_handover.py): PID -> ASTRL steps U2 by 0.022 N·m
-    # here, where a fixed handover steps it by 0.002.
+    # second around it (sensor noise); the same for the torques U2..U4 when the new law has attitude
+    # integrators to carry them (the default PID has none: its torques start from its own P and D terms).
     link.step(90)
     after = ctl_samples(link, mark)
-    natural_u1 = max(np.max(np.abs(np.diff(before[:, 0]))), np.max(np.abs(np.diff(after[:, 0]))))
-    assert abs(after[0, 0] - before[-1, 0]) <= natural_u1, (after[0, 0] - before[-1, 0], natural_u1)
+    inputs = slice(0, 1) if new == "pid" else slice(0, 4)
+    natural = np.maximum(np.max(np.abs(np.diff(before[:, inputs], axis=0)), axis=0),
+                         np.max(np.abs(np.diff(after[:, inputs], axis=0)), axis=0))
+    jump = np.abs(after[0, inputs] - before[-1, inputs])
+    assert np.all(jump <= natural), (jump, natural)
     jump_tilt = np.abs(after[0, CTL_ATT_D] - before[-1, CTL_ATT_D])
     assert np.all(jump_tilt <= 0.03), jump_tilt
     # and it stays continued: the mean desired tilt of the next 10 periods is the mean of the last 10
