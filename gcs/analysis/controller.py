@@ -15,12 +15,12 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from controllers.metrics import chatter_index
-from controllers.params import LAW_NAMES
 from gcs.analysis.load import Flight, ctl_columns
+from link.profile import Ctl
+from link.profile import law_name as _profile_law_name
 
 CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
 PARAM_SUFFIX = ("X", "Y", "Z", "ROLL", "PTCH", "YAW")
-I_U, I_SIGMA, I_E, I_EDOT, I_LAW = 0, 4, 10, 16, 37
 FIT_RTOL = 1e-3
 
 
@@ -42,9 +42,8 @@ class ControllerReport:
 
 
 def law_name(code: float) -> str | None:
-    """CTL index 37 -> "csmc" | "tsta" | "astrl" | "pid" (None if not a law code)."""
-    k = int(round(code)) if np.isfinite(code) else -1
-    return LAW_NAMES[k] if 0 <= k < len(LAW_NAMES) else None
+    """CTL[Ctl.LAW] -> "csmc" | "tsta" | "astrl" | "pid" (None if not a law code): ``link.profile.law_name``."""
+    return _profile_law_name(code)
 
 
 def logged_params(flight: Flight) -> dict[str, float]:
@@ -80,7 +79,8 @@ def slopes(flight: Flight, law: str | None, ctl: np.ndarray) -> tuple[dict[str, 
         c = params.get(f"{prefix}{suffix}") if prefix else None
         src = "params" if c is not None else None
         if c is None and prefix:
-            c = fitted_slope(ctl[:, I_E + i], ctl[:, I_EDOT + i], ctl[:, I_SIGMA + i])
+            e, edot, sigma = ctl[:, Ctl.E], ctl[:, Ctl.EDOT], ctl[:, Ctl.SIGMA]
+            c = fitted_slope(e[:, i], edot[:, i], sigma[:, i])
             src = "ctl" if c is not None else None
         values[ch], sources[ch] = c, src
     return values, sources
@@ -102,8 +102,8 @@ def analyse_controller(flight: Flight, window_s: tuple[float, float]) -> Control
     if rows is None:
         return None
     t, data = rows
-    law = law_name(float(np.median(data[:, I_LAW]))) if t.size else None
-    chatter = chatter_index(t, data[:, I_U:I_U + 4], *window_s) if t.size >= 2 and t[-1] > t[0] else None
+    law = law_name(float(np.median(data[:, Ctl.LAW]))) if t.size else None
+    chatter = chatter_index(t, data[:, Ctl.U], *window_s) if t.size >= 2 and t[-1] > t[0] else None
     c, src = slopes(flight, law, data) if t.size else ({ch: None for ch in CHANNELS}, {ch: None for ch in CHANNELS})
     return ControllerReport(law=law, samples=int(t.size), window_s=[float(window_s[0]), float(window_s[1])],
                             chatter_index=chatter, slopes=c, slope_source=src)

@@ -24,6 +24,8 @@ from gcs.analysis.errors import NoPositionError
 from gcs.analysis.validate import clean_topics
 from gcs.recorder.reader import TopicMessages, Wrap, columns, read_filtered
 from gcs.recorder.writer import EVENTS_TOPIC, RAW_TOPIC, RX_PREFIX, TX_PREFIX
+from link import frames
+from link.profile import CTL_ARRAY_NAME
 
 __all__ = ["RESTART_BACK_MS", "Flight", "load_flight"]
 
@@ -144,7 +146,7 @@ def load_flight(path: str | PathLike[str], *, wrap: Wrap | None = None) -> Fligh
     c = columns(picked, ["time_boot_ms", "log_time_ns", "x", "y", "z"])
     t_boot = c["time_boot_ms"].astype(float) / 1000.0
     order_t = np.argsort(t_boot, kind="stable")
-    pos = np.stack([c["y"], c["x"], -c["z"]], axis=1).astype(float)[order_t]
+    pos = frames.ned_to_enu(np.stack([c["x"], c["y"], c["z"]], axis=1).astype(float))[order_t]
     return Flight(path=str(path), recovered=rec.recovered, messages=rec.messages, bytes_read=rec.bytes_read,
                   file_bytes=rec.file_bytes, topics=topics, source=source, t0_boot_s=float(t_boot[order_t[0]]),
                   pos_t_s=t_boot[order_t] - t_boot[order_t[0]], pos_log_ns=c["log_time_ns"][order_t], pos_enu_m=pos,
@@ -193,7 +195,7 @@ def attitude_enu(flight: Flight) -> tuple[np.ndarray, np.ndarray] | None:
 def ctl_columns(flight: Flight) -> tuple[np.ndarray, np.ndarray] | None:
     """DEBUG_FLOAT_ARRAY named ``CTL``: (t_s (C,), values (C, 58)) on the vehicle time base, or None.
     Layout in the README (U1..U4, σ, e, ė, L, w per channel x y z roll pitch yaw, φ_d θ_d ψ_d, law)."""
-    msgs = [m for m in flight.vehicle_messages("DEBUG_FLOAT_ARRAY") if m[2].get("name") == "CTL"]
+    msgs = [m for m in flight.vehicle_messages("DEBUG_FLOAT_ARRAY") if m[2].get("name") == CTL_ARRAY_NAME]
     if not msgs:
         return None
     c = columns(msgs, ["time_usec", "data"])

@@ -15,9 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.analysis.controller import CHANNELS, I_E, I_EDOT, window_rows
+from gcs.analysis.controller import CHANNELS, window_rows
 from gcs.analysis.load import Flight, attitude_enu
 from gcs.analysis.report import FileReport
+from link.profile import Ctl
 
 _UNITS = {"x": "m", "y": "m", "z": "m", "roll": "rad", "pitch": "rad", "yaw": "rad"}
 
@@ -124,10 +125,10 @@ def plot_phase_plane(flight: Flight, report: FileReport, path: Path) -> Path | N
     if ctl is None or rows is None or rows[0].size == 0:
         return None
     plt = _plt()
-    data = rows[1]
+    e, edot = rows[1][:, Ctl.E], rows[1][:, Ctl.EDOT]
     fig, axes = plt.subplots(2, 3, figsize=(12, 7.5), dpi=100)
     for i, (ax, ch) in enumerate(zip(axes.flat, CHANNELS, strict=True)):
-        _phase_axis(ax, ch, data[:, I_E + i], data[:, I_EDOT + i], ctl.slopes.get(ch), ctl.slope_source.get(ch))
+        _phase_axis(ax, ch, e[:, i], edot[:, i], ctl.slopes.get(ch), ctl.slope_source.get(ch))
     axes[0, 0].legend(loc="best", fontsize=7)
     fig.suptitle(f"phase plane (e, ė) over {report.hover.window_s[0]:.1f}–{report.hover.window_s[1]:.1f} s, "
                  f"law {ctl.law or '?'} (cf. paper Fig. 5B)")

@@ -2,7 +2,7 @@
 
 Modes come from the vehicle's own HEARTBEATs only (received ``/mavlink/HEARTBEAT`` from the vehicle's
 (sysid, compid), autopilot not MAV_AUTOPILOT_INVALID), PX4 ``custom_mode`` decoded by
-``gcs.client.modes.px4_mode_name``; armed from MAV_MODE_FLAG_SAFETY_ARMED. Each entry is a change of
+``link.profile.px4_mode_name``; armed from MAV_MODE_FLAG_SAFETY_ARMED. Each entry is a change of
 mode or of the armed state, at the vehicle time of the HEARTBEAT that showed it (placed by receive time).
 
 Heartbeat gaps: where the vehicle's HEARTBEATs were missing, so that the timeline does not claim a mode
@@ -21,9 +21,9 @@ import numpy as np
 
 from gcs.analysis.load import Flight
 from gcs.client.health import LOST_AFTER_S
-from gcs.client.modes import px4_mode_name
 from gcs.recorder.writer import EVENTS_TOPIC
 from link.dialect import mav
+from link.profile import px4_mode_name
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ from gcs.analysis.load import Flight
 from gcs.recorder.reader import columns
 from gcs.recorder.writer import TX_PREFIX
 from link.dialect import mav
-from link.frames import geodetic_to_enu
+from link.frames import geodetic_to_enu, ned_to_enu
 
 _REL = frozenset({mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT})
 _AMSL = frozenset({mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT})
@@ -78,7 +78,7 @@ def item_enu(item: dict[str, Any], home_lla: tuple[float, float, float] | None) 
     frame, z = item["frame"], item["z"] if item["z"] is not None else math.nan
     takeoff = item["command"] == mav.MAV_CMD_NAV_TAKEOFF  # climbs where it is: e, n taken from the leg start
     if frame == mav.MAV_FRAME_LOCAL_NED:
-        p = np.array([item["y"] * 1e-4, item["x"] * 1e-4, -z])
+        p = ned_to_enu(np.array([item["x"] * 1e-4, item["y"] * 1e-4, z]))
         return np.array([math.nan, math.nan, p[2]]) if takeoff else p
     if frame in _REL and takeoff:
         return np.array([math.nan, math.nan, z])

@@ -11,13 +11,12 @@ from gcs.client.errors import (
 )
 from link import frames
 from link.dialect import mav
+from link.profile import LAW_CODES, MAIN_AUTO, MAV_CMD_GUST, SUB_LOITER, GustCommand, law_code
 
 log = logging.getLogger(__name__)
 
-#: MAV_CMD_USER_1: the vehicle's wind gust (README).
-MAV_CMD_GUST = 31010
-#: CTL_LAW values.
-LAWS: dict[str, int] = {"csmc": 0, "tsta": 1, "astrl": 2, "pid": 3}
+#: CTL_LAW values, name -> code (``link.profile.LAW_CODES``; exported as ``gcs.client.LAWS``).
+LAWS = LAW_CODES
 
 
 class ActionsMixin:
@@ -55,7 +54,7 @@ class ActionsMixin:
 
     async def hold(self) -> None:
         """DO_SET_MODE to AUTO.LOITER (1, 4, 3)."""
-        await self.set_mode(4, 3)
+        await self.set_mode(MAIN_AUTO, SUB_LOITER)
 
     async def set_mode(self, main_mode: int, sub_mode: int = 0) -> None:
         """DO_SET_MODE with PX4 main/sub mode (custom mode flag set)."""

@@ -12,8 +12,11 @@ import copy
 import math
 from dataclasses import dataclass, field
 
-from gcs.client.modes import px4_mode_name
+import numpy as np
+
 from link.dialect import MAVLinkMessage, mav
+from link.frames import ned_to_enu
+from link.profile import CTL_ARRAY_NAME, Ctl, px4_mode_name
 
 #: STATUSTEXT entries kept in ``State.statustext``.
 MAX_STATUSTEXT = 200
@@ -112,6 +115,17 @@ def wind_from_ned(x: float, y: float, z: float) -> Wind:
     return Wind(ned=(x, y, z), speed_m_s=speed, from_deg=from_deg)
 
 
+def enu(ned: tuple[float, float, float]) -> tuple[float, float, float]:
+    """A NED triple (north, east, down) as ENU (east, north, up), through ``link.frames.ned_to_enu``."""
+    e, n, u = ned_to_enu(np.array(ned, dtype=float)).tolist()
+    return e, n, u
+
+
+def local_enu(m: MAVLinkMessage) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """LOCAL_POSITION_NED -> (position ENU m, velocity ENU m/s)."""
+    return enu((float(m.x), float(m.y), float(m.z))), enu((float(m.vx), float(m.vy), float(m.vz)))
+
+
 def apply(state: State, msg: MAVLinkMessage) -> bool:
     """Fold ``msg`` (from the vehicle) into ``state`` in place; True if it changed something we keep."""
     kind = msg.get_type()
@@ -145,7 +159,7 @@ def _local_position(s: State, m: MAVLinkMessage) -> None:
     if not _finite(s, m, x, y, z, vx, vy, vz):  # one bad field: the whole sample is suspect
         return
     s.position_ned = (x, y, z)
-    s.position_enu = (y, x, -z)
+    s.position_enu = enu((x, y, z))
     s.velocity_ned = (vx, vy, vz)
 
 
@@ -179,12 +193,12 @@ def _wind(s: State, m: MAVLinkMessage) -> None:
 
 def _debug_array(s: State, m: MAVLinkMessage) -> None:
     name = m.name.decode(errors="replace") if isinstance(m.name, bytes) else str(m.name)
-    if name.rstrip("\x00") != "CTL":
+    if name.rstrip("\x00") != CTL_ARRAY_NAME:
         return
     data = tuple(float(v) for v in m.data)
     s.ctl = data
-    if len(data) > 37 and math.isfinite(data[37]) and abs(data[37]) < 2**31:
-        s.law = int(round(data[37]))
+    if len(data) > Ctl.LAW and math.isfinite(data[Ctl.LAW]) and abs(data[Ctl.LAW]) < 2**31:
+        s.law = int(round(data[Ctl.LAW]))
 
 
 def _mission_current(s: State, m: MAVLinkMessage) -> None:

@@ -16,7 +16,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-LAW_NAMES = ("csmc", "tsta", "astrl", "pid")
+from link.profile import LAW_NAMES
+
 DEFAULT_LAWS = "csmc,tsta,astrl"
 PROG = "gcs experiment"
 DEFAULT_SPEED = 10.0  # x real time, the vehicles gcs experiment starts

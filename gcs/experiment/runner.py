@@ -6,7 +6,7 @@ Phases of one law (each announced to the progress display and written to ``/gcs/
 ``start``    a seeded ``sim-vehicle --preset default`` on a free loopback UDP port (not with ``--connect``)
 ``connect``  ``gcs.client.Vehicle.connect`` with the recorder of ``<OUT>/<law>.mcap`` (opened before)
 ``law``      ``CTL_LAW`` set (``Vehicle.set_law``) and, when the vehicle streams ``CTL``, confirmed by the
-             law index CTL[37]; with ``--connect`` skipped when the vehicle has no ``CTL_LAW``
+             law index CTL[Ctl.LAW]; with ``--connect`` skipped when the vehicle has no ``CTL_LAW``
 ``arm``      the objective is recorded (``Vehicle.set_objective``), HOME_POSITION requested, then armed
 ``takeoff``  NAV_TAKEOFF to the objective's height; done when the vehicle reports landed state IN_AIR
              (its "Takeoff complete")
@@ -45,6 +45,7 @@ from gcs.experiment.telemetry import (
     Telemetry,
 )
 from gcs.sim_process import SimVehicle, stop_all
+from link.profile import Ctl, ctl_law
 
 log = logging.getLogger(__name__)
 
@@ -57,7 +58,7 @@ TAKEOFF_TIMEOUT_S = 30.0  # vehicle s
 LAND_TIMEOUT_S = 60.0  # vehicle s
 GUST_MARGIN_S = 0.5  # vehicle s held after the gust's end (WIND_COV runs at 10 Hz)
 CONNECT_TIMEOUT_S = 30.0  # wall s (the vehicle process loads its compiled kernels first)
-LAW_CONFIRM_S = 3.0  # wall s for CTL[37] to show the new law
+LAW_CONFIRM_S = 3.0  # wall s for CTL[Ctl.LAW] to show the new law
 HOME_TIMEOUT_S = 10.0  # wall s for HOME_POSITION
 RESTORE_INTERRUPTED_S = 2.0  # wall s to set a connected vehicle's streams back after Ctrl+C
 
@@ -117,7 +118,7 @@ class ProgressLike(Protocol):
 # ---------------------------------------------------------------------------------------------- flight
 
 async def _set_law(v: Any, law: str, *, optional: bool) -> bool:
-    from gcs.client import LAWS, ParamError
+    from gcs.client import ParamError
 
     if optional:
         try:
@@ -131,15 +132,15 @@ async def _set_law(v: Any, law: str, *, optional: bool) -> bool:
         raise FlightError("law", str(exc)) from None
     loop = asyncio.get_running_loop()
     deadline = loop.time() + LAW_CONFIRM_S
-    while loop.time() < deadline:  # CTL[37] is the law the vehicle actually runs
+    while loop.time() < deadline:  # CTL[Ctl.LAW] is the law the vehicle actually runs
         ctl = v.state.ctl
         if ctl is None and loop.time() > deadline - LAW_CONFIRM_S / 2:
             return True  # this vehicle does not stream CTL: the parameter's echo is all we get
-        if ctl is not None and len(ctl) > 37 and math.isfinite(ctl[37]) and int(round(ctl[37])) == LAWS[law]:
+        if ctl_law(ctl) == law:
             return True
         await asyncio.sleep(0.02)
     ctl = v.state.ctl
-    shown = f"{ctl[37]:g}" if ctl is not None and len(ctl) > 37 else "?"
+    shown = f"{ctl[Ctl.LAW]:g}" if ctl is not None and len(ctl) > Ctl.LAW else "?"
     raise FlightError("law", f"CTL still reports law {shown} {LAW_CONFIRM_S:g} s after setting {law}")
 
 

@@ -9,6 +9,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+from gcs.client.state import local_enu
 from gcs.experiment.settle import SettleRule
 
 STALL_S = 5.0  # wall s without a position sample
@@ -97,8 +98,8 @@ class Telemetry:
     async def _follow(self) -> None:
         async for m in self._v.messages("LOCAL_POSITION_NED"):
             t = float(m.time_boot_ms) / 1000.0
-            pos = (float(m.y), float(m.x), -float(m.z))
-            self.rule.add(t, pos, (float(m.vy), float(m.vx), -float(m.vz)))  # ENU, as the objective
+            pos, vel = local_enu(m)
+            self.rule.add(t, pos, vel)  # ENU, as the objective
             self.t_s = t
             self.pos_enu = pos
             self.samples += 1

@@ -24,8 +24,10 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from link.dialect import MAVLinkMessage
-from link.frames import euler_ned_to_enu, quaternion_from_euler
+from link.frames import euler_ned_to_enu, ned_to_enu, quaternion_from_euler
 
 SCHEMA_DIR = Path(__file__).resolve().parent.parent / "schemas" / "foxglove"
 
@@ -69,7 +71,8 @@ def location_fix(gpi: MAVLinkMessage, log_time_ns: int) -> dict[str, Any] | None
         "position_covariance": [0.0] * 9,
         "position_covariance_type": 0,
         # MAVLink velocity is NED cm/s; Foxglove's is ENU m/s
-        "velocity": {"x": gpi.vy * 1e-2, "y": gpi.vx * 1e-2, "z": -gpi.vz * 1e-2},
+        "velocity": dict(zip("xyz", ned_to_enu(np.array((gpi.vx, gpi.vy, gpi.vz)) * 1e-2).tolist(),
+                             strict=True)),
     }
     if gpi.hdg != 65535:
         fix["heading"] = math.radians(gpi.hdg * 1e-2)

@@ -28,14 +28,16 @@ from textual.screen import Screen
 from textual.widgets import Footer, Header, Log, Sparkline, Static
 
 from gcs.client import ConnectTimeout, GcsError, StatusText, Vehicle
+from gcs.client.state import enu, local_enu
 from gcs.client.threaded import ThreadedVehicle
 from gcs.tui.forms import Field, FormScreen
 from gcs.tui.models import parse_number, parse_triple
 from gcs.tui.pacing import RedrawPacer
 from gcs.tui.session import Session
-from gcs.tui.status import LAW_NAMES, hover_lines, next_law, printable, status_lines
+from gcs.tui.status import hover_lines, next_law, printable, status_lines
 from gcs.tui.track import TrackPlot, TrackView
 from link.errors import TransportError
+from link.profile import GustCommand, law_name
 
 log = logging.getLogger(__name__)
 
@@ -55,17 +57,12 @@ def _gust_fields(lo: float, hi: float, from_deg: float, dur: float) -> dict[str,
     return {"min": f"{lo:g}", "max": f"{hi:g}", "from": f"{from_deg:g}", "duration": f"{dur:g}"}
 
 
-def parse_gust(texts: dict[str, str]) -> tuple[float, float, float, float]:
-    """Gust form -> (min, max m/s, from deg, duration s); ValueError with a one-line reason."""
+def parse_gust(texts: dict[str, str]) -> GustCommand:
+    """Gust form -> ``link.profile.GustCommand`` (its one validation: limits, direction normalised to
+    [0, 360)); ValueError (``GustError``) with a one-line reason."""
     lo, hi = parse_number(texts["min"], "min speed"), parse_number(texts["max"], "max speed")
     from_deg, dur = parse_number(texts["from"], "direction"), parse_number(texts["duration"], "duration")
-    if not 0 <= lo <= hi <= 30:
-        raise ValueError(f"speeds must satisfy 0 <= min <= max <= 30 m/s, got {lo:g} and {hi:g}")
-    if not 0 <= from_deg <= 360:
-        raise ValueError(f"direction must be in [0, 360] degrees, got {from_deg:g}")
-    if dur < 0:
-        raise ValueError(f"duration must be >= 0 s (0: until stopped), got {dur:g}")
-    return lo, hi, from_deg, dur
+    return GustCommand(lo, hi, from_deg, dur)
 
 
 class FlightScreen(Screen[None]):
@@ -218,7 +215,7 @@ class FlightScreen(Screen[None]):
     async def _feed_positions(self, v: Vehicle | ThreadedVehicle) -> None:
         async for m in v.messages("LOCAL_POSITION_NED"):
             t = m.time_boot_ms / 1000.0
-            e, n, u = float(m.y), float(m.x), -float(m.z)
+            (e, n, u), _ = local_enu(m)
             self.session.track.add(t, e, n)
             self.session.hover.add_position(t, e, n, u)
 
@@ -259,8 +256,7 @@ class FlightScreen(Screen[None]):
         current = None
         if v is not None:
             if v.state.wind is not None:
-                wn, we, _ = v.state.wind.ned
-                wind = (we, wn)
+                wind = enu(v.state.wind.ned)[:2]
             if v.state.mission is not None and v.state.mission.total > 0:
                 current = v.state.mission.seq
         return TrackView(east, north, sess.objective_enu_m[:2],
@@ -336,9 +332,10 @@ class FlightScreen(Screen[None]):
         if button == "stop":
             self.run_command("gust stop", lambda v: v.clear_gust())
             return
-        lo, hi, from_deg, dur = value  # type: ignore[misc]
-        self.run_command(f"gust {lo:g}–{hi:g} m/s from {from_deg:g}° for {dur:g} s",
-                     lambda v: v.gust(lo, hi, from_deg, dur))
+        assert isinstance(value, GustCommand)
+        g = value
+        self.run_command(f"gust {g.min_m_s:g}–{g.max_m_s:g} m/s from {g.from_deg:g}° for {g.duration_s:g} s",
+                         lambda v: v.send_gust(g))
 
     def action_objective(self) -> None:
         """The objective form: set the point the hover score measures against, optionally fly there."""
@@ -371,7 +368,7 @@ class FlightScreen(Screen[None]):
     def action_cycle_law(self) -> None:
         v = self.vehicle
         law = next_law(v.state.law if v is not None else None)
-        current = LAW_NAMES.get(v.state.law, "?") if v is not None and v.state.law is not None else "?"
+        current = (law_name(v.state.law) if v is not None else None) or "?"
         self.run_command(f"control law {current} → {law}", lambda v: v.set_law(law))
 
     def action_record(self) -> None:

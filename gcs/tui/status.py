@@ -4,13 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from gcs.client import LAWS, LinkHealth, State
+from gcs.client import LinkHealth, State
 from gcs.tui.models import LiveHover
+from link.profile import LAW_NAMES, law_name
 
-#: CTL_LAW value -> name.
-LAW_NAMES: dict[int, str] = {v: k for k, v in LAWS.items()}
-#: The order the ``c`` key cycles through.
-LAW_CYCLE: tuple[str, ...] = ("csmc", "tsta", "astrl", "pid")
+#: The order the ``c`` key cycles through: every law of the profile, in code order.
+LAW_CYCLE: tuple[str, ...] = LAW_NAMES
 
 
 _CONTROL = {c: f"\\x{c:02x}" for c in (*range(0x20), 0x7F, *range(0x80, 0xA0))}
@@ -24,7 +23,7 @@ def printable(text: str) -> str:
 
 def next_law(law: int | None) -> str:
     """The law after ``law`` (a CTL_LAW value) in ``LAW_CYCLE``; ``"csmc"`` when unknown."""
-    name = LAW_NAMES.get(law) if law is not None else None
+    name = law_name(law)
     if name not in LAW_CYCLE:
         return LAW_CYCLE[0]
     return LAW_CYCLE[(LAW_CYCLE.index(name) + 1) % len(LAW_CYCLE)]
@@ -55,7 +54,7 @@ def _triple(values: tuple[float, float, float] | None, labels: str, fmt: str) ->
 def status_lines(state: State, link: LinkHealth) -> list[str]:
     """The status panel, one string per line, each at most 78 characters."""
     t_s = None if state.time_boot_ms is None else state.time_boot_ms / 1000.0
-    law = "--" if state.law is None else LAW_NAMES.get(state.law, str(state.law))
+    law = "--" if state.law is None else law_name(state.law) or str(state.law)
     armed = "ARMED" if state.armed else "disarmed"
     battery = None if state.battery_fraction is None else 100.0 * state.battery_fraction
     wind = "Wind --" if state.wind is None else (

@@ -26,6 +26,7 @@ from gcs.tui.session import Session
 from gcs.tui.status import hover_lines
 from gcs.tui.track import nice_ticks, plot_limits
 from link.dialect import mav
+from link.profile import GustCommand
 
 HOME = Home(37.4, 127.1, 50.0)
 
@@ -119,11 +120,14 @@ def test_parse_triple_refuses(text: str, err: str) -> None:
 def test_form_parsers() -> None:
     assert parse_triple(" 1, 2 3 ", "o") == (1.0, 2.0, 3.0)
     assert parse_number("-2.5", "x") == -2.5
-    assert parse_gust({"min": "3", "max": "5", "from": "225", "duration": "25"}) == (3.0, 5.0, 225.0, 25.0)
+    assert parse_gust({"min": "3", "max": "5", "from": "225", "duration": "25"}) == GustCommand(3.0, 5.0, 225.0, 25.0)
+    # the profile's one validation: a direction is any angle, normalised (400 deg is 40 deg)
+    assert parse_gust({"min": "1", "max": "3", "from": "400", "duration": "1"}).from_deg == 40.0
     for texts, err in (({"min": "5", "max": "3", "from": "0", "duration": "1"}, "min <= max"),
-                       ({"min": "1", "max": "3", "from": "400", "duration": "1"}, "direction"),
+                       ({"min": "1", "max": "31", "from": "0", "duration": "1"}, "<= 30 m/s"),
                        ({"min": "1", "max": "3", "from": "0", "duration": "-1"}, "duration"),
-                       ({"min": "1", "max": "inf", "from": "0", "duration": "1"}, "finite")):
+                       ({"min": "1", "max": "inf", "from": "0", "duration": "1"}, "finite"),
+                       ({"min": "1", "max": "x", "from": "0", "duration": "1"}, "not a number")):
         with pytest.raises(ValueError, match=err):
             parse_gust(texts)
     assert parse_waypoint({"e": "1", "n": "2", "u": "3", "hold": "4"}) == Waypoint(1.0, 2.0, 3.0, 4.0)
