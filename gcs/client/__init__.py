@@ -5,11 +5,16 @@ Example::
     async with await Vehicle.connect("udpin://0.0.0.0:14550") as v:
         await v.arm()
         await v.takeoff(2.0)
+
+Services, as MAVSDK's ``drone.action`` / ``drone.param`` / ``drone.mission``: ``v.action`` (``Actions``),
+``v.param`` (``Params``), ``v.mission`` (``Missions``), ``v.commands`` (``Commands``); the flat methods
+(``v.arm()``, ``v.get_param()``…) delegate to them.
 """
 
 from __future__ import annotations
 
-from gcs.client.actions import LAWS
+from gcs.client.actions import LAWS, Actions
+from gcs.client.commands import Commands
 from gcs.client.errors import (
                                CommandDenied,
                                CommandError,
@@ -22,11 +27,14 @@ from gcs.client.errors import (
                                ParamError,
 )
 from gcs.client.health import LinkHealth
+from gcs.client.missions import Missions
+from gcs.client.params import Params
 from gcs.client.state import Geodetic, Home, MissionProgress, State, StatusText, Wind
 from gcs.client.threaded import ThreadedVehicle
 from gcs.client.vehicle import Vehicle
 from link.mission import MissionItem
 
-__all__ = ["LAWS", "CommandDenied", "CommandError", "CommandFailed", "CommandTimeout", "CommandUnsupported",
-           "ConnectTimeout", "Geodetic", "GcsError", "Home", "LinkHealth", "MissionError", "MissionItem",
-           "MissionProgress", "ParamError", "State", "StatusText", "ThreadedVehicle", "Vehicle", "Wind"]
+__all__ = ["LAWS", "Actions", "CommandDenied", "CommandError", "CommandFailed", "CommandTimeout",
+           "CommandUnsupported", "Commands", "ConnectTimeout", "Geodetic", "GcsError", "Home", "LinkHealth",
+           "MissionError", "MissionItem", "MissionProgress", "Missions", "ParamError", "Params", "State",
+           "StatusText", "ThreadedVehicle", "Vehicle", "Wind"]

@@ -6,12 +6,13 @@ kernel drops datagrams, COMMAND_ACKs and HEARTBEATs wait behind the screen, and 
 vehicle is fine. Here the transport, the decoding, the MAVLink services, the state and the recorder live on a
 private loop in a daemon thread (``gcs-link``); the caller's loop only awaits results and reads snapshots.
 
-The surface is ``Vehicle``'s: every coroutine method (``arm()``, ``upload_mission()``…) runs on the link loop
-and is awaited from the caller's loop (cancelling the caller's await cancels the operation on the link loop);
-the async streams (``messages()``, ``telemetry()``) are carried across the threads; ``state`` and ``link``
-are snapshots that the link thread publishes every ``PUBLISH_PERIOD_S`` (the link's counters live in deques
-that only their own thread may walk); other attributes read the vehicle directly. Synchronous methods that
-write to the recorder (``set_objective``, ``record_event``) are safe because ``Recorder`` locks.
+The surface is ``Vehicle``'s: every coroutine method (``arm()``, ``upload_mission()``…), and those of its
+services (``action``, ``param``, ``mission``, ``commands``: ``await tv.param.get("CTL_LAW")``), runs on the
+link loop and is awaited from the caller's loop (cancelling the caller's await cancels the operation on the
+link loop); the async streams (``messages()``, ``telemetry()``) are carried across the threads; ``state`` and
+``link`` are snapshots that the link thread publishes every ``PUBLISH_PERIOD_S`` (the link's counters live in
+deques that only their own thread may walk); other attributes read the vehicle directly. Synchronous methods
+that write to the recorder (``set_objective``, ``record_event``) are safe because ``Recorder`` locks.
 """
 
 from __future__ import annotations
@@ -233,12 +234,31 @@ class ThreadedVehicle:
     # ------------------------------------------------------------------ everything else: forwarded
 
     def __getattr__(self, name: str) -> Any:
-        attr = getattr(type(self._vehicle), name, None)
-        if inspect.iscoroutinefunction(attr):
-            method = getattr(self._vehicle, name)
+        if name in Vehicle.SERVICES:  # vehicle.action, .param, .mission, .commands: forwarded the same way
+            return ServiceProxy(self._thread, getattr(self._vehicle, name))
+        return _forward(self._thread, self._vehicle, name)
 
-            @functools.wraps(method)
-            async def on_link_loop(*args: Any, **kwargs: Any) -> Any:
-                return await self._thread.run(method(*args, **kwargs))
-            return on_link_loop
-        return getattr(self._vehicle, name)
+
+class ServiceProxy:
+    """A service of the vehicle (``tv.action``, ``tv.param``…) seen from another loop: its coroutine
+    methods run on the link loop; its other attributes are read directly."""
+
+    def __init__(self, thread: LinkThread, service: object) -> None:
+        self._thread = thread
+        self._service = service
+
+    def __getattr__(self, name: str) -> Any:
+        return _forward(self._thread, self._service, name)
+
+
+def _forward(thread: LinkThread, obj: object, name: str) -> Any:
+    """``obj.name``; a coroutine method wrapped to run on ``thread``'s loop and be awaited from this one."""
+    attr = getattr(type(obj), name, None)
+    if inspect.iscoroutinefunction(attr):
+        method = getattr(obj, name)
+
+        @functools.wraps(method)
+        async def on_link_loop(*args: Any, **kwargs: Any) -> Any:
+            return await thread.run(method(*args, **kwargs))
+        return on_link_loop
+    return getattr(obj, name)

@@ -1,9 +1,13 @@
 """``Vehicle``: an asyncio MAVLink client for one PX4-profile vehicle, MAVSDK-like in shape.
 
-One transport, one codec (sysid 255, compid 190), and the sans-IO services of ``link`` (commands,
-parameters, missions, peer tracking). A receive task decodes every datagram and feeds the services and
-the state; a timer task polls the services every ``POLL_PERIOD_S``, sends our HEARTBEAT at 1 Hz and
-watches the link. Times handed to the services are the event loop's monotonic clock, s.
+One transport, one codec (sysid 255, compid 190), peer tracking, and three services composed like MAVSDK's
+``drone.action`` / ``drone.param`` / ``drone.mission``: ``vehicle.action`` (``Actions``), ``vehicle.param``
+(``Params``), ``vehicle.mission`` (``Missions``), over ``vehicle.commands`` (``Commands``, the COMMAND_LONG
+transaction). Each service gets only what it needs (a ``send``, the event loop, the state, the recorder
+hook); the flat methods (``arm()``, ``set_param()``, ``upload_mission()``…) delegate to them. A receive
+task decodes every datagram and feeds the services and the state; a timer task polls the services every
+``POLL_PERIOD_S``, sends our HEARTBEAT at 1 Hz and watches the link. Times handed to the services are the
+event loop's monotonic clock, s.
 """
 
 from __future__ import annotations
@@ -12,34 +16,25 @@ import asyncio
 import contextlib
 import logging
 import time
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Sequence
 from types import TracebackType
-from typing import Any, Protocol
+from typing import Any
 
-from gcs.client.actions import ActionsMixin
-from gcs.client.commands import GCS_COMPID, GCS_SYSID, CommandMixin
-from gcs.client.errors import (
-    ConnectTimeout,
-    GcsError,
-)
+from gcs.client.actions import Actions
+from gcs.client.commands import GCS_COMPID, GCS_SYSID, Commands
+from gcs.client.errors import ConnectTimeout, GcsError
 from gcs.client.health import HealthMonitor, LinkHealth
+from gcs.client.missions import Missions
+from gcs.client.params import Params
+from gcs.client.recording import RecorderLike, RecordHook
 from gcs.client.state import State, apply
-from gcs.client.store import ParamMissionMixin
 from link.codec import Codec, Frame
-from link.command import CommandClient, CommandProgress, CommandResult
-from link.command import CommandTimeout as _CmdTimeout
+from link.command import CommandResult
 from link.dialect import MAVLinkMessage, mav
 from link.errors import TransportError
 from link.heartbeat import PeerTracker, heartbeat_message
-from link.mission import (
-    MissionClearDone,
-    MissionClient,
-    MissionDownloadDone,
-    MissionTimeout,
-    MissionUploadDone,
-)
-from link.params import ParamClient, ParamListDone, ParamSetDone, ParamTimeout, ParamValue
-from link.params import ParamError as _ParamErrorEvent
+from link.mission import MissionItem, MissionTimeouts
+from link.profile import GustCommand
 from link.service import Output
 from link.transport import Transport, open_transport
 
@@ -54,13 +49,7 @@ MESSAGE_QUEUE = 256
 
 _CLOSED = object()  # ends the messages() streams
 
-class RecorderLike(Protocol):
-    """What the client needs of ``gcs.recorder.Recorder`` (kept as a protocol: the client does not import it)."""
-
-    def record_rx(self, frame: Frame, log_time_ns: int, publish_time_ns: int | None = None) -> None: ...
-    def record_tx(self, msg: MAVLinkMessage, raw: bytes, log_time_ns: int) -> None: ...
-    def event(self, kind: str, data: dict[str, Any], log_time_ns: int) -> None: ...
-    def maybe_flush(self, log_time_ns: int) -> None: ...
+__all__ = ["HEARTBEAT_PERIOD_S", "MESSAGE_QUEUE", "POLL_PERIOD_S", "RecorderLike", "Vehicle"]
 
 
 def _is_autopilot_heartbeat(frame: Frame) -> bool:
@@ -69,12 +58,19 @@ def _is_autopilot_heartbeat(frame: Frame) -> bool:
             and int(m.autopilot) != mav.MAV_AUTOPILOT_INVALID and int(m.type) != mav.MAV_TYPE_GCS)
 
 
-class Vehicle(ActionsMixin, CommandMixin, ParamMissionMixin):
-    """A connected vehicle: ``await Vehicle.connect(url)``, then ``await close()`` (or ``async with``)."""
+class Vehicle:
+    """A connected vehicle: ``await Vehicle.connect(url)``, then ``await close()`` (or ``async with``).
+
+    Services: ``action`` (flight actions), ``param`` (parameters), ``mission`` (mission transfer),
+    ``commands`` (any command, its ACK); the flat methods below are one-line delegations to them.
+    """
+
+    #: The service attributes (``ThreadedVehicle`` forwards their coroutine methods to its link thread).
+    SERVICES = ("action", "param", "mission", "commands")
 
     def __init__(self, transport: Transport, recorder: RecorderLike | None = None) -> None:
         self._transport = transport
-        self._recorder = recorder
+        self._hook = RecordHook(recorder)
         self._loop = asyncio.get_running_loop()
         self._codec = Codec(sysid=GCS_SYSID, compid=GCS_COMPID)
         self._peers = PeerTracker(own_sysid=GCS_SYSID, own_compid=GCS_COMPID)
@@ -82,20 +78,17 @@ class Vehicle(ActionsMixin, CommandMixin, ParamMissionMixin):
         self._state = State()
         self._found: asyncio.Future[int] = self._loop.create_future()
         self.sysid = 0
-        self._commands: dict[int, CommandClient] = {}  # per target component
-        self._cmd_waiters: dict[tuple[int, int], asyncio.Future[CommandResult]] = {}
-        self._cmd_sent_s: dict[tuple[int, int], float | None] = {}
-        self._params: ParamClient | None = None
-        self._other_params: dict[int, ParamClient] = {}  # other components' parameters (compid -> client)
-        self._param_waiters: list[tuple[str, str, asyncio.Future[object], int]] = []
-        self._mission: MissionClient | None = None
-        self._mission_waiter: asyncio.Future[object] | None = None
         self._wind_compid: int | None = None
+        self.commands = Commands(self._send, self._loop, record_event=self.record_event, on_rtt=self._on_rtt)
+        self.param = Params(self._send, self._loop, self._state)
+        self.mission = Missions(self._send, self._loop)
+        self.action = Actions(self.commands, self.param, self._state, record_event=self.record_event,
+                              wind_component=lambda: self._wind_compid)
+        self._services: tuple[Commands | Params | Missions, ...] = (self.commands, self.param, self.mission)
         self._state_events: list[asyncio.Event] = []
         self._message_queues: dict[str, list[asyncio.Queue[object]]] = {}
         self._tasks: list[asyncio.Task[None]] = []
         self._closed = False
-        self._record_failed = False  # a recorder error was logged (once per recorder)
         self._next_heartbeat_s = 0.0  # loop time of our next HEARTBEAT
 
     # ------------------------------------------------------------------ lifecycle
@@ -146,22 +139,18 @@ class Vehicle(ActionsMixin, CommandMixin, ParamMissionMixin):
                 if q.full():
                     q.get_nowait()
                 q.put_nowait(_CLOSED)
-        waiters: list[asyncio.Future[object]] = [f for _, _, f, _ in self._param_waiters]
-        waiters += [*self._cmd_waiters.values(), *([self._mission_waiter] if self._mission_waiter else [])]
-        for fut in waiters:
-            if not fut.done():
-                fut.set_exception(GcsError("vehicle connection closed"))
+        for svc in self._services:
+            svc.close(GcsError("vehicle connection closed"))
 
     @property
     def recorder(self) -> RecorderLike | None:
         """The recorder in use (None: not recording). Assign to start or stop recording mid-session;
         the caller closes the one it replaces."""
-        return self._recorder
+        return self._hook.recorder
 
     @recorder.setter
     def recorder(self, recorder: RecorderLike | None) -> None:
-        self._recorder = recorder
-        self._record_failed = False
+        self._hook.recorder = recorder
 
     @property
     def wind_component(self) -> int | None:
@@ -226,67 +215,112 @@ class Vehicle(ActionsMixin, CommandMixin, ParamMissionMixin):
         finally:
             self._message_queues[name].remove(q)
 
-    # ------------------------------------------------------------------ internals: services
+    # ------------------------------------------------------------------ the flat API: delegations
 
-    def _dispatch(self, events: list[object], now_s: float, source: object = None) -> None:
-        for ev in events:
-            if isinstance(ev, (CommandResult, _CmdTimeout)):
-                self._on_command_event(ev, now_s)
-            elif isinstance(ev, CommandProgress):
-                log.debug("command %d in progress: %d%%", ev.command, ev.progress)
-            elif isinstance(ev, (ParamValue, ParamSetDone, ParamListDone, _ParamErrorEvent, ParamTimeout)):
-                self._on_param_event(ev, int(getattr(source, "target_component", mav.MAV_COMP_ID_AUTOPILOT1)))
-            elif isinstance(ev, (MissionUploadDone, MissionDownloadDone, MissionClearDone, MissionTimeout)):
-                if self._mission_waiter is not None and not self._mission_waiter.done():
-                    self._mission_waiter.set_result(ev)
+    async def command(self, command: int, *params: float, use_int: bool = False, frame: int = 0,
+                      component: int | None = None) -> CommandResult:
+        """``commands.command``: send any command, wait for its final ACK (errors: ``Commands.command``)."""
+        return await self.commands.command(command, *params, use_int=use_int, frame=frame,
+                                           component=component)
 
-    def record_event(self, kind: str, data: dict[str, object]) -> None:
+    async def arm(self) -> None:
+        await self.action.arm()
+
+    async def disarm(self) -> None:
+        await self.action.disarm()
+
+    async def takeoff(self, alt_m: float | None = None) -> None:
+        await self.action.takeoff(alt_m)
+
+    async def land(self) -> None:
+        await self.action.land()
+
+    async def rtl(self) -> None:
+        await self.action.rtl()
+
+    async def hold(self) -> None:
+        await self.action.hold()
+
+    async def set_mode(self, main_mode: int, sub_mode: int = 0) -> None:
+        await self.action.set_mode(main_mode, sub_mode)
+
+    async def goto(self, e_m: float, n_m: float, u_m: float, *, yaw_deg: float | None = None) -> None:
+        await self.action.goto(e_m, n_m, u_m, yaw_deg=yaw_deg)
+
+    async def start_mission(self) -> None:
+        await self.action.start_mission()
+
+    async def set_message_rate(self, msg_id: int, hz: float) -> None:
+        await self.action.set_message_rate(msg_id, hz)
+
+    async def gust(self, min_m_s: float, max_m_s: float, from_deg: float, duration_s: float = 0.0,
+                   vertical_m_s: float = 0.0) -> None:
+        await self.action.gust(min_m_s, max_m_s, from_deg, duration_s, vertical_m_s)
+
+    async def send_gust(self, gust: GustCommand) -> None:
+        await self.action.send_gust(gust)
+
+    async def clear_gust(self) -> None:
+        await self.action.clear_gust()
+
+    async def set_law(self, name: str) -> None:
+        await self.action.set_law(name)
+
+    def set_objective(self, e_m: float, n_m: float, u_m: float) -> None:
+        self.action.set_objective(e_m, n_m, u_m)
+
+    async def get_param(self, name: str, *, component: int | None = None) -> float:
+        return await self.param.get(name, component=component)
+
+    async def set_param(self, name: str, value: float, *, component: int | None = None) -> None:
+        await self.param.set(name, value, component=component)
+
+    async def get_all_params(self, *, component: int | None = None) -> dict[str, float]:
+        return await self.param.get_all(component=component)
+
+    def param_type(self, name: str, *, component: int | None = None) -> int | None:
+        return self.param.type_of(name, component=component)
+
+    async def upload_mission(self, items: Sequence[MissionItem], *,
+                             timeouts: MissionTimeouts | None = None) -> None:
+        await self.mission.upload(items, timeouts=timeouts)
+
+    async def download_mission(self, *, timeouts: MissionTimeouts | None = None) -> list[MissionItem]:
+        return await self.mission.download(timeouts=timeouts)
+
+    async def clear_mission(self, *, timeouts: MissionTimeouts | None = None) -> None:
+        await self.mission.clear(timeouts=timeouts)
+
+    @property
+    def mission_timeouts(self) -> MissionTimeouts:
+        """``mission.timeouts``: the timeouts of mission operations; assign another to change them."""
+        return self.mission.timeouts
+
+    @mission_timeouts.setter
+    def mission_timeouts(self, timeouts: MissionTimeouts) -> None:
+        self.mission.timeouts = timeouts
+
+    def record_event(self, kind: str, data: dict[str, Any]) -> None:
         """Write an entry to ``/gcs/events`` when recording (e.g. kind "objective" with enu_m)."""
-        rec = self._recorder
-        if rec is not None:
-            self._record(rec.event, kind, data, time.time_ns())
+        self._hook.event(kind, data)
 
-    def _record(self, write: Any, *args: Any) -> None:
-        """Call a recorder method; a recorder that fails (closed under us by another thread, disk full)
-        is logged once and never stops the link."""
-        try:
-            write(*args)
-        except Exception as exc:
-            if not self._record_failed:
-                self._record_failed = True
-                log.warning("recording failed (link goes on): %s: %s", type(exc).__name__, exc)
+    # ------------------------------------------------------------------ internals
 
     def _send(self, out: Output) -> None:
         for msg in out.messages:
             raw = self._codec.encode(msg)
             self._transport.send(raw)
-            rec = self._recorder
-            if rec is not None:
-                self._record(rec.record_tx, msg, raw, time.time_ns())
-            if msg.get_type() in ("COMMAND_LONG", "COMMAND_INT"):
-                key = (int(msg.target_component), int(msg.command))
-                if key in self._cmd_sent_s and int(getattr(msg, "confirmation", 0)) > 0:
-                    self._cmd_sent_s[key] = None  # a resend: its ACK's latency is not a round trip
+            self._hook.tx(msg, raw)
 
-    # ------------------------------------------------------------------ internals: tasks
+    def _on_rtt(self, rtt_s: float) -> None:
+        self._health.rtt_s = rtt_s
 
     def _on_target(self, sysid: int) -> None:
         self.sysid = sysid
-        kw = {"sysid": GCS_SYSID, "compid": GCS_COMPID, "target_system": sysid,
-              "target_component": mav.MAV_COMP_ID_AUTOPILOT1}
-        self._params = ParamClient(**kw)
-        self._mission = MissionClient(**kw)
+        for svc in self._services:
+            svc.attach(sysid)
         self._next_heartbeat_s = 0.0  # announce ourselves at once (udpin had nobody to send to before)
         self._found.set_result(sysid)
-
-    def _services(self) -> list[CommandClient | ParamClient | MissionClient]:
-        out: list[CommandClient | ParamClient | MissionClient] = list(self._commands.values())
-        if self._params is not None:
-            out.append(self._params)
-        out.extend(self._other_params.values())
-        if self._mission is not None:
-            out.append(self._mission)
-        return out
 
     async def _receive_loop(self) -> None:
         while True:
@@ -298,11 +332,9 @@ class Vehicle(ActionsMixin, CommandMixin, ParamMissionMixin):
             self._health.on_datagram(len(data), now)
             decode = self._codec.decode_datagram if self._transport.datagram else self._codec.decode
             changed = False
-            rec = self._recorder
-            log_ns = time.time_ns() if rec is not None else 0
+            log_ns = time.time_ns() if self._hook.recorder is not None else 0
             for frame in decode(data):
-                if rec is not None:
-                    self._record(rec.record_rx, frame, log_ns)
+                self._hook.rx(frame, log_ns)
                 try:
                     changed |= self._on_frame(frame, addr, now)
                 except Exception:  # one bad message must not stop the link
@@ -327,10 +359,8 @@ class Vehicle(ActionsMixin, CommandMixin, ParamMissionMixin):
                 log.warning("link to system %d regained", self.sysid)
         elif frame.name == "WIND_COV" and self._wind_compid is None:
             self._wind_compid = frame.src_component
-        for svc in self._services():
-            out = svc.handle(frame, now)
-            self._send(out)
-            self._dispatch(out.events, now, svc)
+        for svc in self._services:
+            svc.handle(frame, now)
         for q in self._message_queues.get(frame.name, ()):  # newest wins: drop the oldest
             if q.full():
                 q.get_nowait()
@@ -345,16 +375,12 @@ class Vehicle(ActionsMixin, CommandMixin, ParamMissionMixin):
                 self._send(Output(messages=[heartbeat_message(
                     mav_type=mav.MAV_TYPE_GCS, autopilot=mav.MAV_AUTOPILOT_INVALID, base_mode=0,
                     custom_mode=0, system_status=mav.MAV_STATE_ACTIVE)]))
-            for svc in self._services():
+            for svc in self._services:
                 try:
-                    out = svc.poll(now)
-                    self._send(out)
-                    self._dispatch(out.events, now, svc)
+                    svc.poll(now)
                 except Exception:
                     log.exception("error polling %s", type(svc).__name__)
-            rec = self._recorder
-            if rec is not None:
-                self._record(rec.maybe_flush, time.time_ns())
+            self._hook.flush()
             if self._health.check(now):
                 log.warning("link to system %d lost (no heartbeat for %.1f s)", self.sysid, now - (
                     self._health.last_heartbeat_s or now))

@@ -109,7 +109,7 @@ def test_a_cancelled_upload_task_is_cancelled_on_the_vehicle(lossy: tuple[LossyP
             task = asyncio.create_task(v.upload_mission(big))
             for _ in range(200):  # until the vehicle has asked for item 60 (bounded: 20 s)
                 await asyncio.sleep(0.1)
-                if v._mission is not None and v._mission.progress[0] > 60:
+                if v.mission.client is not None and v.mission.client.progress[0] > 60:
                     break
             task.cancel()
             with pytest.raises(asyncio.CancelledError):
@@ -139,7 +139,7 @@ def test_gcs_client_param_list_completes_through_a_fixed_drop_pattern(lossy: tup
         v = await _connect(port)
         try:
             values = await asyncio.wait_for(v.get_all_params(), 60)
-            counts.append(len(v._params.values) if v._params else 0)
+            counts.append(len(v.param.client.values) if v.param.client else 0)
             return values
         finally:
             await v.close()
