@@ -91,6 +91,11 @@ def test_proxy_forwards_methods_errors_streams_and_cancellation(
             # a refused command keeps its error type: take-off while disarmed is DENIED
             with pytest.raises(CommandDenied):
                 await asyncio.wait_for(tv.takeoff(), STEP_S)
+            # the services are forwarded the same way: their coroutines run on the link loop
+            assert await asyncio.wait_for(tv.param.get("CTL_LAW"), STEP_S) == 2.0
+            with pytest.raises(CommandDenied):
+                await asyncio.wait_for(tv.action.takeoff(), STEP_S)
+            assert tv.mission.timeouts is tv.vehicle.mission.timeouts  # plain attributes read directly
         assert not tv._thread.alive
 
     asyncio.run(main())

@@ -120,7 +120,8 @@ def test_parse_triple_refuses(text: str, err: str) -> None:
 def test_form_parsers() -> None:
     assert parse_triple(" 1, 2 3 ", "o") == (1.0, 2.0, 3.0)
     assert parse_number("-2.5", "x") == -2.5
-    assert parse_gust({"min": "3", "max": "5", "from": "225", "duration": "25"}) == GustCommand(3.0, 5.0, 225.0, 25.0)
+    want = GustCommand(3.0, 5.0, 225.0, 25.0)
+    assert parse_gust({"min": "3", "max": "5", "from": "225", "duration": "25"}) == want
     # the profile's one validation: a direction is any angle, normalised (400 deg is 40 deg)
     assert parse_gust({"min": "1", "max": "3", "from": "400", "duration": "1"}).from_deg == 40.0
     for texts, err in (({"min": "5", "max": "3", "from": "0", "duration": "1"}, "min <= max"),
