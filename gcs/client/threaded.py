@@ -30,8 +30,9 @@ from types import TracebackType
 from typing import Any, TypeVar
 
 from gcs.client.health import LinkHealth
+from gcs.client.recording import RecorderLike
 from gcs.client.state import State
-from gcs.client.vehicle import RecorderLike, Vehicle
+from gcs.client.vehicle import Vehicle
 
 log = logging.getLogger(__name__)
 

@@ -16,7 +16,7 @@ import asyncio
 import contextlib
 import logging
 import time
-from collections.abc import AsyncIterator, Sequence
+from collections.abc import AsyncIterator, Callable, Sequence
 from types import TracebackType
 from typing import Any
 
@@ -48,9 +48,6 @@ HEARTBEAT_PERIOD_S = 1.0
 MESSAGE_QUEUE = 256
 
 _CLOSED = object()  # ends the messages() streams
-
-__all__ = ["HEARTBEAT_PERIOD_S", "MESSAGE_QUEUE", "POLL_PERIOD_S", "RecorderLike", "Vehicle"]
-
 
 def _is_autopilot_heartbeat(frame: Frame) -> bool:
     m = frame.msg
@@ -90,6 +87,9 @@ class Vehicle:
         self._tasks: list[asyncio.Task[None]] = []
         self._closed = False
         self._next_heartbeat_s = 0.0  # loop time of our next HEARTBEAT
+        #: per message name, a hook run before the services; False stops the frame there.
+        self._frame_hooks: dict[str, Callable[[Frame, float], bool]] = {
+            "HEARTBEAT": self._on_heartbeat, "WIND_COV": self._on_wind_cov}
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -219,7 +219,7 @@ class Vehicle:
 
     async def command(self, command: int, *params: float, use_int: bool = False, frame: int = 0,
                       component: int | None = None) -> CommandResult:
-        """``commands.command``: send any command, wait for its final ACK (errors: ``Commands.command``)."""
+        """``commands.command``: any command and its final ACK (errors: ``Commands.command``)."""
         return await self.commands.command(command, *params, use_int=use_int, frame=frame,
                                            component=component)
 
@@ -352,13 +352,9 @@ class Vehicle:
         if frame.src_system != self.sysid:
             return False
         self._health.on_frame(frame, now)
-        if frame.name == "HEARTBEAT":
-            if frame.src_component != mav.MAV_COMP_ID_AUTOPILOT1:
-                return False
-            if self._health.on_heartbeat(now):
-                log.warning("link to system %d regained", self.sysid)
-        elif frame.name == "WIND_COV" and self._wind_compid is None:
-            self._wind_compid = frame.src_component
+        hook = self._frame_hooks.get(frame.name)
+        if hook is not None and not hook(frame, now):
+            return False
         for svc in self._services:
             svc.handle(frame, now)
         for q in self._message_queues.get(frame.name, ()):  # newest wins: drop the oldest
@@ -366,6 +362,19 @@ class Vehicle:
                 q.get_nowait()
             q.put_nowait(frame.msg)
         return apply(self._state, frame.msg)
+
+    def _on_heartbeat(self, frame: Frame, now: float) -> bool:
+        """Only the autopilot's HEARTBEAT goes on (to the services, streams and state)."""
+        if frame.src_component != mav.MAV_COMP_ID_AUTOPILOT1:
+            return False
+        if self._health.on_heartbeat(now):
+            log.warning("link to system %d regained", self.sysid)
+        return True
+
+    def _on_wind_cov(self, frame: Frame, now: float) -> bool:
+        if self._wind_compid is None:  # the first component that streams WIND_COV takes the gusts
+            self._wind_compid = frame.src_component
+        return True
 
     async def _timer_loop(self) -> None:
         while True:
