@@ -16,7 +16,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from link.profile import LAW_NAMES
+from link.profile import LAW_NAMES, GustCommand, GustError
 
 DEFAULT_LAWS = "csmc,tsta,astrl"
 PROG = "gcs experiment"
@@ -46,13 +46,18 @@ def parse_objective(text: str) -> tuple[float, float, float]:
 
 
 def parse_gust(text: str) -> tuple[float, float]:
+    """``MIN:MAX`` m/s within the gust limits of ``link.profile.GustCommand`` (the one validation)."""
     parts = text.split(":")
     try:
         vals = tuple(float(p) for p in parts)
     except ValueError:
         vals = ()
-    if len(vals) != 2 or not all(math.isfinite(v) for v in vals) or not 0.0 <= vals[0] <= vals[1] <= 30.0:
-        raise argparse.ArgumentTypeError(f"expected MIN:MAX m/s with 0 <= MIN <= MAX <= 30, got {text!r}")
+    if len(vals) != 2:
+        raise argparse.ArgumentTypeError(f"expected MIN:MAX m/s, got {text!r}")
+    try:
+        GustCommand(vals[0], vals[1], 0.0)
+    except GustError as exc:
+        raise argparse.ArgumentTypeError(f"{exc} (MIN:MAX {text!r})") from None
     if not vals[1] > 0.5:
         raise argparse.ArgumentTypeError(f"gust MAX must be above 0.5 m/s (the gust window's threshold), "
                                          f"got {text!r}")
