@@ -16,8 +16,7 @@ import numpy as np
 
 from controllers.metrics import chatter_index
 from gcs.analysis.load import Flight, ctl_columns
-from link.profile import Ctl
-from link.profile import law_name as _profile_law_name
+from link.profile import Ctl, law_name
 
 CHANNELS = ("x", "y", "z", "roll", "pitch", "yaw")
 PARAM_SUFFIX = ("X", "Y", "Z", "ROLL", "PTCH", "YAW")
@@ -39,11 +38,6 @@ class ControllerReport:
 
     def to_dict(self) -> dict[str, object]:
         return asdict(self)
-
-
-def law_name(code: float) -> str | None:
-    """CTL[Ctl.LAW] -> "csmc" | "tsta" | "astrl" | "pid" (None if not a law code): ``link.profile.law_name``."""
-    return _profile_law_name(code)
 
 
 def logged_params(flight: Flight) -> dict[str, float]:
