@@ -13,13 +13,12 @@ from controllers import smc as _smc
 from controllers._jit import background
 from link.dialect import mav
 from sim_vehicle.autopilot.modes import LANDED_IN_AIR, LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF, Mode
-from sim_vehicle.physics import mixer as _mixer
+from sim_vehicle.physics import loop as _loop
 
 # The vehicle never waits for numba: until compiled, these run as plain Python (controllers._jit.background).
 control = background(_law.control)
 wrap_pi = background(_smc.wrap_pi)
-limit_yaw = background(_mixer.limit_yaw)
-unmix = background(_mixer.unmix)
+rotor_commands = background(_loop.rotor_commands)  # the paper's sampled loop calls the same step
 
 if TYPE_CHECKING:
     from sim_vehicle.autopilot.autopilot import Autopilot
@@ -79,9 +78,7 @@ class FlightMixin:
         control(self.t_s, self.x_meas, self.w, ref, self.p, self.u, self.w_dot, self.diag)
         self.w += self.h * self.w_dot
         self.u_avg += (self.h / AVG_TAU_S) * (self.u - self.u_avg)
-        limit_yaw(self.u, self.b, self.k, self.w_sq_min, self.w_sq_max)
-        unmix(self.u, self.b, self.k, self.w_sq)
-        np.maximum(self.w_sq, IDLE_FLOOR, out=self.w_sq)
+        rotor_commands(self.u, self.b, self.k, self.w_sq_min, self.w_sq_max, self.w_sq)
 
     def _on_ground_idle(self: Autopilot) -> None:
         """Armed on the ground and not taking off: rotors at idle, integrators at rest."""
@@ -177,4 +174,4 @@ class FlightMixin:
             self.say("GCS connection regained")
 
 
-IDLE_FLOOR = 1.0  # rad²/s²: any positive command spins each rotor at the plant's minimum speed
+IDLE_FLOOR = _loop.IDLE_FLOOR_W_SQ  # rad²/s²: the idle floor of the shared step (physics.loop)

@@ -9,8 +9,10 @@ Two evaluation rules (PAPER_SPEC §2.6):
 
 Sensor noise, wind and external force are sampled once per control period (zero-order hold) and passed
 in as arrays drawn by the caller from its seeded generator, so runs are reproducible and the kernel
-holds no random state. ``step_sampled`` is the single step that the batch runner, the single runner and
-(later) the vehicle process share.
+holds no random state. ``step_sampled`` is the single step of the batch and the single runner; it turns
+the law's output into rotor commands and the rotors' delivered input through ``loop.rotor_commands`` and
+``loop.deliver``, the same two functions the vehicle's autopilot and its plant (``plant_period``) call, so
+the paper's sampled runs and the flying vehicle close the same loop.
 """
 
 from __future__ import annotations
@@ -22,15 +24,15 @@ from controllers.law import control
 from controllers.params import D_SIZE
 from sim_vehicle.physics.dynamics import actuate, ground_contact, plant_deriv
 from sim_vehicle.physics.integrator import C2, C3, combine, stage_point
-from sim_vehicle.physics.mixer import mix, overall_rotor_speed
-from sim_vehicle.physics.params import Q_B, Q_GYRO, Q_K, Q_ROTOR_LIMITS, Q_WMAX, Q_WMIN
+from sim_vehicle.physics.loop import deliver, rotor_commands
+from sim_vehicle.physics.params import Q_B, Q_K, Q_WMAX, Q_WMIN
 
 MODE_CONTINUOUS, MODE_SAMPLED = 0, 1
 
 # ---- per-step log row ----
 L_T = 0  # time, s
 L_X = 1  # 12: true state
-L_U = 13  # 4: controller output (after the controller's saturation)
+L_U = 13  # 4: controller output (after the controller's saturation; sampled mode: and the yaw limit)
 L_UACT = 17  # 4: inputs the rotors delivered
 L_W = 21  # 6: integrator states
 L_DIAG = 27  # D_SIZE: σ, e, ė, L, desired attitude
@@ -40,10 +42,10 @@ L_SIZE = L_WIND + 3
 @njit
 def make_workspace() -> tuple[np.ndarray, ...]:
     """Scratch arrays for one vehicle: k1, k2, k3, y_stage (18 each), x_meas (12), u (4), w_dot (6),
-    diag (D_SIZE), u_act (4), w_sq (4). Separate 1-D arrays, because views into one 2-D block would
-    cost a reference-count update each time the hot loop takes them."""
+    diag (D_SIZE), u_act (4), w_sq (4) delivered, w_sq_cmd (4) commanded. Separate 1-D arrays, because
+    views into one 2-D block would cost a reference-count update each time the hot loop takes them."""
     return (np.zeros(18), np.zeros(18), np.zeros(18), np.zeros(18), np.zeros(12), np.zeros(4), np.zeros(6),
-            np.zeros(D_SIZE), np.zeros(4), np.zeros(4))
+            np.zeros(D_SIZE), np.zeros(4), np.zeros(4), np.zeros(4))
 
 
 @njit_inline
@@ -63,16 +65,19 @@ def plant_step(x: np.ndarray, u_act: np.ndarray, omega_r: float, wind: np.ndarra
 def step_sampled(t: float, x: np.ndarray, w: np.ndarray, noise: np.ndarray, ref: np.ndarray, wind: np.ndarray,
                  f_ext: np.ndarray, p: np.ndarray, q: np.ndarray, h: float, n_sub: int,
                  ws: tuple[np.ndarray, ...]) -> None:
-    """Sampled control: measure, control once, hold the input over n_sub plant sub-steps, ``w += h·ẇ``.
+    """Sampled control, the vehicle's loop: measure, control once, rotor commands (yaw limit, inverse mixer,
+    idle floor: ``loop.rotor_commands``), what the rotors deliver (``loop.deliver``), held over n_sub plant
+    sub-steps, ``w += h·ẇ``.
 
-    Leaves the controller output (ws[5]), its ẇ (ws[6]), diagnostics (ws[7]) and the delivered input
-    (ws[8]) of time t in the workspace.
+    Leaves the controller output (ws[5], yaw-limited), its ẇ (ws[6]), diagnostics (ws[7]), the delivered
+    input (ws[8]) and the rotor commands (ws[10]) of time t in the workspace.
     """
-    k1, k2, k3, yt, xm, u, wdot, diag, u_act, w_sq = ws
+    k1, k2, k3, yt, xm, u, wdot, diag, u_act, w_sq, w_sq_cmd = ws
     for i in range(12):
         xm[i] = x[i] + noise[i]
     control(t, xm, w, ref, p, u, wdot, diag)
-    omega_r = actuate(u, q, u_act, w_sq)
+    rotor_commands(u, q[Q_B], q[Q_K], q[Q_WMIN] * q[Q_WMIN], q[Q_WMAX] * q[Q_WMAX], w_sq_cmd)
+    omega_r = deliver(w_sq_cmd, q, u_act, w_sq)
     hs = h / n_sub
     for _ in range(n_sub):
         plant_step(x, u_act, omega_r, wind, f_ext, q, hs, k1, k2, k3, yt)
@@ -194,23 +199,12 @@ def plant_period(x: np.ndarray, w_sq_cmd: np.ndarray, wind: np.ndarray, q: np.nd
     """The plant alone for one control period (the vehicle's seam): rotor commands in, state advanced.
 
     ``w_sq_cmd`` are the commanded squared rotor speeds (rad²/s², shape (4,)) that the autopilot sends;
-    the plant clamps them to its rotor limits (a stopped motor, all four at 0, stays at 0), mixes them
-    into U and takes n_sub ODE3 sub-steps of h/n_sub. The delivered U is left in ws[8], ω² in ws[9].
+    the plant delivers them (``loop.deliver``: clamped to its rotor limits, a stopped motor, all four at 0,
+    stays at 0; mixed into U) and takes n_sub ODE3 sub-steps of h/n_sub: the second half of
+    ``step_sampled``. The delivered U is left in ws[8], ω² in ws[9].
     """
     k1, k2, k3, yt, u_act, w_sq = ws[0], ws[1], ws[2], ws[3], ws[8], ws[9]
-    stopped = w_sq_cmd[0] <= 0.0 and w_sq_cmd[1] <= 0.0 and w_sq_cmd[2] <= 0.0 and w_sq_cmd[3] <= 0.0
-    lo, hi = q[Q_WMIN] * q[Q_WMIN], q[Q_WMAX] * q[Q_WMAX]
-    for i in range(4):
-        v = w_sq_cmd[i]
-        if stopped:
-            v = 0.0
-        elif q[Q_ROTOR_LIMITS] > 0.5:
-            v = lo if v < lo else (hi if v > hi else v)
-        elif v < 0.0:
-            v = 0.0
-        w_sq[i] = v
-    mix(w_sq, q[Q_B], q[Q_K], u_act)
-    omega_r = overall_rotor_speed(w_sq) if q[Q_GYRO] > 0.5 else 0.0
+    omega_r = deliver(w_sq_cmd, q, u_act, w_sq)
     zero3 = np.zeros(3)
     hs = h / n_sub
     for _ in range(n_sub):

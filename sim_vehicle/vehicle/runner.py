@@ -110,9 +110,7 @@ def prime_kernels(vehicle: Vehicle, *, child: bool = True) -> None:
     ap = vehicle.autopilot
     flight.control(ap.t_s, np.nan_to_num(ap.x_meas), ap.w.copy(), ap.ref.copy(), ap.p.copy(), ap.u.copy(),
                    ap.w_dot.copy(), ap.diag.copy())
-    u = ap.u.copy()
-    flight.limit_yaw(u, ap.b, ap.k, ap.w_sq_min, ap.w_sq_max)
-    flight.unmix(u, ap.b, ap.k, ap.w_sq.copy())
+    flight.rotor_commands(ap.u.copy(), ap.b, ap.k, ap.w_sq_min, ap.w_sq_max, ap.w_sq.copy())
     flight.wrap_pi(0.0)
 
 
