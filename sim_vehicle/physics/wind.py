@@ -3,13 +3,15 @@
 Each model turns sample times (s, shape (S,)) into per-step values held over one control period:
 wind velocities in ENU m/s, shape (S, 3).
 Draws are made in time order, so drawing a run in chunks gives exactly the same numbers as drawing
-it at once (``Generator.standard_normal`` and ``uniform`` carry no state between calls).
+it at once (``Generator.standard_normal`` and ``uniform`` carry no state between calls); a gust's speed
+slot that straddles two chunks is drawn once when the chunks go through one :class:`WindStream` (the
+online plant's way of sampling a model, one control period at a time).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -52,8 +54,10 @@ class GustWind:
         if not self.resample_s > 0.0:
             raise SimParamError(f"resample_s must be > 0, got {self.resample_s}")
 
-    def velocity(self, t_s: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Wind velocity at each sample time, ENU m/s, shape (S, 3). One speed draw per resample slot."""
+    def velocity(self, t_s: np.ndarray, rng: np.random.Generator, held: GustHeld | None = None) -> np.ndarray:
+        """Wind velocity at each sample time (ascending), ENU m/s, shape (S, 3). One speed draw per resample
+        slot. ``held``: the last slot drawn by earlier calls and its speed (a :class:`WindStream` carries it),
+        so that a slot already drawn is not drawn again; None: ``t_s`` is the whole series."""
         t_s = np.asarray(t_s, dtype=float)
         out = np.zeros((t_s.size, 3))
         on = (t_s >= self.t_on_s) & (t_s < self.t_off_s)
@@ -61,8 +65,17 @@ class GustWind:
             return out
         slot = np.floor((t_s[on] - self.t_on_s) / self.resample_s + 1e-9).astype(np.int64)
         first, last = int(slot[0]), int(slot[-1])
-        speeds = rng.uniform(self.speed_min_m_s, self.speed_max_m_s, size=last - first + 1)
-        s = speeds[slot - first]
+        if held is not None and held.slot is not None and held.slot <= first:
+            base = held.slot  # slot ``base`` is drawn already: draw only the slots after it
+            speeds = np.empty(last - base + 1)
+            speeds[0] = held.speed_m_s
+            speeds[1:] = rng.uniform(self.speed_min_m_s, self.speed_max_m_s, size=last - base)
+        else:
+            base = first
+            speeds = rng.uniform(self.speed_min_m_s, self.speed_max_m_s, size=last - first + 1)
+        if held is not None:
+            held.slot, held.speed_m_s = last, float(speeds[-1])
+        s = speeds[slot - base]
         out[on] = s[:, None] * wind_unit_from(self.from_deg)
         out[on, 2] = self.vertical_m_s
         return out
@@ -92,6 +105,34 @@ class SteadyWind:
 
 
 WindModel = GustWind | GaussianWind | SteadyWind
+
+
+@dataclass
+class GustHeld:
+    """What a :class:`WindStream` of a gust remembers between calls: the last slot drawn and its speed."""
+
+    slot: int | None = None
+    speed_m_s: float = 0.0
+
+
+@dataclass
+class WindStream:
+    """One wind model sampled online from its own generator, a period (or a chunk) at a time, in time order.
+
+    The values equal ``model.velocity`` over the whole series drawn at once with a generator in the same
+    state, however the series is cut: the online plant's gust is the scenarios' ``GustWind``, with the same
+    draws.
+    """
+
+    model: WindModel
+    rng: np.random.Generator
+    held: GustHeld = field(default_factory=GustHeld)
+
+    def velocity(self, t_s: np.ndarray) -> np.ndarray:
+        """Wind velocity at the sample times (later than those of earlier calls), ENU m/s, shape (S, 3)."""
+        if isinstance(self.model, GustWind):
+            return self.model.velocity(t_s, self.rng, self.held)
+        return self.model.velocity(t_s, self.rng)
 
 
 def wind_series(models: tuple[WindModel, ...], t_s: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""Wind from a ground station: the gust command (MAV_CMD_USER_1) and the ``SIM_WIND_*`` parameters.
+"""Wind from a ground station: the gust command (``link.profile.MAV_CMD_GUST``, MAV_CMD_USER_1) and the
+``SIM_WIND_*`` parameters.
 
 Shared by the one-process vehicle (``sim_vehicle.vehicle.core``) and the HIL bridge (``sim_vehicle.hil``), which
 both own a ``PlantSim`` and speak the same MAVLink surface for wind (README, "Commands").
@@ -6,14 +7,13 @@ both own a ``PlantSim`` and speak the same MAVLink surface for wind (README, "Co
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from link.params import ParamSpec
+from link.profile import GustCommand, GustError
 from sim_vehicle.autopilot.params import base_specs
-from sim_vehicle.errors import SimParamError
-from sim_vehicle.physics.plant import Gust, PlantSim
+from sim_vehicle.physics.plant import PlantSim
 
 WIND_PARAM_NAMES: tuple[str, ...] = ("SIM_WIND_SPD", "SIM_WIND_DIR", "SIM_WIND_TURB")
 
@@ -44,22 +44,17 @@ def apply_wind_param(plant: PlantSim, name: str, get: Callable[[str], float]) ->
 
 
 def apply_gust_command(plant: PlantSim, p: Sequence[float]) -> GustOutcome:
-    """MAV_CMD_USER_1: p1 min m/s, p2 max m/s, p3 from deg (clockwise from north), p4 duration s of
-    simulation time (0/NaN = until cleared), p5 vertical m/s, up + (NaN = 0). p1 = p2 = 0 clears.
-
-    ±inf params are for the caller to deny first (the vehicle denies them for every command); here they
-    fail ``Gust``'s finiteness check.
+    """The gust command (``link.profile.MAV_CMD_GUST``), its params read and validated by
+    ``link.profile.GustCommand.from_params`` (the one validation of a gust): p1 min m/s, p2 max m/s, p3 from
+    deg (clockwise from north), p4 duration s of simulation time (0/NaN = until cleared), p5 vertical m/s,
+    up + (NaN = 0). p1 = p2 = 0 clears. A gust the profile refuses (±inf or NaN speeds, out of its limits)
+    is denied with the reason and changes nothing.
     """
-    lo, hi, frm = p[0], p[1], p[2]
-    dur = 0.0 if math.isnan(p[3]) else p[3]
-    vert = 0.0 if math.isnan(p[4]) else p[4]
-    if lo == 0.0 and hi == 0.0:
-        plant.set_gust(None)
-        return GustOutcome(True, "Gust cleared")
     try:
-        gust = Gust(speed_min_m_s=lo, speed_max_m_s=hi, from_deg=frm, duration_s=dur, vertical_m_s=vert,
-                    start_s=plant.t_s)
-    except SimParamError as exc:
+        gust = GustCommand.from_params(p)
+    except GustError as exc:
         return GustOutcome(False, f"Gust denied: {exc}"[:50], warning=True)
     plant.set_gust(gust)
-    return GustOutcome(True, f"Gust {lo:.1f}-{hi:.1f} m/s from {gust.from_deg:.0f} deg")
+    if gust.clears:
+        return GustOutcome(True, "Gust cleared")
+    return GustOutcome(True, f"Gust {gust.min_m_s:.1f}-{gust.max_m_s:.1f} m/s from {gust.from_deg:.0f} deg")
