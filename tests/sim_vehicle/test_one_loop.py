@@ -1,0 +1,170 @@
+"""One closed loop: the paper's sampled runs (``simulate``) and the flying vehicle (``PlantSim`` and
+``Autopilot``) turn the same seed into the same trajectory; the online gust draws what the scenarios' draws.
+
+The comparison hovers at the objective, so that the vehicle's set-point generator (which smooths every
+target change; ``simulate`` feeds the reference directly) is at rest on the target and hands the law exactly
+the scenario's hold reference: from there on both paths run the same functions (the law, ``physics.loop``'s
+rotor commands and delivery, the plant's ODE3 sub-steps) on the same numbers, so they agree exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from controllers._jit import wait_compiled
+from controllers.interface import REF_SIZE, hold_reference
+from controllers.law import control_step
+from controllers.params import D_SIZE
+from controllers.presets import preset
+from link.dialect import mav
+from link.frames import DEFAULT_HOME
+from link.profile import GustCommand
+from sim_vehicle.autopilot import flight
+from sim_vehicle.autopilot.autopilot import Autopilot
+from sim_vehicle.autopilot.modes import LANDED_IN_AIR
+from sim_vehicle.autopilot.params import base_specs
+from sim_vehicle.paper.scenarios import EXP1_OBJECTIVE_ENU_M, Scenario, exp1
+from sim_vehicle.paper.simulate import Trajectory, plant_for, simulate
+from sim_vehicle.physics import plant as plant_mod
+from sim_vehicle.physics.plant import PlantSim
+from sim_vehicle.physics.wind import GustWind, WindStream
+from sim_vehicle.vehicle.wind_control import apply_gust_command
+
+GUST_ON_S = 0.5
+GUST = GustCommand(3.0, 5.0, 225.0)  # until cleared
+DURATION_S = 3.0
+
+
+def _hover_scenario() -> Scenario:
+    x0 = tuple(EXP1_OBJECTIVE_ENU_M) + (0.0,) * 9
+    gust = GustWind(speed_min_m_s=GUST.min_m_s, speed_max_m_s=GUST.max_m_s, from_deg=GUST.from_deg,
+                    vertical_m_s=GUST.vertical_m_s, t_on_s=GUST_ON_S)
+    return replace(exp1(), x0=x0, winds=(gust,), duration_s=DURATION_S)
+
+
+def _compiled() -> None:
+    """The vehicle's kernels compiled (or loaded from the cache) before the comparison, so that it compares
+    machine code with machine code (the plain-Python versions agree to rounding, not to the bit)."""
+    plant = PlantSim(plant=exp1().plant, rng=np.random.default_rng(0))
+    plant_mod.plant_period(plant.x.copy(), np.ones(4), np.zeros(3), plant.q.copy(), 0.01, 5,
+                           tuple(a.copy() for a in plant.ws))
+    z4, z6 = np.zeros(4), np.zeros(6)
+    flight.control(0.0, np.zeros(12), z6.copy(), np.zeros(REF_SIZE), preset("default", "astrl").vector(),
+                   z4.copy(), z6.copy(), np.zeros(D_SIZE))
+    flight.rotor_commands(np.array([10.0, 0.0, 0.0, 0.0]), 1e-5, 1e-7, 1.0, 1e6, z4.copy())
+    flight.wrap_pi(0.0)
+    assert wait_compiled(600.0)
+
+
+def _fly_vehicle(law: str, seed: int) -> dict[str, np.ndarray]:
+    """The vehicle's control path, stepped in-process as ``sim_vehicle.vehicle.core.Vehicle.control`` does:
+    measure, ``Autopilot.step``, ``PlantSim.step``; the gust is commanded through the wire's params."""
+    sc = _hover_scenario()
+    params = preset(sc.preset, law)
+    noise_seq, gust_seq = np.random.SeedSequence(seed).spawn(2)  # simulate's rule: noise, then each wind
+    plant = PlantSim(plant=plant_for(sc, params), rng=np.random.default_rng(noise_seq), noise=sc.noise,
+                     h_s=sc.h_s, n_sub=sc.n_sub, gust_rng=np.random.default_rng(gust_seq))
+    plant.x[:] = sc.x0
+    af = plant.plant.airframe
+    defaults = {s.name: s.default for s in base_specs()}
+    ap = Autopilot(tunings={law: params}, law=law, home=DEFAULT_HOME, param=defaults.__getitem__, b=af.b,
+                   k=af.k, omega_min=af.omega_min, omega_max=af.omega_max, h_s=sc.h_s)
+    ap.step(0.0, plant.x.copy(), 0.0)  # disarmed: sees the true state (no noise drawn), commands nothing
+    assert ap.arm(True, force=False) == mav.MAV_RESULT_ACCEPTED  # set-point at rest on the objective
+    ap.landed_state = LANDED_IN_AIR  # as after a takeoff to the objective
+    n = int(round(DURATION_S / sc.h_s))
+    out = {k: np.zeros((n, m)) for k, m in (("x", 12), ("u", 4), ("u_act", 4), ("wind", 3))}
+    for k in range(n):
+        if k == int(round(GUST_ON_S / sc.h_s)):
+            assert apply_gust_command(plant, GUST.to_params()).accepted
+        out["x"][k] = plant.x
+        w_sq = ap.step(plant.t_s, plant.measure(), k * sc.h_s)
+        out["u"][k] = ap.u
+        plant.step(w_sq)
+        out["u_act"][k], out["wind"][k] = plant.delivered_u, plant.wind_m_s
+    return out
+
+
+@pytest.mark.parametrize("law", ["csmc", "tsta", "astrl", "pid"])
+def test_same_seed_same_trajectory_through_simulate_and_the_vehicle(law: str) -> None:
+    _compiled()
+    seed = 11
+    sc = _hover_scenario()
+    tr = simulate(sc, preset(sc.preset, law), seed=seed)
+    v = _fly_vehicle(law, seed)
+    on = tr.t_s >= GUST_ON_S
+    assert np.all(np.linalg.norm(tr.wind_m_s[on, :2], axis=1) >= 3.0) and not tr.wind_m_s[~on].any()
+    np.testing.assert_array_equal(v["wind"], tr.wind_m_s)  # the same gust, drawn online
+    np.testing.assert_array_equal(v["u"], tr.u)  # the law's output, after the shared yaw limit
+    np.testing.assert_array_equal(v["u_act"], tr.u_act)  # what the rotors delivered
+    np.testing.assert_array_equal(v["x"], tr.x)  # the trajectory
+    assert np.abs(tr.x[:, :3] - EXP1_OBJECTIVE_ENU_M).max() < 0.5  # and it is a hover, not two equal crashes
+    if law == "csmc":  # its switching saturates the rotors now and then: the yaw limit and idle floor act
+        assert _yaw_limited_periods(sc, law, seed, tr) > 10
+
+
+def _yaw_limited_periods(sc: Scenario, law: str, seed: int, tr: Trajectory) -> int:
+    """Periods in which the shared step's yaw limit changed the law's U4 (the step the two loops used to
+    differ in: the kernel had no yaw limit and no idle floor), recomputed from the run's states and draws."""
+    params = preset(sc.preset, law)
+    noise = sc.noise.sample(tr.t_s.size, np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[0]))
+    ref = hold_reference(EXP1_OBJECTIVE_ENU_M)
+    raw_u4 = [control_step(t, x + n, w, ref, params)[0][3]
+              for t, x, n, w in zip(tr.t_s, tr.x, noise, tr.w, strict=True)]
+    return int(np.count_nonzero(np.abs(np.array(raw_u4) - tr.u[:, 3]) > 1e-12))
+
+
+def test_an_other_seed_gives_an_other_trajectory() -> None:
+    """The comparison above can fail: the vehicle with another seed leaves the kernel's trajectory."""
+    _compiled()
+    sc = _hover_scenario()
+    tr = simulate(sc, preset(sc.preset, "astrl"), seed=11)
+    v = _fly_vehicle("astrl", 12)
+    assert np.abs(v["x"][1:, :3] - tr.x[1:, :3]).max() > 1e-6
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 10, 33])
+def test_gust_drawn_online_in_chunks_equals_the_whole_series(chunk: int) -> None:
+    gust = GustWind(speed_min_m_s=3.0, speed_max_m_s=5.0, from_deg=225.0, vertical_m_s=0.5, t_on_s=0.23,
+                    t_off_s=2.61)
+    t = np.arange(400) * 0.01
+    whole = gust.velocity(t, np.random.default_rng(3))
+    stream = WindStream(gust, np.random.default_rng(3))
+    parts = np.concatenate([stream.velocity(t[i : i + chunk]) for i in range(0, t.size, chunk)])
+    np.testing.assert_array_equal(parts, whole)
+    on = (t >= 0.23) & (t < 2.61)
+    assert np.unique(np.linalg.norm(whole[on, :2], axis=1)).size == 24  # one draw per 0.1 s
+    assert not whole[~on].any()
+
+
+def test_gust_command_checked_once_by_the_profile() -> None:
+    """The vehicle's gust command is ``GustCommand.from_params``: its refusals are the vehicle's denials, and
+    a denied gust leaves the running one as it was."""
+    plant = PlantSim(plant=exp1().plant, rng=np.random.default_rng(0))
+    assert apply_gust_command(plant, GUST.to_params()).accepted and plant.gust == GUST
+    for bad in ((3.0, 40.0, 0.0, 0.0, 0.0), (5.0, 3.0, 0.0, 0.0, 0.0), (3.0, math.inf, 0.0, 0.0, 0.0),
+                (3.0, 5.0, 0.0, -1.0, 0.0), (3.0, 5.0, 0.0, 0.0, 11.0), (math.nan, 5.0, 0.0, 0.0, 0.0)):
+        with pytest.raises(ValueError) as exc:
+            GustCommand.from_params(bad)
+        res = apply_gust_command(plant, bad + (math.nan, math.nan))
+        assert not res.accepted and res.warning and res.text == f"Gust denied: {exc.value}"[:50]
+        assert plant.gust == GUST
+    res = apply_gust_command(plant, (0.0, 0.0, math.nan, math.nan, math.nan, math.nan, math.nan))
+    assert res.accepted and res.text == "Gust cleared" and plant.gust is None
+    plant.step(np.zeros(4))
+    assert not plant.wind_m_s.any()
+
+
+def test_gust_ends_after_its_duration() -> None:
+    plant = PlantSim(plant=exp1().plant, rng=np.random.default_rng(0))
+    cmd = GustCommand(2.0, 2.0, 90.0, duration_s=0.05, vertical_m_s=-1.0)
+    assert apply_gust_command(plant, cmd.to_params()).accepted
+    for _ in range(5):  # t = 0, 0.01, ..., 0.04 s
+        plant.step(np.zeros(4))
+        np.testing.assert_allclose(plant.wind_m_s, [-2.0, 0.0, -1.0], atol=1e-12)  # from the east: westward
+    plant.step(np.zeros(4))
+    assert not plant.wind_m_s.any() and plant.gust is None
