@@ -111,6 +111,7 @@ def _yaw_limited_periods(sc: Scenario, law: str, seed: int, tr: Trajectory) -> i
     """Periods in which the shared step's yaw limit changed the law's U4 (the step the two loops used to
     differ in: the kernel had no yaw limit and no idle floor), recomputed from the run's states and draws."""
     params = preset(sc.preset, law)
+    assert sc.noise is not None
     noise = sc.noise.sample(tr.t_s.size, np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[0]))
     ref = hold_reference(EXP1_OBJECTIVE_ENU_M)
     raw_u4 = [control_step(t, x + n, w, ref, params)[0][3]
