@@ -58,7 +58,7 @@ class PlantSim:
     @property
     def steady_m_s(self) -> np.ndarray:
         """The steady wind's velocity, ENU m/s, shape (3,)."""
-        return self.steady.velocity(np.zeros(1), self.rng)[0]
+        return self.steady.velocity_at(0.0, self.rng)
 
     def set_steady_wind(self, speed_m_s: float, from_deg: float) -> None:
         self.steady = SteadyWind(speed_m_s=speed_m_s, from_deg=from_deg)
@@ -84,15 +84,14 @@ class PlantSim:
         self.gust, self._gust, self._gust_end_s = gust, WindStream(model, self.gust_rng), end_s
 
     def _wind(self) -> np.ndarray:
-        t = np.array([self.t_s])
-        v = self.steady.velocity(t, self.rng)[0]
+        v = self.steady.velocity_at(self.t_s, self.rng)
         if self._turbulence is not None:
-            v += self._turbulence.velocity(t, self.rng)[0]
+            v += self._turbulence.velocity_at(self.t_s, self.rng)
         if self._gust is not None:
             if self.t_s >= self._gust_end_s:
                 self.gust, self._gust = None, None
             else:
-                v += self._gust.velocity(t)[0]
+                v += self._gust.velocity_at(self.t_s)
         return v
 
     def measure(self) -> np.ndarray:

@@ -80,6 +80,23 @@ class GustWind:
         out[on, 2] = self.vertical_m_s
         return out
 
+    def velocity_at(self, t_s: float, rng: np.random.Generator, held: GustHeld) -> np.ndarray:
+        """``velocity`` for one sample time after those ``held`` has seen, shape (3,): the same draws and
+        numbers, without the array overhead (the online plant calls it every control period)."""
+        out = np.zeros(3)
+        if not self.t_on_s <= t_s < self.t_off_s:
+            return out
+        slot = math.floor((t_s - self.t_on_s) / self.resample_s + 1e-9)
+        if held.slot is None or slot < held.slot:
+            held.speed_m_s = float(rng.uniform(self.speed_min_m_s, self.speed_max_m_s, size=1)[0])
+        elif slot > held.slot:
+            drawn = rng.uniform(self.speed_min_m_s, self.speed_max_m_s, size=slot - held.slot)
+            held.speed_m_s = float(drawn[-1])
+        held.slot = slot
+        out[:] = held.speed_m_s * wind_unit_from(self.from_deg)
+        out[2] = self.vertical_m_s
+        return out
+
 
 @dataclass(frozen=True, kw_only=True)
 class GaussianWind:
@@ -92,6 +109,12 @@ class GaussianWind:
         v = rng.standard_normal((np.size(t_s), 3)) * (b / 3.0)
         return np.clip(v, -b, b)
 
+    def velocity_at(self, t_s: float, rng: np.random.Generator) -> np.ndarray:
+        """``velocity`` for one sample, shape (3,): the same draw, without the array overhead."""
+        v = rng.standard_normal(3)
+        bound = self.bound_m_s
+        return np.array([min(max(x * (b / 3.0), -b), b) for x, b in zip(v.tolist(), bound, strict=True)])
+
 
 @dataclass(frozen=True, kw_only=True)
 class SteadyWind:
@@ -102,6 +125,10 @@ class SteadyWind:
 
     def velocity(self, t_s: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         return np.broadcast_to(self.speed_m_s * wind_unit_from(self.from_deg), (np.size(t_s), 3)).copy()
+
+    def velocity_at(self, t_s: float, rng: np.random.Generator) -> np.ndarray:
+        """``velocity`` for one sample, shape (3,)."""
+        return self.speed_m_s * wind_unit_from(self.from_deg)
 
 
 WindModel = GustWind | GaussianWind | SteadyWind
@@ -133,6 +160,12 @@ class WindStream:
         if isinstance(self.model, GustWind):
             return self.model.velocity(t_s, self.rng, self.held)
         return self.model.velocity(t_s, self.rng)
+
+    def velocity_at(self, t_s: float) -> np.ndarray:
+        """``velocity`` for one sample time, shape (3,) (the online plant's per-period call)."""
+        if isinstance(self.model, GustWind):
+            return self.model.velocity_at(t_s, self.rng, self.held)
+        return self.model.velocity_at(t_s, self.rng)
 
 
 def wind_series(models: tuple[WindModel, ...], t_s: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray:

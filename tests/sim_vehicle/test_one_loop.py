@@ -31,7 +31,7 @@ from sim_vehicle.paper.scenarios import EXP1_OBJECTIVE_ENU_M, Scenario, exp1
 from sim_vehicle.paper.simulate import Trajectory, plant_for, simulate
 from sim_vehicle.physics import plant as plant_mod
 from sim_vehicle.physics.plant import PlantSim
-from sim_vehicle.physics.wind import GustWind, WindStream
+from sim_vehicle.physics.wind import GaussianWind, GustWind, SteadyWind, WindModel, WindStream
 from sim_vehicle.vehicle.wind_control import apply_gust_command
 
 GUST_ON_S = 0.5
@@ -126,6 +126,22 @@ def test_an_other_seed_gives_an_other_trajectory() -> None:
     tr = simulate(sc, preset(sc.preset, "astrl"), seed=11)
     v = _fly_vehicle("astrl", 12)
     assert np.abs(v["x"][1:, :3] - tr.x[1:, :3]).max() > 1e-6
+
+
+@pytest.mark.parametrize("model", [
+    GustWind(speed_min_m_s=3.0, speed_max_m_s=5.0, from_deg=225.0, vertical_m_s=0.5, t_on_s=0.23,
+             t_off_s=2.61),
+    GaussianWind(bound_m_s=(0.5, 0.8, 0.5)),
+    SteadyWind(speed_m_s=2.0, from_deg=30.0),
+])
+def test_each_wind_model_sampled_period_by_period_equals_the_whole_series(model: WindModel) -> None:
+    """The online plant's per-period path (``WindStream.velocity_at``) draws what a scenario draws at once."""
+    t = np.arange(400) * 0.01
+    whole = model.velocity(t, np.random.default_rng(5))
+    stream = WindStream(model, np.random.default_rng(5))
+    np.testing.assert_array_equal(np.array([stream.velocity_at(float(x)) for x in t]), whole)
+    distinct = np.unique(whole, axis=0).shape[0]
+    assert distinct == 1 and whole.any() if isinstance(model, SteadyWind) else distinct > 20
 
 
 @pytest.mark.parametrize("chunk", [1, 7, 10, 33])
