@@ -14,8 +14,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from controllers.params import D_ATT, D_E, D_EDOT, D_L, D_SIGMA, ControlParams
-from sim_vehicle.physics.wind import wind_series
 from sim_vehicle.errors import SimParamError
+from sim_vehicle.paper.scenarios import Scenario
 from sim_vehicle.physics.integrator import C2, C3
 from sim_vehicle.physics.kernel import (
     L_DIAG,
@@ -30,15 +30,16 @@ from sim_vehicle.physics.kernel import (
     run_batch,
 )
 from sim_vehicle.physics.params import Plant
-from sim_vehicle.paper.scenarios import Scenario
+from sim_vehicle.physics.wind import wind_series
 
 
 @dataclass(frozen=True)
 class Trajectory:
     """One run, sampled once per control period at t_k = k·h (before the step from t_k).
 
-    Attributes (S samples): t_s (S,); x (S, 12) true state ENU; u (S, 4) controller output [N, N, N, N·m];
-    u_act (S, 4) delivered by the rotors; w (S, 6) integrators; sigma, e, e_dot, L (S, 6) per channel
+    Attributes (S samples): t_s (S,); x (S, 12) true state ENU; u (S, 4) controller output [N, N, N, N·m]
+    (sampled mode: after the yaw limit of the rotor-command step, ``physics.loop``); u_act (S, 4) delivered
+    by the rotors; w (S, 6) integrators; sigma, e, e_dot, L (S, 6) per channel
     (attitude channels in degrees in degree mode); att_d_rad (S, 3) desired φ, θ, ψ; wind_m_s (S, 3).
     """
 
@@ -76,7 +77,8 @@ def _n_steps(scenario: Scenario, duration_s: float | None) -> int:
 def _stage_references(scenario: Scenario, t_s: np.ndarray) -> np.ndarray:
     """Reference at the three ODE3 stage times of every step, shape (S, 3, REF_SIZE)."""
     h = scenario.h_s
-    return np.stack([scenario.reference(t_s), scenario.reference(t_s + C2 * h), scenario.reference(t_s + C3 * h)],
+    return np.stack([scenario.reference(t_s), scenario.reference(t_s + C2 * h),
+                     scenario.reference(t_s + C3 * h)],
                     axis=1)
 
 
@@ -91,7 +93,8 @@ def plant_for(scenario: Scenario, params: ControlParams) -> Plant:
     return replace(scenario.plant, drag=params.model.drag)
 
 
-def simulate(scenario: Scenario, params: ControlParams, *, seed: int = 0, duration_s: float | None = None) -> Trajectory:
+def simulate(scenario: Scenario, params: ControlParams, *, seed: int = 0,
+             duration_s: float | None = None) -> Trajectory:
     """Fly one scenario with one law; deterministic for a given seed."""
     n = _n_steps(scenario, duration_s)
     t = np.arange(n) * scenario.h_s
@@ -102,21 +105,24 @@ def simulate(scenario: Scenario, params: ControlParams, *, seed: int = 0, durati
     log = np.zeros((n, L_SIZE))
     x = np.array(scenario.x0, dtype=float)
     w = np.zeros(6)
-    run(scenario.mode, x, w, 0.0, scenario.h_s, scenario.n_sub, _stage_references(scenario, t), noise, wind, f_ext,
+    run(scenario.mode, x, w, 0.0, scenario.h_s, scenario.n_sub, _stage_references(scenario, t), noise, wind,
+        f_ext,
         params.vector(), plant_for(scenario, params).vector(), log)
     return Trajectory.from_log(log)
 
 
 @dataclass(frozen=True)
 class BatchResult:
-    """N runs of one scenario: t_s (S,), pos_enu_m (N, S, 3) true positions, u (N, S, 4) controller outputs."""
+    """N runs of one scenario: t_s (S,), pos_enu_m (N, S, 3) true positions, u (N, S, 4) controller
+    outputs."""
 
     t_s: np.ndarray
     pos_enu_m: np.ndarray
     u: np.ndarray
 
 
-def simulate_batch(scenario: Scenario, params: ControlParams | list[ControlParams], seeds: np.ndarray | list[int],
+def simulate_batch(scenario: Scenario, params: ControlParams | list[ControlParams],
+                   seeds: np.ndarray | list[int],
                    *, duration_s: float | None = None, chunk_steps: int = 500) -> BatchResult:
     """Fly N independent realisations (one per seed) of a sampled-mode scenario together.
 

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from controllers._jit import njit, njit_inline
+from controllers._jit import njit_inline
 from controllers.smc import rot_drag
 from sim_vehicle.physics.mixer import mix, overall_rotor_speed, unmix
 from sim_vehicle.physics.params import (
@@ -63,7 +63,8 @@ def actuate(u_cmd: np.ndarray, q: np.ndarray, u_act: np.ndarray, w_sq: np.ndarra
 @njit_inline
 def plant_deriv(x: np.ndarray, u: np.ndarray, omega_r: float, wind: np.ndarray, f_ext: np.ndarray,
                 q: np.ndarray, dx: np.ndarray) -> None:
-    """dx/dt of Eq. 1 for delivered inputs u (4,), rotor speed sum Ω, wind velocity and external force (3,)."""
+    """dx/dt of Eq. 1 for delivered inputs u (4,), rotor speed sum Ω, wind velocity and external force
+    (3,)."""
     m, g = q[Q_M], q[Q_G]
     phi, th, psi = x[3], x[4], x[5]
     dphi, dth, dpsi = x[9], x[10], x[11]
@@ -80,7 +81,8 @@ def plant_deriv(x: np.ndarray, u: np.ndarray, omega_r: float, wind: np.ndarray, 
     ddth = (dphi * dpsi * (iz - ix) / iy + jr / iy * omega_r * dphi - q[Q_R + 1] / iy * rot_drag(dth, form)
             + q[Q_LP] / iy * u[2])
     ddpsi = dphi * dth * (ix - iy) / iz - q[Q_R + 2] / iz * rot_drag(dpsi, form) + u[3] / iz
-    cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi)
+    cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th)
+    cp, sp = math.cos(psi), math.sin(psi)
     # air-relative velocity: linear rotor drag r·v_rel replaces Eq. 1's −r·v, plus optional bluff-body drag
     vrx, vry, vrz = wind[0] - x[6], wind[1] - x[7], wind[2] - x[8]
     cq = q[Q_QUAD]

@@ -14,7 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from controllers._jit import njit, njit_inline
+from controllers._jit import njit_inline
 
 #: Stage times as fractions of h, and the third-order weights.
 C2, C3 = 0.5, 0.75
@@ -52,7 +52,8 @@ def ode3_step(f: Callable[[float, np.ndarray], np.ndarray], t: float, y: np.ndar
     return out
 
 
-def ode3(f: Callable[[float, np.ndarray], np.ndarray], y0: np.ndarray, t0: float, h: float, n_steps: int) -> np.ndarray:
+def ode3(f: Callable[[float, np.ndarray], np.ndarray], y0: np.ndarray, t0: float, h: float,
+         n_steps: int) -> np.ndarray:
     """Integrate n_steps of ODE3; returns the states at every step, shape (n_steps + 1, len(y0))."""
     ys = np.empty((n_steps + 1, np.size(y0)))
     ys[0] = y0

@@ -50,7 +50,8 @@ def make_workspace() -> tuple[np.ndarray, ...]:
 
 @njit_inline
 def plant_step(x: np.ndarray, u_act: np.ndarray, omega_r: float, wind: np.ndarray, f_ext: np.ndarray,
-               q: np.ndarray, h: float, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray, yt: np.ndarray) -> None:
+               q: np.ndarray, h: float, k1: np.ndarray, k2: np.ndarray, k3: np.ndarray,
+               yt: np.ndarray) -> None:
     """One ODE3 step of the plant alone with inputs held (in place on x[:12])."""
     plant_deriv(x, u_act, omega_r, wind, f_ext, q, k1)
     stage_point(x, k1, C2, h, 12, yt)
@@ -86,8 +87,9 @@ def step_sampled(t: float, x: np.ndarray, w: np.ndarray, noise: np.ndarray, ref:
 
 
 @njit
-def _cl_deriv(t: float, y: np.ndarray, ref: np.ndarray, noise: np.ndarray, wind: np.ndarray, f_ext: np.ndarray,
-              p: np.ndarray, q: np.ndarray, dy: np.ndarray, ws: tuple[np.ndarray, ...], w: np.ndarray) -> None:
+def _cl_deriv(t: float, y: np.ndarray, ref: np.ndarray, noise: np.ndarray, wind: np.ndarray,
+              f_ext: np.ndarray, p: np.ndarray, q: np.ndarray, dy: np.ndarray, ws: tuple[np.ndarray, ...],
+              w: np.ndarray) -> None:
     """Closed-loop right-hand side over y = [x (12), w (6)]: the controller runs at this stage."""
     xm, u, wdot, diag, u_act, w_sq = ws[4], ws[5], ws[6], ws[7], ws[8], ws[9]
     for i in range(12):

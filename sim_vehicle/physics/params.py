@@ -66,7 +66,8 @@ class Airframe:
 
     def model(self, drag: str = "signed_square") -> PlantModel:
         """The controller's nominal model of this airframe."""
-        return PlantModel(m=self.m, g=self.g, l=self.l, Ix=self.Ix, Iy=self.Iy, Iz=self.Iz, r=self.r, drag=drag)
+        return PlantModel(m=self.m, g=self.g, l=self.l, Ix=self.Ix, Iy=self.Iy, Iz=self.Iz, r=self.r,
+                          drag=drag)
 
 
 def _default_airframe() -> Airframe:

@@ -32,9 +32,9 @@ from dataclasses import dataclass
 import numpy as np
 from pygeomag import GeoMag
 
+from link.frames import DEFAULT_HOME, enu_to_geodetic, enu_to_ned, flu_to_frd, ned_to_enu, rotation_zyx
 from sim_vehicle.errors import SimParamError
 
-from link.frames import DEFAULT_HOME, enu_to_geodetic, enu_to_ned, flu_to_frd, ned_to_enu, rotation_zyx
 
 @dataclass(frozen=True, kw_only=True)
 class SensorNoise:
@@ -129,7 +129,8 @@ G0 = 9.80665  # m/s², standard gravity (specific force of the IMU)
 # ----------------------------------------------------------------------------------------- truth
 
 def body_rates_flu(x: np.ndarray) -> np.ndarray:
-    """Body angular rates (p, q, r) in FLU, rad/s, shape (3,), from the ZYX Euler angles and rates of x (12,)."""
+    """Body angular rates (p, q, r) in FLU, rad/s, shape (3,), from the ZYX Euler angles and rates of x
+    (12,)."""
     phi, th = float(x[3]), float(x[4])
     dphi, dth, dpsi = float(x[9]), float(x[10]), float(x[11])
     sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(th), math.cos(th)
@@ -147,7 +148,8 @@ def specific_force_frd(x: np.ndarray, accel_enu_m_s2: np.ndarray, g_m_s2: float 
     return flu_to_frd(world_to_body_flu(x, f_enu))
 
 
-def field_frd(x: np.ndarray, field_ned_gauss: tuple[float, float, float] = HOME_FIELD_NED_GAUSS) -> np.ndarray:
+def field_frd(x: np.ndarray,
+              field_ned_gauss: tuple[float, float, float] = HOME_FIELD_NED_GAUSS) -> np.ndarray:
     """The magnetic field in body FRD, gauss, shape (3,)."""
     return flu_to_frd(world_to_body_flu(x, ned_to_enu(np.asarray(field_ned_gauss))))
 

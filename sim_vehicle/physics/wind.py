@@ -168,7 +168,8 @@ class WindStream:
         return self.model.velocity_at(t_s, self.rng)
 
 
-def wind_series(models: tuple[WindModel, ...], t_s: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray:
+def wind_series(models: tuple[WindModel, ...], t_s: np.ndarray,
+                rngs: list[np.random.Generator]) -> np.ndarray:
     """Sum of the wind models at the sample times, each drawing from its own generator, shape (S, 3)."""
     out = np.zeros((np.size(t_s), 3))
     for model, rng in zip(models, rngs, strict=True):

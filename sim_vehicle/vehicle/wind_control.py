@@ -1,8 +1,8 @@
 """Wind from a ground station: the gust command (``link.profile.MAV_CMD_GUST``, MAV_CMD_USER_1) and the
 ``SIM_WIND_*`` parameters.
 
-Shared by the one-process vehicle (``sim_vehicle.vehicle.core``) and the HIL bridge (``sim_vehicle.hil``), which
-both own a ``PlantSim`` and speak the same MAVLink surface for wind (README, "Commands").
+Shared by the one-process vehicle (``sim_vehicle.vehicle.core``) and the HIL bridge (``sim_vehicle.hil``),
+which both own a ``PlantSim`` and speak the same MAVLink surface for wind (README, "Commands").
 """
 
 from __future__ import annotations
