@@ -32,7 +32,7 @@ from sim_vehicle.paper.simulate import Trajectory, plant_for, simulate
 from sim_vehicle.physics import plant as plant_mod
 from sim_vehicle.physics.plant import PlantSim
 from sim_vehicle.physics.wind import GaussianWind, GustWind, SteadyWind, WindModel, WindStream
-from sim_vehicle.vehicle.wind_control import apply_gust_command
+from sim_vehicle.vehicle.wind_control import apply_gust_command, apply_wind_param
 
 GUST_ON_S = 0.5
 GUST = GustCommand(3.0, 5.0, 225.0)  # until cleared
@@ -60,14 +60,22 @@ def _compiled() -> None:
     assert wait_compiled(600.0)
 
 
-def _fly_vehicle(law: str, seed: int) -> dict[str, np.ndarray]:
+def _fly_vehicle(law: str, seed: int, *, sc: Scenario | None = None,
+                 wind_params: dict[str, float] | None = None) -> dict[str, np.ndarray]:
     """The vehicle's control path, stepped in-process as ``sim_vehicle.vehicle.core.Vehicle.control`` does:
-    measure, ``Autopilot.step``, ``PlantSim.step``; the gust is commanded through the wire's params."""
-    sc = _hover_scenario()
+    measure, ``Autopilot.step``, ``PlantSim.step``; the gust is commanded through the wire's params.
+
+    Generators as ``simulate`` spawns them (noise, then one per wind model): the plant's own generator is
+    the noise one, or, with ``wind_params`` (``SIM_WIND_*``: steady wind, then turbulence, then the gust,
+    and no sensor noise), the turbulence one; the gust's is the last."""
+    sc = _hover_scenario() if sc is None else sc
     params = preset(sc.preset, law)
-    noise_seq, gust_seq = np.random.SeedSequence(seed).spawn(2)  # simulate's rule: noise, then each wind
-    plant = PlantSim(plant=plant_for(sc, params), rng=np.random.default_rng(noise_seq), noise=sc.noise,
-                     h_s=sc.h_s, n_sub=sc.n_sub, gust_rng=np.random.default_rng(gust_seq))
+    seqs = np.random.SeedSequence(seed).spawn(1 + len(sc.winds))
+    own = seqs[0 if wind_params is None else 2]
+    plant = PlantSim(plant=plant_for(sc, params), rng=np.random.default_rng(own), noise=sc.noise, h_s=sc.h_s,
+                     n_sub=sc.n_sub, gust_rng=np.random.default_rng(seqs[-1]))
+    for name in wind_params or {}:
+        assert apply_wind_param(plant, name, (wind_params or {}).__getitem__)
     plant.x[:] = sc.x0
     af = plant.plant.airframe
     defaults = {s.name: s.default for s in base_specs()}
@@ -89,6 +97,14 @@ def _fly_vehicle(law: str, seed: int) -> dict[str, np.ndarray]:
     return out
 
 
+def _assert_same(v: dict[str, np.ndarray], tr: Trajectory) -> None:
+    np.testing.assert_array_equal(v["wind"], tr.wind_m_s)  # the same wind, drawn online
+    np.testing.assert_array_equal(v["u"], tr.u)  # the law's output, after the shared yaw limit
+    np.testing.assert_array_equal(v["u_act"], tr.u_act)  # what the rotors delivered
+    np.testing.assert_array_equal(v["x"], tr.x)  # the trajectory
+    assert np.abs(tr.x[:, :3] - EXP1_OBJECTIVE_ENU_M).max() < 0.5  # and it is a hover, not two equal crashes
+
+
 @pytest.mark.parametrize("law", ["csmc", "tsta", "astrl", "pid"])
 def test_same_seed_same_trajectory_through_simulate_and_the_vehicle(law: str) -> None:
     _compiled()
@@ -98,11 +114,7 @@ def test_same_seed_same_trajectory_through_simulate_and_the_vehicle(law: str) ->
     v = _fly_vehicle(law, seed)
     on = tr.t_s >= GUST_ON_S
     assert np.all(np.linalg.norm(tr.wind_m_s[on, :2], axis=1) >= 3.0) and not tr.wind_m_s[~on].any()
-    np.testing.assert_array_equal(v["wind"], tr.wind_m_s)  # the same gust, drawn online
-    np.testing.assert_array_equal(v["u"], tr.u)  # the law's output, after the shared yaw limit
-    np.testing.assert_array_equal(v["u_act"], tr.u_act)  # what the rotors delivered
-    np.testing.assert_array_equal(v["x"], tr.x)  # the trajectory
-    assert np.abs(tr.x[:, :3] - EXP1_OBJECTIVE_ENU_M).max() < 0.5  # and it is a hover, not two equal crashes
+    _assert_same(v, tr)
     if law == "csmc":  # its switching saturates the rotors now and then: the yaw limit and idle floor act
         assert _yaw_limited_periods(sc, law, seed, tr) > 10
 
@@ -117,6 +129,21 @@ def _yaw_limited_periods(sc: Scenario, law: str, seed: int, tr: Trajectory) -> i
     raw_u4 = [control_step(t, x + n, w, ref, params)[0][3]
               for t, x, n, w in zip(tr.t_s, tr.x, noise, tr.w, strict=True)]
     return int(np.count_nonzero(np.abs(np.array(raw_u4) - tr.u[:, 3]) > 1e-12))
+
+
+def test_steady_wind_and_turbulence_of_the_sim_wind_params_are_the_scenario_models() -> None:
+    """SIM_WIND_SPD/DIR and SIM_WIND_TURB on the vehicle are a scenario's SteadyWind and GaussianWind (bound
+    3σ): with the gust on top, the same seed flies the same trajectory (no sensor noise here: the vehicle
+    draws noise and turbulence from one generator, a scenario from one each)."""
+    _compiled()
+    base = _hover_scenario()
+    sc = replace(base, noise=None, winds=(SteadyWind(speed_m_s=1.5, from_deg=200.0),
+                                          GaussianWind(bound_m_s=(0.75, 0.75, 0.75)), *base.winds))
+    tr = simulate(sc, preset(sc.preset, "astrl"), seed=3)
+    v = _fly_vehicle("astrl", 3, sc=sc, wind_params={"SIM_WIND_SPD": 1.5, "SIM_WIND_DIR": 200.0,
+                                                     "SIM_WIND_TURB": 0.25})
+    assert np.unique(tr.wind_m_s, axis=0).shape[0] == tr.t_s.size  # turbulence redrawn every period
+    _assert_same(v, tr)
 
 
 def test_an_other_seed_gives_an_other_trajectory() -> None:
