@@ -110,9 +110,7 @@ def prime_kernels(vehicle: Vehicle, *, child: bool = True) -> None:
     ap, loop = vehicle.autopilot, vehicle.autopilot.loop
     flight.control(ap.t_s, np.nan_to_num(ap.x_meas), loop.w.copy(), loop.ref.copy(), loop.p.copy(), loop.u.copy(),
                    loop.w_dot.copy(), loop.diag.copy())
-    u = loop.u.copy()
-    flight.limit_yaw(u, loop.b, loop.k, loop.w_sq_min, loop.w_sq_max)
-    flight.unmix(u, loop.b, loop.k, loop.w_sq.copy())
+    flight.rotor_commands(loop.u.copy(), loop.b, loop.k, loop.w_sq_min, loop.w_sq_max, loop.w_sq.copy())
     flight.wrap_pi(0.0)
 
 
