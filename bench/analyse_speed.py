@@ -118,7 +118,8 @@ def main() -> None:
     print(f"naive (iter_messages + json.loads): {n_base / base_s:10,.0f} messages/s  ({base_s:.2f} s)")
     print(f"gcs analyse (whole analysis)      : {n_ours / our_s:10,.0f} messages/s  ({our_s:.2f} s)")
     ratio = base_s / our_s
-    print(f"ratio ours/naive: {ratio:.2f}x  (target >= {TARGET_RATIO:.0f}x: {'meets' if ratio >= TARGET_RATIO else 'MISSES'})")
+    verdict = "meets" if ratio >= TARGET_RATIO else "MISSES"
+    print(f"ratio ours/naive: {ratio:.2f}x  (target >= {TARGET_RATIO:.0f}x: {verdict})")
 
 
 if __name__ == "__main__":

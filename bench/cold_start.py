@@ -16,6 +16,7 @@ Usage: python bench/cold_start.py [--speed 0,1,10] [--hogs N] [--seconds S] [--w
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import socket
 import subprocess
@@ -93,7 +94,7 @@ def run(speed: float, seconds: float, cache_dir: str) -> dict[str, object]:
         stop_process(proc)
         sock.close()
     err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
-    silences = [b - a for a, b in zip(arrivals, arrivals[1:])]
+    silences = [b - a for a, b in itertools.pairwise(arrivals)]
     wall = (arrivals[-1] - arrivals[0]) if len(arrivals) > 1 else 0.0
     notes = [ln for ln in err.splitlines() if "compiled" in ln or " ready " in ln or "behind" in ln or "slipped" in ln
              or "Traceback" in ln or "cache" in ln]

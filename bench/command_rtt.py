@@ -48,9 +48,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from _proc import stop_process  # bench/ is sys.path[0] when a benchmark runs
-
 import numpy as np
+from _proc import stop_process  # bench/ is sys.path[0] when a benchmark runs
 
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
@@ -452,7 +451,8 @@ def main() -> int:
         print(
             f"  Vehicle.tick (one 10 ms period): p50 {pieces['tick p50']:6.0f} us, "
             f"p99 {pieces['tick p99']:6.0f} us, "
-            f"max {pieces['tick max']:6.0f} us; ticks run in slices of vehicle_io.SLICE_S between two yields; a 50-tick stretch "
+            f"max {pieces['tick max']:6.0f} us; ticks run in slices of vehicle_io.SLICE_S between two yields; "
+            f"a 50-tick stretch "
             f"~{pieces['tick p50'] * 50 / 1000:.1f} ms"
         )
         print(

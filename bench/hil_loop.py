@@ -8,8 +8,8 @@ share of the 2 cores from the processes it measures; the kernel drops what piles
 simulated seconds per wall second for both, the ratio, and the lockstep round trips per second (one per 4 ms
 HIL_SENSOR). Target: >= 10x real time for the loop (2,500 round trips/s); 20x stretch. The loop runs twice:
 as started (the scheduler places the two processes) and with both pinned to one CPU, as with ``taskset -c 0``:
-lockstep is a strict ping-pong, and on a VM a wake-up across CPUs costs more than the work it wakes. No assertion; exit 0
-unless something broke. The vehicle is armed and hovering at 1 m (the control law and the mixer run every
+lockstep is a strict ping-pong, and on a VM a wake-up across CPUs costs more than the work it wakes. No assertion;
+exit 0 unless something broke. The vehicle is armed and hovering at 1 m (the control law and the mixer run every
 step, as in flight), commanded over MAVLink once the first position arrives.
 
 Usage: python bench/hil_loop.py [--seconds S] [--warmup S] [--state auto|truth|estimator]

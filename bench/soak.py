@@ -112,7 +112,8 @@ async def amain(args: argparse.Namespace) -> int:
                         first = (c, m)
                     lk = v.link
                     print(f"  {(now - t0) / 60:4.1f} min: {done} missions ({failed} failed), client {c:6.1f} MB "
-                          f"({100 * (c / first[0] - 1):+5.1f} %), vehicle {m:6.1f} MB ({100 * (m / first[1] - 1):+5.1f} %), "
+                          f"({100 * (c / first[0] - 1):+5.1f} %), "
+                          f"vehicle {m:6.1f} MB ({100 * (m / first[1] - 1):+5.1f} %), "
                           f"lost {lk.lost_frames} of {lk.received_frames + lk.lost_frames} "
                           f"({100 * lk.loss_fraction:.3f} %) in {lk.bursts} bursts, longest silence "
                           f"{lk.longest_silence_s:.2f} s, battery {100 * (v.state.battery_fraction or 0):.0f} %",

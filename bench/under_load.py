@@ -117,8 +117,8 @@ async def fly_tui(record: Path) -> dict[str, object]:
         try:
             await asyncio.wait_for(v.upload_mission(items), 60.0)
             back = await asyncio.wait_for(v.download_mission(), 60.0)
-            out["mission_20"] = "ok" if [(i.x, i.y, round(i.z, 3)) for i in back] == [(i.x, i.y, round(i.z, 3)) for i in items] \
-                else "items differ"
+            same = [(i.x, i.y, round(i.z, 3)) for i in back] == [(i.x, i.y, round(i.z, 3)) for i in items]
+            out["mission_20"] = "ok" if same else "items differ"
         except Exception as exc:  # noqa: BLE001 - reported
             out["mission_20"] = f"{type(exc).__name__}: {exc}"
         try:
@@ -181,8 +181,8 @@ def run_experiment() -> dict[str, object]:
         hover = law.get("hover") or {}
         link = law.get("link") or {}
         loss = 100.0 * (link.get("loss_fraction") or 0.0)
-        out[name] = (f"{law.get('status')}: " + (law.get("error") or f"rms_3d {hover.get('rms_3d_m', float('nan')):.3f} m")
-                     + f", loss {loss:.2f} %")
+        rms = f"rms_3d {hover.get('rms_3d_m', float('nan')):.3f} m"
+        out[name] = f"{law.get('status')}: " + (law.get("error") or rms) + f", loss {loss:.2f} %"
     return out
 
 

@@ -42,8 +42,8 @@ try:  # pragma: no cover - depends on the environment
     import numba as _numba
     from numba.core.dispatcher import Dispatcher as _Dispatcher
 except ImportError:  # pragma: no cover
-    _numba = None
-    _Dispatcher = None
+    _numba = None  # type: ignore[assignment]  # numba is optional: the kernels then run as plain Python
+    _Dispatcher = None  # type: ignore[assignment,misc]
 
 HAVE_NUMBA = _numba is not None
 

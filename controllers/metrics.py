@@ -10,6 +10,7 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from controllers.errors import ControllerError
 
@@ -18,7 +19,7 @@ class MetricsError(ControllerError, ValueError):
     """Inputs a metric cannot be computed from (empty window, mismatched shapes)."""
 
 
-def _arr(a: np.ndarray | list[float]) -> np.ndarray:
+def _arr(a: npt.ArrayLike) -> np.ndarray:
     return np.asarray(a, dtype=float)
 
 
@@ -31,7 +32,8 @@ def arrival_time(t_s: np.ndarray, y: np.ndarray, target: float, t0_s: float) -> 
     return float(t[np.argmax(hit)] - t0_s) if hit.any() else None
 
 
-def rise_time(t_s: np.ndarray, y: np.ndarray, y0: float, target: float, t0_s: float, fraction: float = 0.98) -> float | None:
+def rise_time(t_s: np.ndarray, y: np.ndarray, y0: float, target: float, t0_s: float,
+              fraction: float = 0.98) -> float | None:
     """First time after t0 at which y has covered ``fraction`` of the step y0 → target (t98 by default)."""
     level = y0 + fraction * (target - y0)
     return arrival_time(t_s, y, level, t0_s)
@@ -104,7 +106,8 @@ def convergence_time(t_s: np.ndarray, err_norm: np.ndarray, tol: float = 0.1) ->
 
 def rms(x: np.ndarray, axis: int = 0) -> np.ndarray:
     """Root mean square along ``axis``."""
-    return np.sqrt(np.mean(_arr(x) ** 2, axis=axis))
+    out: np.ndarray = np.sqrt(np.mean(_arr(x) ** 2, axis=axis))
+    return out
 
 
 # ---------------------------------------------------------------- hover score (Experiment I)

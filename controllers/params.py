@@ -80,7 +80,8 @@ def _check_positive(name: str, values: tuple[float, ...], allow_zero: bool = Fal
     for v in values:
         if v < 0.0 or (v == 0.0 and not allow_zero):
             bound = ">= 0" if allow_zero else "> 0"
-            raise ControllerParamError(f"{name} must be {bound} (allowed range {'[0' if allow_zero else '(0'}, inf)), got {values}")
+            low = "[0" if allow_zero else "(0"
+            raise ControllerParamError(f"{name} must be {bound} (allowed range {low}, inf)), got {values}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -224,7 +225,7 @@ class ControlParams:
         for f in fields(self):
             v = getattr(self, f.name)
             if isinstance(v, PlantModel):
-                v = {g.name: (list(getattr(v, g.name)) if isinstance(getattr(v, g.name), tuple) else getattr(v, g.name)) for g in fields(v)}
+                v = {g.name: (list(x) if isinstance(x := getattr(v, g.name), tuple) else x) for g in fields(v)}
             elif isinstance(v, tuple):
                 v = list(v)
             out[f.name] = v

@@ -64,7 +64,8 @@ def _pid_channel(i: int, e: float, e_dot: float, w: np.ndarray, p: np.ndarray,
     diag[D_E + i] = e
     diag[D_EDOT + i] = e_dot
     diag[D_L + i] = 1.0
-    return -(p[P_PID_KP + i] * e + p[P_PID_KI + i] * wi + p[P_PID_KD + i] * e_dot)
+    u: float = -(p[P_PID_KP + i] * e + p[P_PID_KI + i] * wi + p[P_PID_KD + i] * e_dot)
+    return u
 
 
 @njit

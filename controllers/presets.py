@@ -56,34 +56,34 @@ PAPER_EXP1 = ControlParams(  # Table 5: hardware-tuned hover gains (for a plant 
 
 # ---- default: the full plant (rotational drag, rotor limits, 100 Hz sampled control) ----
 # Same gain frames as Tables 4-5 (position "accel", attitude "actuator"), tilt limited to 35°.
-_DEFAULT_COMMON = {
-    "frame": _PAPER_ATT_FRAMES,
-    "u_min": (0.0, -0.2, -0.2, -0.05),
-    "u_max": (2.0, 0.2, 0.2, 0.05),
-    "tilt_max_rad": math.radians(35.0),
-    "alpha": 0.5,  # Table 5
-    "beta": 0.3,  # Table 5
-}
-DEFAULT_CSMC = ControlParams(
+_DEFAULT_COMMON = ControlParams(  # what the three default tunings share; each replaces its law and gains
+    frame=_PAPER_ATT_FRAMES,
+    u_min=(0.0, -0.2, -0.2, -0.05),
+    u_max=(2.0, 0.2, 0.2, 0.05),
+    tilt_max_rad=math.radians(35.0),
+    alpha=0.5,  # Table 5
+    beta=0.3,  # Table 5
+)
+DEFAULT_CSMC = replace(
+    _DEFAULT_COMMON,
     law="csmc",
     c=(0.8, 0.8, 1.5, 1.5, 1.5, 4.0),
     k=(3.2, 3.2, 1.5, 0.06, 0.06, 0.001),
-    **_DEFAULT_COMMON,
 )
-DEFAULT_STA = ControlParams(  # TSTA and ASTRL share their gains, as in the paper
+DEFAULT_STA = replace(  # TSTA and ASTRL share their gains, as in the paper
+    _DEFAULT_COMMON,
     law="astrl",
     c=(0.8, 0.8, 1.5, 4.0, 4.0, 4.0),
     k1=(2.0, 2.0, 3.0, 0.03, 0.03, 0.002),
     k2=(1.0, 1.0, 1.0, 0.05, 0.05, 0.001),
-    **_DEFAULT_COMMON,
 )
-DEFAULT_PID = ControlParams(
+DEFAULT_PID = replace(
+    _DEFAULT_COMMON,
     law="pid",
     pid_kp=(4.0, 4.0, 6.0, 250.0, 250.0, 40.0),
     pid_ki=(3.0, 3.0, 2.0, 0.0, 0.0, 0.0),
     pid_kd=(5.0, 5.0, 4.0, 20.0, 20.0, 10.0),
     pid_ilim=(0.5, 0.5, 2.0, 0.5, 0.5, 0.5),
-    **_DEFAULT_COMMON,
 )
 DEFAULT_BY_LAW: dict[str, ControlParams] = {
     "csmc": DEFAULT_CSMC,

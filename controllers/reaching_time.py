@@ -46,7 +46,7 @@ def sta_reaching_time(k1: float, k2: float, sigma0: float, v0: float = 0.0) -> f
         c2 = (a1 * x1 - x2) / s
         if c1 != 0.0 and -c2 / c1 > 1.0:
             rho = -c2 / c1
-            v_star = s * c1 * rho ** (lam1 / (lam1 - lam2))
+            v_star: float = s * c1 * rho ** (lam1 / (lam1 - lam2))
             return (abs(x2 - v_star) + abs(v_star)) / k2
         return abs(x2) / k2
     if disc == 0.0:  # double eigenvalue λ = −k1/4

@@ -131,7 +131,8 @@ def rot_drag(v: float, form: int) -> float:
 
 
 @njit_inline
-def attitude_drift(dphi: float, dth: float, dpsi: float, omega_r: float, jr: float, p: np.ndarray) -> tuple[float, float, float]:
+def attitude_drift(dphi: float, dth: float, dpsi: float, omega_r: float, jr: float,
+                   p: np.ndarray) -> tuple[float, float, float]:
     """f4, f5, f6 of Eq. 4 (rad/s²): Coriolis, gyroscopic (Ω rad/s, rotor inertia jr) and rotational drag."""
     ix, iy, iz = p[P_IX], p[P_IY], p[P_IZ]
     form = int(p[P_DRAG])

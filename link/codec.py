@@ -79,7 +79,7 @@ class Codec:
     def encode(self, msg: MAVLinkMessage) -> bytes:
         """Pack ``msg`` as MAVLink 2 from (sysid, compid) with our next sequence number."""
         self._tx.seq = self._seq
-        data = msg.pack(self._tx)
+        data: bytes = msg.pack(self._tx)
         self._seq = (self._seq + 1) % 256
         self.stats.frames_out += 1
         return data

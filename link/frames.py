@@ -70,7 +70,8 @@ def euler_ned_to_enu(roll_rad: float, pitch_rad: float, yaw_ned_rad: float) -> t
 
 def rotation_zyx(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """R = Rz(yaw)·Ry(pitch)·Rx(roll), body -> world, shape (3, 3)."""
-    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
     return np.array([
         [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
         [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
@@ -87,7 +88,8 @@ def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> tuple[float,
             cr * cp * sy - sr * sp * cy)
 
 
-def enu_to_geodetic(pos_enu_m: np.ndarray, home: tuple[float, float, float] = DEFAULT_HOME) -> tuple[float, float, float]:
+def enu_to_geodetic(pos_enu_m: np.ndarray,
+                    home: tuple[float, float, float] = DEFAULT_HOME) -> tuple[float, float, float]:
     """Local ENU metres around home -> (lat deg, lon deg, alt m)."""
     e, n, u = (float(v) for v in pos_enu_m)
     lat, lon, alt = pymap3d.enu2geodetic(e, n, u, *home)

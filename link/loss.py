@@ -6,20 +6,22 @@ Why time too: the sequence number has 8 bits, so a burst of 300 lost frames look
 200 like a step back. Each source's send rate R (frames/s) is measured from the sequence itself: the advance
 of the last RATE_STEPS forward steps (lost frames included) over the time they spanned, so frames that wait in
 a socket while the receiver is busy and then arrive at once do not bias it. Only steps the sequence decides
-alone (no possible wrap) measure it, so a decision taken from the time never feeds back into the rate. A step of d = (seq − previous) mod 256 after a silence of dt s
-could be d − 1 + 256·k lost frames for any k ≥ 0 (or, for d = 0 / d > 128, a duplicate / a late frame, none
-lost); the candidate nearest the dt·R − 1 the time says is taken. Without a rate yet (the first frames of a
-source) the plain rule holds: 1 < d ≤ 128 counts d − 1, d = 0 is a duplicate, d > 128 a late frame.
+alone (no possible wrap) measure it, so a decision taken from the time never feeds back into the rate. A step
+of d = (seq − previous) mod 256 after a silence of dt s could be d − 1 + 256·k lost frames for any k ≥ 0 (or,
+for d = 0 / d > 128, a duplicate / a late frame, none lost); the candidate nearest the dt·R − 1 the time says
+is taken. Without a rate yet (the first frames of a source) the plain rule holds: 1 < d ≤ 128 counts d − 1,
+d = 0 is a duplicate, d > 128 a late frame.
 
 Which clock: the receive time can lie about the sender. A receiver that stalls (a busy UI loop, a full socket
 queue) gets a second of frames at once, so the first of them follows a long silence with no loss, and a burst
 dropped while the queue was full shows no silence at all. So when frames carry the sender's own clock
-(``time_boot_ms`` / ``time_usec``, :func:`sender_time_s`), the gap up to a stamped frame is measured on it (the
-frames counted since the previous stamped frame taken off; a frame without a stamp is decided by its sequence
-number alone, and the next stamped frame makes up for a wrap it hid; one whose step is backwards or over 128
-waits, received, for the next stamped frame to place it); a sender-clock step back of more than 1 s or forward of more than SENDER_JUMP_S waits, received, for the next
-stamped frame: if that one continues from it, a forward jump was a long gap (counted whole) and a backward
-one a restart (counted by the sequence alone); if not, the far-off stamp was bogus and is ignored.
+(``time_boot_ms`` / ``time_usec``, :func:`sender_time_s`), the gap up to a stamped frame is measured on it
+(the frames counted since the previous stamped frame taken off; a frame without a stamp is decided by its
+sequence number alone, and the next stamped frame makes up for a wrap it hid; one whose step is backwards or
+over 128 waits, received, for the next stamped frame to place it); a sender-clock step back of more than 1 s
+or forward of more than SENDER_JUMP_S waits, received, for the next stamped frame: if that one continues from
+it, a forward jump was a long gap (counted whole) and a backward one a restart (counted by the sequence
+alone); if not, the far-off stamp was bogus and is ignored.
 
 A late frame that fills a gap counted as lost takes that loss back (as ``link.heartbeat.PeerInfo``). A silence
 in which the source sent nothing (a paused simulator, a reboot) cannot be told from loss at the receiver: it
@@ -210,7 +212,7 @@ class LossCounter:
             return 0
         lost = self._decide(d, want)
         placed = self._deferred if lost is not None else 0  # the waiting frames fall in this step's gap
-        if placed:
+        if placed and lost is not None:  # placed is 0 when there is no advance
             lost = max(lost - placed, 0)
         if stamped and dt_tx is None:
             self._tx_adv, self._tx_clean = 0, False  # an untrusted stamp: the sender clock starts over here
@@ -259,7 +261,7 @@ class LossCounter:
             if lost == d - 1:  # remember the numbers skipped (at most 127) for a late arrival
                 missing, base = self._missing, self._pos
                 for j in range(1, d):
-                    missing[(self._last_seq + j) % 256] = base + j
+                    missing[(seq - d + j) % 256] = base + j  # seq - d: the last seq
                 if len(missing) > 4 * MAX_STEP:  # forget the old ones now and then
                     self._missing = {q: at for q, at in missing.items() if self._pos + d - at < MAX_STEP}
         self._pos += lost + 1

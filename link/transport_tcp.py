@@ -11,6 +11,7 @@ import asyncio
 import contextlib
 import logging
 from collections.abc import Callable
+from typing import cast
 
 from link.errors import TransportError
 from link.transport import Transport
@@ -107,8 +108,8 @@ class TcpInTransport(Transport):
                 self._count_send_error("no client connected")
             for writer in list(self._clients.values()):
                 _write(self, writer, data)
-        elif (writer := self._clients.get(address)) is not None:
-            _write(self, writer, data)
+        elif (client := self._clients.get(address)) is not None:
+            _write(self, client, data)
         else:
             self._count_send_error(f"no client {address}")
 
@@ -116,7 +117,7 @@ class TcpInTransport(Transport):
     def local_address(self) -> tuple[str, int] | None:
         if self._server is None or not self._server.sockets:
             return None
-        return self._server.sockets[0].getsockname()[:2]
+        return cast("tuple[str, int]", self._server.sockets[0].getsockname()[:2])
 
     async def close(self) -> None:
         self._stop("closed")
@@ -196,7 +197,7 @@ class TcpOutTransport(Transport):
     def local_address(self) -> tuple[str, int] | None:
         if self._writer is None:
             return None
-        return self._writer.get_extra_info("sockname")[:2]
+        return cast("tuple[str, int]", self._writer.get_extra_info("sockname")[:2])
 
     async def close(self) -> None:
         self._stop("closed")

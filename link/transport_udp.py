@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import socket
+from typing import cast
 
 from link.errors import TransportError
 from link.transport import Transport
@@ -153,13 +154,14 @@ class _UdpTransport(Transport):
         if self._transport is None or self._transport.is_closing():
             self._count_send_error("not open")
             return
-        self._transport.sendto(data, address)  # OSErrors go to error_received, never raised
+        # OSErrors go to error_received, never raised
+        self._transport.sendto(data, cast("tuple[str, int] | None", address))
 
     @property
     def local_address(self) -> tuple[str, int] | None:
         if self._transport is None:
             return None
-        return self._transport.get_extra_info("sockname")[:2]
+        return cast("tuple[str, int]", self._transport.get_extra_info("sockname")[:2])
 
     async def close(self) -> None:
         self._stop("closed")

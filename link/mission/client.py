@@ -15,6 +15,9 @@ from collections.abc import Sequence
 from enum import Enum
 from typing import Any
 
+from link.codec import Frame
+from link.dialect import MAVLinkMessage, mav
+from link.errors import LocalProtocolError
 from link.mission.items import (
     MISSION,
     TIMEOUT,
@@ -31,12 +34,7 @@ from link.mission.machine import (
     _Machine,
     _Step,
 )
-
-from link.codec import Frame
-from link.dialect import MAVLinkMessage, mav
-from link.errors import LocalProtocolError
 from link.service import Output
-
 
 #: s after an upload's ACK during which an ACCEPTED ACK may be a vehicle's repeat of it (MissionServer
 #: repeats its final ACK twice, 0.1 s apart): a clear started meanwhile does not take one as its answer.

@@ -9,12 +9,11 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import Any
 
+from link.codec import Frame
+from link.dialect import MAVLinkMessage, mav
 from link.mission.items import (
     TIMEOUT,
 )
-
-from link.codec import Frame
-from link.dialect import MAVLinkMessage, mav
 from link.service import Output, addressed_to_us
 
 

@@ -24,6 +24,8 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 
+from link.codec import Frame
+from link.dialect import MAVLinkMessage, mav
 from link.mission.items import (
     FENCE,
     MISSION,
@@ -44,9 +46,6 @@ from link.mission.machine import (
     _Step,
     _Up,
 )
-
-from link.codec import Frame
-from link.dialect import MAVLinkMessage, mav
 from link.service import Output
 
 log = logging.getLogger(__name__)

@@ -5,7 +5,10 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
+from link.codec import Frame
+from link.dialect import MAVLinkMessage, mav
 from link.params.values import (
     REAL32,
     ParamError,
@@ -20,9 +23,6 @@ from link.params.values import (
     decode_value,
     encode_value,
 )
-
-from link.codec import Frame
-from link.dialect import MAVLinkMessage, mav
 from link.service import Output, addressed_to_us
 
 # ----------------------------------------------------------------------------------------- client
@@ -120,8 +120,9 @@ class ParamClient:
 
     def poll(self, now_s: float) -> Output:
         out = Output()
-        for table, op, label in ((self._reads, "read", str), (self._index_reads, "read_index", "#{}".format),
-                                 (self._sets, "set", str)):
+        tables: tuple[tuple[dict[Any, _Pending], str, Callable[[Any], str]], ...] = (
+            (self._reads, "read", str), (self._index_reads, "read_index", "#{}".format), (self._sets, "set", str))
+        for table, op, label in tables:
             for key, p in list(table.items()):
                 if now_s >= p.deadline_s and not self._retry(p, now_s, out):
                     del table[key]

@@ -5,6 +5,8 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Sequence
 
+from link.codec import Frame
+from link.dialect import MAVLinkMessage, mav
 from link.params.values import (
     ERR_DOES_NOT_EXIST,
     ERR_TYPE_MISMATCH,
@@ -18,9 +20,6 @@ from link.params.values import (
     decode_value,
     encode_value,
 )
-
-from link.codec import Frame
-from link.dialect import MAVLinkMessage, mav
 from link.service import Output, addressed_to_us
 
 log = logging.getLogger(__name__)

@@ -112,7 +112,8 @@ def test_far_below_the_reference_gives_full_thrust(law: str) -> None:
 
 def test_climb_command_signs() -> None:
     """Below the reference the STA laws add thrust and their z integrator runs negative (w = −v)."""
-    u, w_dot, _ = control_step(0.0, np.zeros(12), np.zeros(6), hold_reference((0.0, 0.0, 1.0)), preset("default", "tsta"))
+    ref = hold_reference((0.0, 0.0, 1.0))
+    u, w_dot, _ = control_step(0.0, np.zeros(12), np.zeros(6), ref, preset("default", "tsta"))
     assert u[0] > 0.063 * 9.8066
     assert w_dot[2] < 0.0
 
@@ -155,7 +156,8 @@ def test_unknown_preset_and_law_are_named() -> None:
 
 def test_paper_presets_carry_the_tables() -> None:
     s1, s2, e1 = preset("paper-sim1"), preset("paper-sim2"), preset("paper-exp1")
-    assert (s1.c[3], s1.k[3], s1.k1[3], s1.k2[3], s1.alpha, s1.beta, s1.degrees) == (5.0, 60.0, 30.0, 30.0, 0.5, 0.9, True)
+    got = (s1.c[3], s1.k[3], s1.k1[3], s1.k2[3], s1.alpha, s1.beta, s1.degrees)
+    assert got == (5.0, 60.0, 30.0, 30.0, 0.5, 0.9, True)
     assert s2.k == (0.5, 0.5, 0.5, 0.01, 0.01, 0.01) and s2.k2 == (0.01, 0.01, 0.01, 0.03, 0.03, 0.03)
     assert s2.frame == ("accel", "accel", "accel", "actuator", "actuator", "actuator")
     assert e1.k1 == (15.0, 15.0, 15.0, 0.4, 0.4, 0.01) and e1.beta == 0.3 and e1.model.drag == "none"

@@ -39,7 +39,7 @@ def same_items(got: list[Any], want: list[MissionItem]) -> str:
     """"" if ``got`` (objects with MISSION_ITEM_INT fields) equals ``want``, else what differs first."""
     if len(got) != len(want):
         return f"{len(got)} items, expected {len(want)}"
-    for g, w in zip(got, want):
+    for g, w in zip(got, want, strict=True):  # the lengths are equal (checked above)
         for name in ("seq", "frame", "command", "autocontinue", "param1", "param2", "param3", "param4", "x", "y", "z"):
             if not _same(float(getattr(g, name)), float(getattr(w, name))):
                 return f"item {w.seq}: {name} {getattr(g, name)!r} != {getattr(w, name)!r}"

@@ -10,6 +10,7 @@ the silences and the first HEARTBEAT).
 
 from __future__ import annotations
 
+import itertools
 import os
 import socket
 import subprocess
@@ -101,7 +102,7 @@ def test_cold_cache_vehicle_flies_before_it_is_compiled_with_no_gaps(tmp_path: P
     assert log.first(PYTHON_MARK) is not None, text
     compiled_at = log.first(COMPILED_MARK)
     assert compiled_at is None or compiled_at > t_height, text  # it flew on the plain-Python path first
-    gaps = sum((b - a - 1) % 256 for a, b in zip(seqs, seqs[1:]))
+    gaps = sum((b - a - 1) % 256 for a, b in itertools.pairwise(seqs))
     assert gaps == 0 and len(seqs) > 500, (gaps, len(seqs))
     assert max(frames_per_datagram) >= 5 and len(seqs) / len(frames_per_datagram) > 2.0
     assert ack_datagram_sizes and set(ack_datagram_sizes) == {1}

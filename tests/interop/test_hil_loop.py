@@ -493,6 +493,14 @@ def test_serial_link_over_a_pty_pair_with_gcs_routed_through_the_bridge(spawn: C
 # ---------------------------------------------------------------------------------------------- bad input
 
 
+def _recv_until(conn: socket.socket, parser: mavlink2.MAVLink, got: list, pred: Callable[[list], bool]) -> None:
+    """Read ``conn`` into ``got`` (parsed by ``parser``) until ``pred(got)``; at most 5 s."""
+    deadline = time.monotonic() + 5
+    while not pred(got):
+        assert time.monotonic() < deadline, [m.get_type() for m in got]
+        got.extend(parser.parse_buffer(conn.recv(65536)) or [])
+
+
 def test_simulator_disconnects_and_returns_and_garbage_is_ignored(spawn: Callable[..., Proc]) -> None:
     """A fake simulator (this test) on TCP: PX4's greeting, echoed time, garbage counted, 0.5 s reconnects."""
     srv = socket.create_server(("127.0.0.1", 0))
@@ -511,14 +519,7 @@ def test_simulator_disconnects_and_returns_and_garbage_is_ignored(spawn: Callabl
             conn.settimeout(5)
             parser = mavlink2.MAVLink(None)
             got: list = []
-
-            def recv_until(pred: Callable[[list], bool]) -> None:
-                deadline = time.monotonic() + 5
-                while not pred(got):
-                    assert time.monotonic() < deadline, [m.get_type() for m in got]
-                    got.extend(parser.parse_buffer(conn.recv(65536)) or [])
-
-            recv_until(lambda g: any(m.get_type() == "HEARTBEAT" for m in g))
+            _recv_until(conn, parser, got, lambda g: any(m.get_type() == "HEARTBEAT" for m in g))
             cmd, hb = got[0], got[1]
             assert cmd.get_type() == "COMMAND_LONG" and (cmd.command, cmd.param1, cmd.param2) == (511, 115, 5000)
             assert hb.get_type() == "HEARTBEAT" and (hb.type, hb.autopilot) == (2, 12)
@@ -537,8 +538,8 @@ def test_simulator_disconnects_and_returns_and_garbage_is_ignored(spawn: Callabl
                     broken[-1] ^= 0xFF
                     data = b"garbage\x00\x01\x02" + bytes(broken) + data + b"\x55" * 13
                 conn.sendall(data)
-                recv_until(lambda g, t=t: any(m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == t
-                                              for m in g))
+                _recv_until(conn, parser, got, lambda g, t=t: any(
+                    m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == t for m in g))
             replies = [m for m in got if m.get_type() == "HIL_ACTUATOR_CONTROLS"]
             assert [m.time_usec for m in replies] == [base + 4000 * k for k in range(1, 41)]
             assert {(m.mode, m.flags) for m in replies} == {(1, 1)}  # disarmed, lockstep

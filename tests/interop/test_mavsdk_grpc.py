@@ -8,8 +8,8 @@ get / set / restore a float param; land; disarmed. Every step is bounded by a ti
 from __future__ import annotations
 
 import asyncio
-import socket
 import math
+import socket
 from collections.abc import AsyncIterator, Callable
 from typing import Any, TypeVar
 

@@ -1,7 +1,8 @@
 """Three ground stations at once on one ``sim-vehicle``, each on its own ``--out``: MAVProxy, MAVSDK-Python
 (gRPC) and ``gcs.client``. Each sees the others' effects (a parameter set, a mission upload, arm and
 disarm); every command gets exactly one final COMMAND_ACK addressed to its sender; each link loses < 1 %
-of the vehicle's frames (sequence gaps in what reaches each client's socket; gcs.client's own count too). A lossless ``LossyProxy`` in front of each client taps what it sends and receives.
+of the vehicle's frames (sequence gaps in what reaches each client's socket; gcs.client's own count too). A
+lossless ``LossyProxy`` in front of each client taps what it sends and receives.
 """
 
 from __future__ import annotations
@@ -120,7 +121,8 @@ async def _fly(mp: MavProxy, proxies: dict[str, LossyProxy]) -> None:
         grpc_port = s.getsockname()[1]
     drone = System(port=grpc_port)
     try:
-        await asyncio.wait_for(drone.connect(system_address=f"udpin://127.0.0.1:{proxies['mavsdk'].client_addr[1]}"), 30)
+        mavsdk_url = f"udpin://127.0.0.1:{proxies['mavsdk'].client_addr[1]}"
+        await asyncio.wait_for(drone.connect(system_address=mavsdk_url), 30)
         await first(drone.core.connection_state(), lambda st: st.is_connected, 30)
         await first(drone.telemetry.health(), lambda h: h.is_armable, 30)
 

@@ -24,7 +24,6 @@ from link.mission import (
     MissionItem,
     MissionServer,
     MissionSetCurrent,
-    MissionTimeout,
     MissionTimeouts,
     MissionUploadDone,
     MissionUploaded,

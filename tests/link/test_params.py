@@ -128,7 +128,8 @@ def test_a_long_list_at_heavy_loss_completes_because_every_new_index_refills_the
     specs = [ParamSpec(f"P_{i:03d}", float(i)) for i in range(120)]
     server = ParamServer(specs, sysid=1, compid=1)
     client = ParamClient(sysid=255, compid=190, target_system=1, target_component=1, timeout_s=1.0, retries=3)
-    pair = ConnectionPair(Endpoint(Codec(sysid=1, compid=1), [server]), Endpoint(Codec(sysid=255, compid=190), [client]))
+    pair = ConnectionPair(Endpoint(Codec(sysid=1, compid=1), [server]),
+                          Endpoint(Codec(sysid=255, compid=190), [client]))
     n = {"PARAM_VALUE": 0, "PARAM_REQUEST_READ": 0}
 
     def every_third(to_side: str, msg: object) -> bool:
