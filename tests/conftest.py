@@ -1,10 +1,149 @@
-"""Test-wide settings.
+"""Test-wide settings and the two lanes (markers registered in pyproject.toml).
 
 Hypothesis: no per-example deadline (the first example of a test may pay for a numba compilation,
 and tests never assert wall-clock times) and derandomized, so every CI run draws the same examples.
+
+Markers, set here at collection by what a test uses, so that no test has to remember them:
+
+- ``process``: the test starts a process or opens an IP socket. Found by reading the source of the
+  test, of the fixtures it requests (transitively) and of the functions of the tests package it calls
+  (a few levels deep) for the names in ``PROCESS_USES``. A test that does either without being found
+  fails (the guard below), so the fast lane cannot quietly grow a process test.
+- ``slow``: in-memory but long (seconds of CPU each on an idle machine): the files and tests in ``SLOW``.
+
+``make test-fast`` runs ``-m "not process and not slow"``; ``make test`` runs everything.
 """
 
+from __future__ import annotations
+
+import inspect
+import re
+import socket
+import subprocess
+import types
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
 from hypothesis import settings
 
 settings.register_profile("project", deadline=None, derandomize=True, max_examples=100)
 settings.load_profile("project")
+
+#: What starts a process or opens a socket, as it appears in the source of a test, a fixture or a helper.
+PROCESS_USES = re.compile(
+    r"\b(subprocess|Popen|create_subprocess_exec|socket\.socket|socket\.create_server|socket\.create_connection"
+    r"|free_port|vehicle_process|start_vehicle|SimProcess|Vehicle\.connect|open_transport|ThreadedVehicle|BIN)\b"
+    r"|\bsim=True")  # GcsApp(sim=True) starts sim-vehicle
+
+#: In-memory tests too long for the fast lane: a file (every test in it) or a file::test name (all its
+#: parameters). Each took 3 s or more in a fast-lane run on this 2-core machine shared by six sessions
+#: (about a second or more idle): together 230 of the lane's 290 s there.
+SLOW: frozenset[str] = frozenset({
+    "tests/controllers/test_reaching_time.py::test_r1_closed_form_matches_quadrature",
+    "tests/fuzz/test_peer_cap.py::test_spoofed_sources_stay_within_the_cap_and_the_vehicle_stays_tracked",
+    "tests/gcs/test_analyse.py::test_a_clock_restart_mid_file_scores_the_part_after_it",
+    "tests/gcs/test_analyse.py::test_controller_chatter_and_slopes",
+    "tests/gcs/test_analyse.py::test_read_recording_reports_recovery",
+    "tests/gcs/test_analyse.py::test_sinusoid_rms_mean_and_band",
+    "tests/gcs/test_analyse.py::test_step_settles_at_the_step",
+    "tests/gcs/test_analyse.py::test_tracking_cross_track_per_leg",
+    "tests/gcs/test_bad_files.py::test_analyse_bad_content",
+    "tests/gcs/test_bad_files.py::test_analyse_truncated_at_many_offsets",
+    "tests/gcs/test_bad_files.py::test_convert_truncated_at_many_offsets",
+    "tests/gcs/test_experiment.py::test_scoring_warns_of_a_lossy_link",
+    "tests/gcs/test_recorder.py::test_generated_schema_content",
+    "tests/gcs/test_recorder_memory.py::test_fast_writer_writes_the_same_bytes_as_mcaps_writer",
+    "tests/gcs/test_recorder_memory.py::test_memory_stays_flat_over_thousands_of_chunks",
+    "tests/gcs/test_tui_snapshots.py",  # Textual renders each screen to SVG and compares
+    "tests/link/test_codec.py::test_fuzzed_datagrams_never_hide_a_valid_frame_appended_to_them",
+    "tests/link/test_heartbeat.py::test_in_order_loss_equals_the_numbers_skipped",
+    "tests/sim_vehicle/test_hil_estimator.py::test_estimated_vertical_velocity_has_no_steady_offset_in_a_hover",
+    "tests/sim_vehicle/test_hil_estimator.py::test_hover_cost_of_the_estimator_against_ground_truth",
+    "tests/sim_vehicle/test_pacing.py::test_battery_drains_armed_as_sim_bat_drain_and_refills_disarmed_so_arming_never_runs_out",
+})
+
+_HELPER_DEPTH = 3  # how far calls are followed through the tests package's own functions
+
+
+def _source(obj: object) -> str:
+    try:
+        return inspect.getsource(obj)  # type: ignore[arg-type]
+    except (OSError, TypeError):
+        return ""
+
+
+def _uses_process(func: Callable[..., Any], seen: set[int], depth: int) -> bool:
+    """Whether ``func`` or a function of the tests package it names (``depth`` levels) uses PROCESS_USES."""
+    if id(func) in seen:
+        return False
+    seen.add(id(func))
+    if PROCESS_USES.search(_source(func)):
+        return True
+    code = getattr(func, "__code__", None)
+    if code is None or depth == 0:
+        return False
+    glob = getattr(func, "__globals__", {})
+    names = set(code.co_names)
+    for const in code.co_consts:  # nested functions and lambdas
+        if isinstance(const, types.CodeType):
+            names.update(const.co_names)
+    for name in names:
+        target = glob.get(name)
+        if isinstance(target, type):
+            target = getattr(target, "__init__", None)
+        if isinstance(target, types.FunctionType) and target.__module__.startswith("tests."):
+            if _uses_process(target, seen, depth - 1):
+                return True
+    return False
+
+
+def _is_process(item: pytest.Function) -> bool:
+    seen: set[int] = set()
+    if _uses_process(item.function, seen, _HELPER_DEPTH):
+        return True
+    for defs in item._fixtureinfo.name2fixturedefs.values():
+        for fixture in defs:
+            func = fixture.func
+            if func.__module__.startswith("tests.") and func.__module__ != __name__ \
+                    and _uses_process(func, seen, _HELPER_DEPTH):
+                return True
+    return False
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        if not isinstance(item, pytest.Function):
+            continue
+        path = item.nodeid.split("::", 1)[0]
+        for key in (path, f"{path}::{item.originalname}"):
+            if key in SLOW:
+                item.add_marker(pytest.mark.slow)
+        if _is_process(item):
+            item.add_marker(pytest.mark.process)
+
+
+def _refuse(what: str) -> Callable[..., Any]:
+    def refuse(*args: Any, **kwargs: Any) -> Any:
+        raise AssertionError(f"this test {what} but is not marked 'process': name what it uses in "
+                             "tests/conftest.py::PROCESS_USES (or mark it @pytest.mark.process)")
+    return refuse
+
+
+@pytest.fixture(autouse=True)
+def _process_guard(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
+    """In a test not marked ``process``: starting a process or using an IP socket fails the test."""
+    if request.node.get_closest_marker("process") is not None:
+        yield
+        return
+    monkeypatch.setattr(subprocess.Popen, "__init__", _refuse("starts a process"))
+    for method in ("bind", "connect", "connect_ex", "sendto"):
+        original = getattr(socket.socket, method)
+
+        def guarded(self: socket.socket, *args: Any, _original: Any = original, **kwargs: Any) -> Any:
+            if self.family in (socket.AF_INET, socket.AF_INET6):
+                _refuse("opens an IP socket")()
+            return _original(self, *args, **kwargs)
+
+        monkeypatch.setattr(socket.socket, method, guarded)
+    yield
