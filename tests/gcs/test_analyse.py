@@ -17,11 +17,13 @@ from gcs.analysis.cli import parse_objective, parse_window
 from gcs.analysis.link import lost_count
 from gcs.analysis.report import render_text
 from gcs.analysis.tracking import segment_distance
+from gcs.cli import main as gcs_main
 from gcs.recorder import Recorder
 from gcs.recorder.reader import read_filtered, read_recording, read_topics
 from link.codec import Codec
 from link.dialect import mav
 from link.frames import euler_ned_to_enu
+from tests.cli_main import call_main
 from tests.gcs.analyse_logs import LOITER, MISSION_MODE, RATE_HZ, T0_NS, SynthFlight, constant, write_flight
 
 GCS = Path(sys.executable).parent / "gcs"
@@ -204,7 +206,8 @@ def _no_position_log(path: Path) -> Path:
     return path
 
 
-def test_bad_input_one_line_exit_2(offset_log: Path, tmp_path: Path) -> None:
+def test_bad_input_one_line_exit_2(offset_log: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """In-process through gcs.cli.main; test_bad_files.py runs the console script on bad files."""
     text = tmp_path / "notes.mcap"
     text.write_text("this is not an MCAP file\n")
     empty = tmp_path / "empty.mcap"
@@ -221,11 +224,11 @@ def test_bad_input_one_line_exit_2(offset_log: Path, tmp_path: Path) -> None:
         "window outside": ([offset_log, "--window", "1000:2000"], "outside the flight"),
     }
     for name, (args, needle) in cases.items():
-        r = _gcs(*args)
-        lines = r.stderr.splitlines()
-        assert r.returncode == 2, (name, r.returncode, r.stderr)
-        assert len(lines) == 1 and needle in lines[0], (name, r.stderr)
-        assert "Traceback" not in r.stderr and r.stdout == "", name
+        code, out, err = call_main(gcs_main, ["analyse", *args], capsys)
+        lines = err.splitlines()
+        assert code == 2, (name, code, err)
+        assert len(lines) == 1 and needle in lines[0], (name, err)
+        assert "Traceback" not in err and out == "", name
 
 
 def test_option_parsers_and_window_check(offset_log: Path) -> None:

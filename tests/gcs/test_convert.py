@@ -17,6 +17,7 @@ import pytest
 from jsonschema import Draft202012Validator
 from mcap.reader import make_reader
 
+from gcs.cli import main as gcs_main
 from gcs.convert.core import mcap_to_tlog, tlog_to_mcap
 from gcs.convert.errors import NotATlogError
 from gcs.convert.mcap_raw import indexed_raw_count, iter_indexed
@@ -24,6 +25,7 @@ from gcs.convert.tlog import TlogStats, iter_tlog
 from gcs.recorder import Recorder
 from link.codec import Codec
 from link.dialect import mav
+from tests.cli_main import call_main
 
 GCS_BIN = Path(sys.executable).parent / "gcs"
 T0_NS = 1_765_000_000_123_456_789  # Unix ns, not a whole µs
@@ -282,32 +284,23 @@ def _bad_inputs(tmp: Path) -> dict[str, list[str | Path]]:
     }
 
 
-def test_every_bad_input_is_one_line_and_exit_2(tmp_path: Path) -> None:
+def test_every_bad_input_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """In-process through gcs.cli.main, each case as the shell would see it."""
     cases = _bad_inputs(tmp_path)
     before = sorted(p.name for p in tmp_path.rglob("*"))
-    procs = {what: subprocess.Popen([str(GCS_BIN), "convert", *map(str, argv)], stdout=subprocess.PIPE,
-                                    stderr=subprocess.PIPE, text=True) for what, argv in cases.items()}
-    results = {}
-    try:
-        for what, proc in procs.items():
-            out, err = proc.communicate(timeout=60)
-            results[what] = subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
-    finally:
-        for proc in procs.values():
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait(timeout=5)
-    for what, r in results.items():
-        assert r.returncode == 2, (what, r.returncode, r.stdout, r.stderr)
-        lines = r.stderr.splitlines()
-        assert len(lines) == 1 and lines[0].startswith("gcs convert: error: "), (what, r.stderr)
-        assert "Traceback" not in r.stderr and r.stdout == "", (what, r.stdout)
+    for what, argv in cases.items():
+        code, out, err = call_main(gcs_main, ["convert", *argv], capsys)
+        assert code == 2, (what, code, out, err)
+        lines = err.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("gcs convert: error: "), (what, err)
+        assert "Traceback" not in err and out == "", (what, out)
     assert sorted(p.name for p in tmp_path.rglob("*")) == before  # nothing written, nothing removed
     assert (tmp_path / "exists.mcap").read_bytes() == b"keep me"
-    r = run_gcs(tmp_path / "good.tlog", tmp_path / "exists.mcap", "--force")
-    assert r.returncode == 0 and next(iter_indexed(tmp_path / "exists.mcap"))[0] == T0_NS // 10**9 * 10**9
-    r = run_gcs("--from", "tlog", "--to", "mcap", tmp_path / "good.tlog", tmp_path / "o.bin")
-    assert r.returncode == 0 and len(list(iter_indexed(tmp_path / "o.bin"))) == 1
+    code, _, err = call_main(gcs_main, ["convert", tmp_path / "good.tlog", tmp_path / "exists.mcap", "--force"], capsys)
+    assert code == 0 and next(iter_indexed(tmp_path / "exists.mcap"))[0] == T0_NS // 10**9 * 10**9, err
+    code, _, err = call_main(gcs_main, ["convert", "--from", "tlog", "--to", "mcap", tmp_path / "good.tlog",
+                                        tmp_path / "o.bin"], capsys)
+    assert code == 0 and len(list(iter_indexed(tmp_path / "o.bin"))) == 1, err
 
 
 # ---------------------------------------------------------------------------------------------- MAVProxy

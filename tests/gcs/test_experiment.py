@@ -34,7 +34,9 @@ import numpy as np
 import pytest
 
 from gcs.analysis import analyse_file
+from gcs.cli import main as gcs_main
 from gcs.recorder import read_topics
+from tests.cli_main import call_main
 from tests.interop.conftest import BIN, free_port
 
 GCS = Path(sys.executable).parent / "gcs"
@@ -198,18 +200,21 @@ def test_plots_are_pngs(run: Run) -> None:
     ["--json", "{tmp}/missing/r.json"],
 ])
 @pytest.mark.timeout(30)
-def test_bad_arguments_exit_2_with_one_line(args: list[str], tmp_path: Path) -> None:
+def test_bad_arguments_exit_2_with_one_line(args: list[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    """In-process through gcs.cli.main (no vehicle may start: the test may not spawn anything)."""
     blocker = tmp_path / "plainfile"
     blocker.write_text("x")
     argv = [a.format(file=blocker, tmp=tmp_path) for a in args]
     if "--out" not in args:
         argv += ["--out", str(tmp_path / "out")]
-    p = _gcs(*argv, timeout=20, cwd=tmp_path)
-    assert p.returncode == 2, (p.returncode, p.stdout, p.stderr)
-    lines = p.stderr.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("gcs experiment: error: "), p.stderr
-    assert "Traceback" not in p.stderr and p.stdout == ""
-    assert "sim-vehicle pid" not in p.stderr
+    monkeypatch.chdir(tmp_path)
+    code, out, err = call_main(gcs_main, ["experiment", *argv], capsys)
+    assert code == 2, (code, out, err)
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("gcs experiment: error: "), err
+    assert "Traceback" not in err and out == ""
+    assert "sim-vehicle pid" not in err
     assert not list(tmp_path.rglob("*.mcap"))
 
 

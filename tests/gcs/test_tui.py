@@ -18,6 +18,7 @@ import pytest
 from textual.pilot import Pilot
 from textual.widgets import DataTable, Input, Log, Static
 
+from gcs.cli import main as gcs_main
 from gcs.client import LinkHealth, State
 from gcs.client.state import Geodetic
 from gcs.recorder import read_topics
@@ -28,6 +29,7 @@ from gcs.tui.mission import MissionScreen
 from gcs.tui.params import ParamsScreen
 from gcs.tui.status import next_law, status_lines
 from gcs.tui.track import TrackPlot
+from tests.cli_main import call_main
 
 GCS = Path(sys.executable).parent / "gcs"
 
@@ -196,11 +198,20 @@ def test_fly_the_sim_from_the_tui() -> None:
 
 @pytest.mark.parametrize("argv", [["tui", "--connect", "bogus://x"], ["nonsense"],
                                   ["tui", "--sim", "--connect", "udpin://0.0.0.0:1"]])
-def test_cli_bad_arguments_exit_2_with_one_line(argv: list[str]) -> None:
-    r = subprocess.run([str(GCS), *argv], capture_output=True, text=True, timeout=30)
+def test_cli_bad_arguments_exit_2_with_one_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = call_main(gcs_main, argv, capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and re.match(r"gcs( tui)?: error: ", lines[0]), err
+    assert out == ""
+
+
+def test_the_console_script_exits_2_with_one_line() -> None:
+    """End to end, once: the installed ``gcs`` script gives main()'s exit code and its one line."""
+    r = subprocess.run([str(GCS), "nonsense"], capture_output=True, text=True, timeout=30)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and re.match(r"gcs( tui)?: error: ", lines[0]), r.stderr
+    assert len(lines) == 1 and lines[0].startswith("gcs: error: "), r.stderr
     assert r.stdout == ""
 
 

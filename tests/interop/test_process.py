@@ -1,4 +1,5 @@
-"""The vehicle as a process: fast start, clean stop, clear errors for wrong arguments."""
+"""The vehicle as a process: fast start, clean stop, clear errors for wrong arguments (checked in-process
+through ``main(argv)``, and once through the console script)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ import time
 
 import pytest
 
+from sim_vehicle.cli import main
+from tests.cli_main import call_main
 from tests.interop.conftest import BIN, free_port
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -61,8 +64,17 @@ def test_first_heartbeat_fast_and_clean_exit(sig: int) -> None:
     (["--law", "lqr"], "unknown law 'lqr'"),
     (["--seed", "-2"], "seed must be a non-negative integer"),
 ])
-def test_wrong_arguments_one_line_exit_2(args: list[str], needle: str) -> None:
-    r = subprocess.run([str(BIN), *args], capture_output=True, text=True, timeout=30, check=False)
+def test_wrong_arguments_one_line_exit_2(args: list[str], needle: str, capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = call_main(main, args, capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], err
+    assert out == ""
+
+
+def test_the_console_script_exits_2_on_a_wrong_argument() -> None:
+    """End to end, once: the installed ``sim-vehicle`` script gives main()'s exit code and its one line."""
+    r = subprocess.run([str(BIN), "--speed", "-1"], capture_output=True, text=True, timeout=30, check=False)
     assert r.returncode == 2
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and needle in lines[0], r.stderr
+    assert r.stderr.strip().splitlines() == ["sim-vehicle: error: argument --speed: speed must be >= 0 "
+                                             "(0 = as fast as possible), got -1"], r.stderr

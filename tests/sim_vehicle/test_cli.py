@@ -1,4 +1,5 @@
-"""``sim-vehicle reproduce`` as a user runs it: real processes, files read back."""
+"""``sim-vehicle reproduce`` as a user runs it: real processes, files read back; the argument checks
+in-process through ``main(argv)``."""
 
 from __future__ import annotations
 
@@ -9,6 +10,9 @@ import sys
 from pathlib import Path
 
 import pytest
+
+from sim_vehicle.cli import main
+from tests.cli_main import call_main
 
 BIN = Path(sys.executable).parent / "sim-vehicle"
 
@@ -84,19 +88,20 @@ def test_plots_are_pngs(tmp_path: Path) -> None:
         (["autopilot", "--sim", "udpout://127.0.0.1:4560"], "a udpout:// link cannot be used here"),
     ],
 )
-def test_bad_arguments_give_one_line_and_exit_2(args: list[str], needle: str) -> None:
-    r = run(*args, timeout=60)
-    assert r.returncode == 2
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and needle in lines[0], r.stderr
-    assert r.stdout == ""
+def test_bad_arguments_give_one_line_and_exit_2(args: list[str], needle: str,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = call_main(main, args, capsys)  # in-process; test_process.py runs the script itself
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], err
+    assert out == ""
 
 
-def test_unwritable_plot_dir(tmp_path: Path) -> None:
+def test_unwritable_plot_dir(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    r = run("reproduce", "sim1", "--plot", str(blocker / "sub"))
-    assert r.returncode == 2 and "cannot create plot directory" in r.stderr
+    code, _, err = call_main(main, ["reproduce", "sim1", "--plot", str(blocker / "sub")], capsys)
+    assert code == 2 and "cannot create plot directory" in err
 
 
 def test_python_dash_m_works() -> None:
