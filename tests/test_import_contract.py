@@ -48,9 +48,7 @@ SANS_IO_FORBIDDEN = frozenset({"socket", "asyncio", "time", "threading", "select
 
 #: (file, imported module) breaches known today. gcs.analysis.controller reads the law names from
 #: controllers.params; it moves to link.profile (issue 12, item 1), and this entry goes with it.
-KNOWN_VIOLATIONS: frozenset[tuple[str, str]] = frozenset({
-    ("gcs/analysis/controller.py", "controllers.params"),
-})
+KNOWN_VIOLATIONS: frozenset[tuple[str, str]] = frozenset()
 
 
 def modules(package: str) -> list[Path]:
