@@ -1,6 +1,6 @@
 """The one interface every control law implements, and the layouts of its vectors.
 
-A law is a pure function (PAPER_SPEC §2.6)::
+A law is a pure function (docs/paper.md §2.6)::
 
     control(t_s, x_meas, w, ref, p, u_out, w_dot_out, diag_out) -> None
 
@@ -9,7 +9,7 @@ Inputs:
     x_meas: measured state, shape (12,): ``[x, y, z, φ, θ, ψ, ẋ, ẏ, ż, φ̇, θ̇, ψ̇]`` in the paper's frame
         (world ENU z-up metres, ZYX Euler angles in rad, their rates in m/s and rad/s).
     w: integrator states, shape (6,), one per channel (x, y, z, φ, θ, ψ). For the super-twisting laws
-        these are the STA integrators w of PAPER_SPEC §2.3; for PID, the integrals of the errors.
+        these are the STA integrators w of docs/paper.md §2.3; for PID, the integrals of the errors.
     ref: reference, shape (REF_SIZE,), layout below (ENU, m, m/s, m/s², rad).
     p: packed parameters, ``ControlParams.vector()``.
 Outputs (written in place, so the compiled kernel never allocates):

@@ -24,7 +24,7 @@ def control(t_s: float, x: np.ndarray, w: np.ndarray, ref: np.ndarray, p: np.nda
 def control_step(
     t_s: float, x_meas: np.ndarray, w: np.ndarray, ref: np.ndarray, params: ControlParams | np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(U, ẇ, diag) = control(t, X_meas, w, ref, P)`` with fresh output arrays (PAPER_SPEC §2.6).
+    """``(U, ẇ, diag) = control(t, X_meas, w, ref, P)`` with fresh output arrays (docs/paper.md §2.6).
 
     Args:
         t_s: time, s.

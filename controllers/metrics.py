@@ -1,4 +1,4 @@
-"""Control-performance figures as pure functions on numpy arrays (PAPER_SPEC §5-7, DESIGN.md).
+"""Control-performance figures as pure functions on numpy arrays (docs/paper.md §5-7, docs/architecture.md).
 
 Shared by ``sim-vehicle reproduce``, the ground station's offline analysis and its live hover score, so
 this module imports numpy only. Times are seconds; a figure that never happens is ``None``.
@@ -65,7 +65,7 @@ def settling_time(t_s: np.ndarray, y: np.ndarray, target: float, step: float, t0
 
 
 def chatter_count(u: np.ndarray, start: int = 0, threshold: float = 5e-4) -> int:
-    """Thresholded chattering count (PAPER_SPEC §5): sign changes of Δu at which both |Δu[k]| and
+    """Thresholded chattering count (docs/paper.md §5): sign changes of Δu at which both |Δu[k]| and
     |Δu[k−1]| ≥ ``threshold`` (N), counted from sample ``start`` on. u is sampled once per step."""
     du = np.diff(_arr(u)[start:])
     if du.size < 2:
@@ -81,7 +81,7 @@ def chatter_amplitude(u: np.ndarray, start: int = 0) -> float:
 
 
 def chatter_index(t_s: np.ndarray, u: np.ndarray, t0_s: float, t1_s: float) -> list[float]:
-    """Total variation per second of each input column over [t0, t1] (PAPER_SPEC §6). u: (S, m)."""
+    """Total variation per second of each input column over [t0, t1] (docs/paper.md §6). u: (S, m)."""
     t, u = _arr(t_s), _arr(u)
     sel = (t >= t0_s) & (t <= t1_s)
     if np.count_nonzero(sel) < 2:
@@ -116,7 +116,8 @@ STEADY_SPAN_S = 5.0
 
 @dataclass(frozen=True)
 class HoverScore:
-    """The hover score of DESIGN.md; field names are the JSON names. Vectors are [e, n, u] in metres."""
+    """The hover score of docs/architecture.md; field names are the JSON names. Vectors are [e, n, u] in
+    metres."""
 
     rms_3d_m: float
     rms_m: list[float]
@@ -155,7 +156,7 @@ def gust_window(t_s: np.ndarray, wind_t_s: np.ndarray | None, wind_h_speed_m_s: 
 def hover_score(t_s: np.ndarray, pos_enu_m: np.ndarray, objective_enu_m: tuple[float, float, float] = (1.0, 1.0, 1.0),
                 *, window_s: tuple[float, float] | None = None, wind_t_s: np.ndarray | None = None,
                 wind_h_speed_m_s: np.ndarray | None = None) -> HoverScore:
-    """Score hover error against an objective point (DESIGN.md, "Hover score").
+    """Score hover error against an objective point (docs/architecture.md, "Hover score").
 
     Args:
         t_s: vehicle time of each position sample, s, shape (S,).

@@ -23,7 +23,7 @@ LAW_CSMC, LAW_TSTA, LAW_ASTRL, LAW_PID = 0, 1, 2, 3
 FRAME_NAMES: tuple[str, ...] = ("accel", "actuator")
 FRAME_ACCEL, FRAME_ACTUATOR = 0, 1
 
-#: Rotational aerodynamic term D(v) of PAPER_SPEC §1.3.
+#: Rotational aerodynamic term D(v) of docs/paper.md §1.3.
 DRAG_NAMES: tuple[str, ...] = ("signed_square", "paper_square", "linear", "none")
 DRAG_SIGNED_SQUARE, DRAG_PAPER_SQUARE, DRAG_LINEAR, DRAG_NONE = 0, 1, 2, 3
 
@@ -85,7 +85,7 @@ def _check_positive(name: str, values: tuple[float, ...], allow_zero: bool = Fal
 
 @dataclass(frozen=True, kw_only=True)
 class PlantModel:
-    """The controller's nominal model of the vehicle (PAPER_SPEC §1.5, Table 1). SI units."""
+    """The controller's nominal model of the vehicle (docs/paper.md §1.5, Table 1). SI units."""
 
     m: float = 0.0630  # kg
     g: float = 9.8066  # m/s^2
@@ -115,11 +115,11 @@ class ControlParams:
         k: CSMC gains K (frame units), shape (6,).
         k1, k2: super-twisting gains (frame units), shape (6,).
         alpha: ASTRL α in (0, 1). beta: ASTRL β > 0. l_min: lower clamp of L(σ), in (0, 1].
-        frame: per channel "accel" (R added before G⁻¹) or "actuator" (R in input units), PAPER_SPEC §2.4.
+        frame: per channel "accel" (R added before G⁻¹) or "actuator" (R in input units), docs/paper.md §2.4.
         u_min, u_max: input saturation for (U1 N, U2 N, U3 N, U4 N·m).
         u1_floor: U1 used in the virtual-attitude division is at least this (N).
         tilt_max_rad: clip of φ_d, θ_d (rad).
-        degrees: attitude errors, surfaces and gains in degrees (Simulation I, PAPER_SPEC §5).
+        degrees: attitude errors, surfaces and gains in degrees (Simulation I, docs/paper.md §5).
         model: the nominal plant model used by the equivalent control.
         pid_kp, pid_ki, pid_kd, pid_ilim: the PID baseline's gains (position: 1/s², 1/s³, 1/s; attitude:
             the same per rad, applied as angular accelerations) and integrator clamps.
@@ -132,7 +132,7 @@ class ControlParams:
     k2: tuple[float, ...] = (1.0,) * 6
     alpha: float = 0.5
     beta: float = 0.5
-    l_min: float | None = None  # None: = alpha (no effect, PAPER_SPEC §2.3)
+    l_min: float | None = None  # None: = alpha (no effect, docs/paper.md §2.3)
     frame: tuple[str, ...] = ("accel",) * 6
     u_min: tuple[float, ...] = (0.0, -0.2, -0.2, -0.05)
     u_max: tuple[float, ...] = (2.0, 0.2, 0.2, 0.05)

@@ -1,7 +1,7 @@
-"""Reaching time of the unperturbed super-twisting algorithm (PAPER_SPEC §3).
+"""Reaching time of the unperturbed super-twisting algorithm (docs/paper.md §3).
 
 Reduced system per channel (v = −w): σ̇ = −(k1/L)|σ|^½ sgn σ + v, v̇ = −(k2/L) sgn σ, with L ≡ 1 for TSTA
-and L = L(σ) for ASTRL. ``sta_reaching_time`` is the exact closed form derived in PAPER_SPEC §3.3 for all
+and L = L(σ) for ASTRL. ``sta_reaching_time`` is the exact closed form derived in docs/paper.md §3.3 for all
 three eigenvalue cases of Ã = [[−k1/2, 1/2], [−k2, 0]]; ``lyapunov_bound`` is the Moreno–Osorio style
 bound of §3.2; ``simulate_reaching_time`` integrates the 2-state system with ODE3 (for ASTRL, whose L
 varies along the trajectory and has no closed form).
@@ -31,7 +31,7 @@ def _check(k1: float, k2: float, sigma0: float, v0: float) -> None:
 def sta_reaching_time(k1: float, k2: float, sigma0: float, v0: float = 0.0) -> float:
     """Exact time (s) for the unperturbed STA to reach (σ, v) = (0, 0) from (σ0, v0).
 
-    Uses T = (total variation of v)/k2, because |v̇| = k2 whenever σ ≠ 0 (PAPER_SPEC §3.3).
+    Uses T = (total variation of v)/k2, because |v̇| = k2 whenever σ ≠ 0 (docs/paper.md §3.3).
     """
     _check(k1, k2, sigma0, v0)
     x1 = math.copysign(math.sqrt(abs(sigma0)), sigma0) if sigma0 != 0.0 else 0.0

@@ -2,7 +2,7 @@
 
 Each named part of the paper is a small scalar function, compiled by numba (``controllers._jit``)
 and callable from Python as it is. ``smc_control`` wires them into the full six-channel law of
-PAPER_SPEC §2.4, following the interface of ``controllers.interface``.
+docs/paper.md §2.4, following the interface of ``controllers.interface``.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ from controllers.params import (
 
 @njit_inline
 def sgn(x: float) -> float:
-    """sgn with sgn(0) = 0 (numpy.sign), PAPER_SPEC §2.3."""
+    """sgn with sgn(0) = 0 (numpy.sign), docs/paper.md §2.3."""
     if x > 0.0:
         return 1.0
     if x < 0.0:
@@ -85,7 +85,7 @@ def wrap_pi(a: float) -> float:
 
 @njit_inline
 def sliding_surface(c: float, e: float, e_dot: float) -> float:
-    """σ = c·e + ė (Eq. 7; Eq. 16's ``e + c ė`` is a typo, PAPER_SPEC §9 #16)."""
+    """σ = c·e + ė (Eq. 7; Eq. 16's ``e + c ė`` is a typo, docs/paper.md §9 #16)."""
     return c * e + e_dot
 
 
@@ -120,7 +120,7 @@ def reaching_law(
 
 @njit_inline
 def rot_drag(v: float, form: int) -> float:
-    """Rotational aerodynamic term D(v) (PAPER_SPEC §1.3 / §9 #5)."""
+    """Rotational aerodynamic term D(v) (docs/paper.md §1.3 / §9 #5)."""
     if form == DRAG_PAPER_SQUARE:
         return v * v
     if form == DRAG_LINEAR:
@@ -159,7 +159,8 @@ def virtual_attitude(
 
 @njit_inline
 def equivalent_control(acc_ref: float, c: float, e_dot: float, f: float) -> float:
-    """Equivalent-control acceleration a = ẍ_ref − c·ė − F (PAPER_SPEC §2.2); σ̇ = 0 with exact cancellation."""
+    """Equivalent-control acceleration a = ẍ_ref − c·ė − F (docs/paper.md §2.2); σ̇ = 0 with exact
+    cancellation."""
     return acc_ref - c * e_dot - f
 
 
@@ -194,7 +195,7 @@ def _position_channel(law: int, i: int, x: np.ndarray, w: np.ndarray, ref: np.nd
 @njit
 def smc_control(t_s: float, x: np.ndarray, w: np.ndarray, ref: np.ndarray, p: np.ndarray,
                 u: np.ndarray, w_dot: np.ndarray, diag: np.ndarray) -> None:
-    """Full sliding-mode law, PAPER_SPEC §2.4 (interface: ``controllers.interface``)."""
+    """Full sliding-mode law, docs/paper.md §2.4 (interface: ``controllers.interface``)."""
     law = int(p[P_LAW])
     m = p[P_M]
     # ---- outer loop: x, y, z (always in SI) ----

@@ -2,7 +2,7 @@
 
 ``CommandServer`` (the vehicle side) turns each new command addressed to us into a ``CommandRequest``
 event; the application executes it and answers with ``ack``. Every command gets exactly one
-COMMAND_ACK (MAVLINK_CLIENTS.md §3C.11): a client's retry — a COMMAND_LONG with confirmation > 0 (or
+COMMAND_ACK (docs/clients.md §3C-11): a client's retry — a COMMAND_LONG with confirmation > 0 (or
 a COMMAND_INT, which has no confirmation field) with the same source, command and params within
 ``dedupe_window_s`` of the first copy — never reaches the application again; it gets the ACK already
 sent, or nothing while the application has not answered yet. A COMMAND_LONG with confirmation 0 is a

@@ -13,7 +13,8 @@ import math
 import numpy as np
 import pymap3d
 
-#: Default home (DESIGN.md): 37.2939 N, 126.9754 E, 60 m above the WGS-84 ellipsoid (AMSL in MAVLink terms).
+#: Default home (docs/architecture.md): 37.2939 N, 126.9754 E, 60 m above the WGS-84 ellipsoid (AMSL in
+# MAVLink terms).
 DEFAULT_HOME = (37.2939, 126.9754, 60.0)
 
 

@@ -1,7 +1,7 @@
 """A minimal MAVFTP responder: refuse every request at once, so clients fall back quickly.
 
 MAVProxy first tries to fetch ``@PARAM/param.pck`` over FILE_TRANSFER_PROTOCOL and, if the vehicle stays
-silent, retries for about 11 s before it sends PARAM_REQUEST_LIST (MAVLINK_CLIENTS.md §3F). We answer
+silent, retries for about 11 s before it sends PARAM_REQUEST_LIST (docs/clients.md §3F). We answer
 OpenFileRO with NAK FileNotFound, TerminateSession and ResetSessions with ACK, and anything else with
 NAK UnknownCommand. No file system, no sessions, no timers, no events.
 

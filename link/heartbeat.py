@@ -6,7 +6,7 @@ than 128 is a restart or a late (reordered) frame, never loss; a late frame that
 takes its loss back (``PeerInfo._record`` has the rules).
 
 PX4 packs its flight mode into ``HEARTBEAT.custom_mode`` as ``main_mode << 16 | sub_mode << 24``
-(MAVLINK_CLIENTS.md §3A.3): AUTO (4) . LOITER (3) is 0x03040000.
+(docs/clients.md §3A-3): AUTO (4) . LOITER (3) is 0x03040000.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Transport URLs and the common async byte-transport interface.
 
-URLs follow MAVSDK's form (DESIGN.md, "Processes, ports and identity"):
+URLs follow MAVSDK's form (docs/architecture.md, "Processes, ports and identity"):
 
 * ``udpin://0.0.0.0:14550``  bind and listen; answer every peer that wrote to us (``udp://`` is
   MAVSDK's deprecated alias; an empty host means ``0.0.0.0``, as in ``udp://:14540``).

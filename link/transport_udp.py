@@ -1,10 +1,10 @@
 """UDP transports: ``udpin://host:port`` (listen, answer peers) and ``udpout://host:port`` (send to a target).
 
 Both keep one socket for sending and receiving, so a peer always sees us write from the port it wrote
-to (MAVLINK_CLIENTS.md §2). Each received chunk is one datagram (``datagram = True``).
+to (docs/clients.md §2). Each received chunk is one datagram (``datagram = True``).
 
-A target nobody listens on is normal (DESIGN.md): the ICMP port-unreachable that comes back surfaces
-as ECONNREFUSED on a later send or receive; it is counted in ``send_errors`` and sending goes on.
+A target nobody listens on is normal (docs/architecture.md): the ICMP port-unreachable that comes back
+surfaces as ECONNREFUSED on a later send or receive; it is counted in ``send_errors`` and sending goes on.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""Offline analysis of MCAP flight logs (``gcs analyse``; README "gcs analyse", DESIGN.md "Hover score").
+"""Offline analysis of MCAP flight logs (``gcs analyse``; README "gcs analyse", docs/architecture.md "Hover
+score").
 
 * :mod:`gcs.analysis.load` — a recording as numpy columns on the vehicle time base (:class:`Flight`).
 * :mod:`gcs.analysis.hover` — objective and window from the log, ``controllers.metrics.hover_score``.

@@ -1,5 +1,5 @@
 """The hover score of a recording: ``controllers.metrics.hover_score`` on the vehicle time base
-(DESIGN.md, "Hover score"); this module only picks its inputs from the log.
+(docs/architecture.md, "Hover score"); this module only picks its inputs from the log.
 
 Objective: the one given, else the last ``{"kind": "objective", "data": {"enu_m": [e, n, u]}}`` in
 ``/gcs/events``, else (1, 1, 1) m ENU. Window: the one given (vehicle s), else the gust window that

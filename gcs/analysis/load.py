@@ -1,4 +1,5 @@
-"""A recording turned into numpy columns once, on the vehicle's time base (DESIGN.md, "Hover score").
+"""A recording turned into numpy columns once, on the vehicle's time base (docs/architecture.md, "Hover
+score").
 
 Vehicle time: t = seconds since the first LOCAL_POSITION_NED sample of the file, from its ``time_boot_ms``.
 Messages with ``time_usec`` (WIND_COV, DEBUG_FLOAT_ARRAY) carry the same vehicle boot clock in µs
@@ -168,7 +169,7 @@ def _after(topics: dict[str, TopicMessages], order: dict[str, np.ndarray], cut: 
 
 def wind_columns(flight: Flight) -> tuple[np.ndarray, np.ndarray] | None:
     """WIND_COV sample times (vehicle s) and horizontal speeds hypot(wind_x, wind_y) (m/s), or None."""
-    msgs = flight.system_messages("WIND_COV")  # whichever component knows the wind (DESIGN.md)
+    msgs = flight.system_messages("WIND_COV")  # whichever component knows the wind (docs/architecture.md)
     if not msgs:
         return None
     c = columns(msgs, ["time_usec", "wind_x", "wind_y"])

@@ -1,4 +1,4 @@
-"""MCAP recording of a ground-station session (layout and clocks: DESIGN.md, "Ground station").
+"""MCAP recording of a ground-station session (layout and clocks: docs/architecture.md, "Ground station").
 
 * :mod:`gcs.recorder.writer` — :class:`Recorder` and the raw-frame encoding.
 * :mod:`gcs.recorder.schemas` — JSON Schemas generated from pymavlink's field definitions.

@@ -1,4 +1,5 @@
-"""MCAP recorder: every MAVLink frame of a session, in the layout DESIGN.md ("Ground station") fixes.
+"""MCAP recorder: every MAVLink frame of a session, in the layout docs/architecture.md ("Ground station")
+fixes.
 
 Topics (all ``message_encoding`` ``json``, all schemas ``jsonschema``):
 

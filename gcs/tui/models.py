@@ -1,4 +1,4 @@
-"""Pure models behind the TUI's widgets (no Textual here; STYLE.md: models are tested alone).
+"""Pure models behind the TUI's widgets (no Textual here; docs/style.md: models are tested alone).
 
 * :class:`TrackHistory` — the last 30 s of horizontal track, vehicle time.
 * :class:`LiveHover` — the live hover score, from ``controllers.metrics.hover_score`` (the function offline
@@ -30,7 +30,7 @@ TRACK_SPAN_S = 30.0
 SCORE_PERIOD_S = 0.5
 #: scores kept for the sparkline.
 SCORE_HISTORY = 240
-#: the default objective point, ENU m (DESIGN.md).
+#: the default objective point, ENU m (docs/architecture.md).
 DEFAULT_OBJECTIVE = (1.0, 1.0, 1.0)
 
 
@@ -84,13 +84,13 @@ class LiveHover:
     """Positions and wind since the objective was set, scored every ``SCORE_PERIOD_S`` of vehicle time.
 
     The score is ``controllers.metrics.hover_score`` over everything since the objective was (re)set,
-    with its default window: the span of the gust seen in WIND_COV, else all of it (DESIGN.md). Window
-    times are vehicle boot seconds here (offline analysis counts from the file's first sample instead).
+    with its default window: the span of the gust seen in WIND_COV, else all of it (docs/architecture.md).
+    Window times are vehicle boot seconds here (offline analysis counts from the file's first sample instead).
     """
 
     def __init__(self, objective_enu_m: tuple[float, float, float] = DEFAULT_OBJECTIVE) -> None:
         self.objective_enu_m = objective_enu_m
-        self.objective_set = False  # True once someone chose it (else the default of DESIGN.md)
+        self.objective_set = False  # True once someone chose it (else the default of docs/architecture.md)
         self._pos = _Growing(4)  # t, e, n, u
         self._wind = _Growing(2)  # t, horizontal speed
         self.score: HoverScore | None = None

@@ -7,7 +7,7 @@ transition is a row of the side's table (``_SERVER_TABLE``, ``_CLIENT_TABLE``): 
 ``_Step.NEXT`` (go to the row's next state) or ``_Step.END`` (back to idle). Inputs are message names,
 the client's calls ("upload", "download", "clear") and ``TIMEOUT`` from ``poll``.
 
-The protocol (https://mavlink.io/en/services/mission.html and /work/shared/MAVLINK_CLIENTS.md §3D):
+The protocol (https://mavlink.io/en/services/mission.html and docs/clients.md §3D):
 upload is COUNT -> REQUEST_INT(0..n-1) / ITEM_INT -> ACK, driven by the receiver; download is
 REQUEST_LIST -> COUNT -> REQUEST_INT / ITEM_INT -> ACK, driven by the client; clear is CLEAR_ALL ->
 ACK. Legacy MISSION_REQUEST is answered with legacy MISSION_ITEM (as the spec, PX4 and ArduPilot do:

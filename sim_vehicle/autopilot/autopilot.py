@@ -239,7 +239,8 @@ class Autopilot(MissionMixin, FlightMixin):
         self.say("Disarmed")
 
     def prearm_failure(self) -> str:
-        """Why arming is refused, or '' (DESIGN.md: landed, home, position, no failsafe, battery)."""
+        """Why arming is refused, or '' (docs/architecture.md: landed, home, position, no failsafe,
+        battery)."""
         if self.in_air:
             return "not landed"
         if self.failsafe:

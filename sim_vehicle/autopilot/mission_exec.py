@@ -1,5 +1,5 @@
 """Mission execution: one item at a time, MISSION_CURRENT on every change, MISSION_ITEM_REACHED for
-every item (DO_ items too, MAVLINK_CLIENTS.md §3D-24), AUTO.LOITER at the end."""
+every item (DO_ items too, docs/clients.md §3D-24), AUTO.LOITER at the end."""
 
 from __future__ import annotations
 

@@ -1,9 +1,9 @@
 """HIL_ACTUATOR_CONTROLS → squared rotor speeds: PX4's quad-X motor order onto our mixer's rotor order.
 
-PX4 (HIL.md): motor 1 front-right CCW, 2 rear-left CCW, 3 front-left CW, 4 rear-right CW, thrust linear in
-the control value (``THR_MDL_FAC`` = 0). Our mixer (``sim_vehicle.physics.mixer``): rotor 1 rear-left CCW, 2 rear-right
-CW, 3 front-right CCW, 4 front-left CW. So PX4 motor m drives our rotor ``PX4_TO_ROTOR[m - 1] + 1``, with the
-same position and the same spin direction, and ω² = c·ω_max² for a control value c ∈ [0, 1].
+PX4 (docs/hil.md): motor 1 front-right CCW, 2 rear-left CCW, 3 front-left CW, 4 rear-right CW, thrust linear
+in the control value (``THR_MDL_FAC`` = 0). Our mixer (``sim_vehicle.physics.mixer``): rotor 1 rear-left CCW,
+2 rear-right CW, 3 front-right CCW, 4 front-left CW. So PX4 motor m drives our rotor ``PX4_TO_ROTOR[m - 1] +
+1``, with the same position and the same spin direction, and ω² = c·ω_max² for a control value c ∈ [0, 1].
 """
 
 from __future__ import annotations

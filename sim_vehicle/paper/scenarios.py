@@ -1,4 +1,4 @@
-"""The paper's scenarios as data (PAPER_SPEC §5-7), plus the waypoint square used to check the tuning.
+"""The paper's scenarios as data (docs/paper.md §5-7), plus the waypoint square used to check the tuning.
 
 A scenario fixes the plant options, the evaluation rule, the step size, the reference, the wind and the
 sensor noise; the gains come separately (a preset), so any law can fly any scenario.
@@ -88,7 +88,7 @@ class Scenario:
         duration_s: default length (s).
         h_s: control period and, in continuous mode, the ODE3 step (s).
         n_sub: plant ODE3 sub-steps per control period (sampled mode).
-        mode: ``MODE_CONTINUOUS`` or ``MODE_SAMPLED`` (PAPER_SPEC §2.6).
+        mode: ``MODE_CONTINUOUS`` or ``MODE_SAMPLED`` (docs/paper.md §2.6).
         plant: plant options.
         reference: t_s -> reference rows.
         x0: initial state (12,), ENU.
@@ -138,7 +138,7 @@ def sim2() -> Scenario:
 
 
 def exp1(*, sampled: bool = True) -> Scenario:
-    """Experiment I emulation (PAPER_SPEC §7) on the full plant: from the ground to (1, 1, 1) m, gust
+    """Experiment I emulation (docs/paper.md §7) on the full plant: from the ground to (1, 1, 1) m, gust
     3-5 m/s from 225° during [5, 30) s, scored over [5, 30] s; control at 100 Hz, plant 5 × 2 ms."""
     return Scenario(
         name="exp1", duration_s=30.0, h_s=0.01, n_sub=5 if sampled else 1,

@@ -1,7 +1,7 @@
-"""Equations of motion (paper Eq. 1, signs restored, z up; PAPER_SPEC §1.3), actuators, ground contact.
+"""Equations of motion (paper Eq. 1, signs restored, z up; docs/paper.md §1.3), actuators, ground contact.
 
 State x, shape (12,): ``[x, y, z, φ, θ, ψ, ẋ, ẏ, ż, φ̇, θ̇, ψ̇]`` (ENU m, rad, m/s, rad/s). Wind enters
-as the air velocity v_w (ENU m/s) through the drag model of PAPER_SPEC §8, or as an external force.
+as the air velocity v_w (ENU m/s) through the drag model of docs/paper.md §8, or as an external force.
 """
 
 from __future__ import annotations
@@ -104,7 +104,7 @@ def plant_deriv(x: np.ndarray, u: np.ndarray, omega_r: float, wind: np.ndarray, 
 
 @njit_inline
 def ground_contact(x: np.ndarray, q: np.ndarray) -> None:
-    """Project the state onto z ≥ 0 after a step (PAPER_SPEC §6 [assumption]): on touching down, the
+    """Project the state onto z ≥ 0 after a step (docs/paper.md §6 [assumption]): on touching down, the
     vertical and horizontal velocity and all body rates go to zero and the legs set the frame level
     (roll = pitch = 0; the heading stays)."""
     if q[Q_GROUND] < 0.5 or q[Q_ROLL_ONLY] > 0.5:

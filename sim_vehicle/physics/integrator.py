@@ -1,4 +1,4 @@
-"""Fixed-step ODE3 (Bogacki–Shampine), the solver Simulink calls ode3 (PAPER_SPEC §4).
+"""Fixed-step ODE3 (Bogacki–Shampine), the solver Simulink calls ode3 (docs/paper.md §4).
 
     k1 = f(t, y); k2 = f(t + h/2, y + h/2·k1); k3 = f(t + 3h/4, y + 3h/4·k2)
     y_{n+1} = y_n + h·(2 k1 + 3 k2 + 4 k3)/9

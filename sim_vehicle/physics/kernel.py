@@ -1,6 +1,6 @@
 """The compiled closed-loop stepper: plant + controller, one vehicle or a batch, in one implementation.
 
-Two evaluation rules (PAPER_SPEC §2.6):
+Two evaluation rules (docs/paper.md §2.6):
 
 * ``MODE_CONTINUOUS`` (Simulink-like, the paper's reproductions): the controller runs inside the ODE
   right-hand side at every ODE3 stage and its integrators w are ODE states.

@@ -1,4 +1,4 @@
-"""Motor mixing (paper Eq. 2, signs restored, PAPER_SPEC §1.4) and its inverse.
+"""Motor mixing (paper Eq. 2, signs restored, docs/paper.md §1.4) and its inverse.
 
 Rotors 1 and 3 turn counter-clockwise, 2 and 4 clockwise. b: thrust per ω² (N·s²), k: yaw torque per
 ω² (N·m·s²). Inputs U = (U1 N, U2 N, U3 N, U4 N·m); rotor speeds ω in rad/s.

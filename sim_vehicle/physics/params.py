@@ -77,7 +77,7 @@ def _default_airframe() -> Airframe:
 
 @dataclass(frozen=True, kw_only=True)
 class Plant:
-    """The simulated vehicle: an airframe plus the modelling options of PAPER_SPEC §1 and §8.
+    """The simulated vehicle: an airframe plus the modelling options of docs/paper.md §1 and §8.
 
     Attributes:
         airframe: physical constants.
@@ -87,7 +87,7 @@ class Plant:
         rotor_limits: clip each rotor speed to [omega_min, omega_max] (the Parrot motor range).
         gyro: include the gyroscopic term Jr·Ω.
         ground: ground contact at z = 0 (the vehicle rests there while thrust < weight).
-        roll_only: only the roll degree of freedom moves (Simulation I, PAPER_SPEC §5).
+        roll_only: only the roll degree of freedom moves (Simulation I, docs/paper.md §5).
     """
 
     airframe: Airframe = field(default_factory=_default_airframe)

@@ -1,10 +1,10 @@
-"""Sensor models: the paper's measurement noise (``SensorNoise``, PAPER_SPEC §6) and the HIL bridge's IMU,
+"""Sensor models: the paper's measurement noise (``SensorNoise``, docs/paper.md §6) and the HIL bridge's IMU,
 magnetometer, barometer and GPS. Pure: state in, readings out.
 
 Every model takes the plant's true state (ENU world, FLU body, ZYX Euler angles, the 12-state of
-``sim_vehicle.physics.dynamics``) and returns readings in the units and frames of PX4's HIL messages (HIL.md):
-body **FRD**, world **NED**, gauss, hPa, °C, degrees and metres. Randomness comes from one injected
-``np.random.Generator`` per suite, drawn in a fixed order, so the same seed gives the same readings.
+``sim_vehicle.physics.dynamics``) and returns readings in the units and frames of PX4's HIL messages
+(docs/hil.md): body **FRD**, world **NED**, gauss, hPa, °C, degrees and metres. Randomness comes from one
+injected ``np.random.Generator`` per suite, drawn in a fixed order, so the same seed gives the same readings.
 
 Noise figures are of the order of a small MEMS IMU and a u-blox-class GPS (chosen, documented here):
 
@@ -38,7 +38,7 @@ from link.frames import DEFAULT_HOME, enu_to_geodetic, enu_to_ned, flu_to_frd, n
 
 @dataclass(frozen=True, kw_only=True)
 class SensorNoise:
-    """White Gaussian noise on the measured states (PAPER_SPEC §6 defaults), one draw per control period.
+    """White Gaussian noise on the measured states (docs/paper.md §6 defaults), one draw per control period.
 
     Attributes (standard deviations): pos_xy_m, pos_z_m, angle_rad (φ, θ, ψ), vel_m_s, rate_rad_s.
     """

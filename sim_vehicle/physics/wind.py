@@ -1,4 +1,4 @@
-"""Wind models (PAPER_SPEC §7-8). All randomness comes from an injected generator.
+"""Wind models (docs/paper.md §7-8). All randomness comes from an injected generator.
 
 Each model turns sample times (s, shape (S,)) into per-step values held over one control period:
 wind velocities in ENU m/s, shape (S, 3).
@@ -70,7 +70,7 @@ class GustWind:
 
 @dataclass(frozen=True, kw_only=True)
 class GaussianWind:
-    """White Gaussian wind per axis, redrawn every step, σ = bound/3, clipped to ±bound (PAPER_SPEC §6)."""
+    """White Gaussian wind per axis, redrawn every step, σ = bound/3, clipped to ±bound (docs/paper.md §6)."""
 
     bound_m_s: tuple[float, float, float] = (0.5, 0.8, 0.5)
 

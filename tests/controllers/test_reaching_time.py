@@ -1,4 +1,4 @@
-"""Reaching-time tests R-1 to R-3 and L-1 of PAPER_SPEC §3.5 (R-4 is in tests/sim_vehicle)."""
+"""Reaching-time tests R-1 to R-3 and L-1 of docs/paper.md §3.5 (R-4 is in tests/sim_vehicle)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from controllers.reaching_time import (
     sta_reaching_time,
 )
 
-REFERENCE = [  # (k1, k2, σ0, v0) -> T (s), PAPER_SPEC §3.5
+REFERENCE = [  # (k1, k2, σ0, v0) -> T (s), docs/paper.md §3.5
     ((30, 30, -150, 0), 1.41952),
     ((30, 30, -2.618, 0), 0.187530),
     ((4, 1, 1, 0), 0.81322),

@@ -39,7 +39,7 @@ def test_adaptive_gain_is_monotone_and_symmetric_in_sigma(a: float, b: float, al
 
 
 def test_adaptive_gain_sanity_values_of_table_2() -> None:
-    # PAPER_SPEC §2.3: α = 0.5, β = 0.9
+    # docs/paper.md §2.3: α = 0.5, β = 0.9
     np.testing.assert_allclose(adaptive_gain(1.0, 0.5, 0.9, 0.5), 0.68394, atol=1e-5)
     np.testing.assert_allclose(adaptive_gain(10.0, 0.5, 0.9, 0.5), 0.5002, atol=1e-4)
     assert adaptive_gain(150.0, 0.5, 0.9, 0.5) == 0.5

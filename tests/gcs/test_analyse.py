@@ -279,7 +279,7 @@ def test_no_position_raises_in_the_api(tmp_path: Path) -> None:
 
 def test_gust_window_from_wind_sent_by_another_component(tmp_path: Path) -> None:
     """Under HIL the bridge (compid 25), not the autopilot (compid 1), streams WIND_COV: its gust still
-    sets the window (DESIGN.md: the wind comes from whichever component knows it)."""
+    sets the window (docs/architecture.md: the wind comes from whichever component knows it)."""
     path = write_flight(tmp_path / "hil.mcap", SynthFlight(pos=constant((0.05, 0.0, 0.0)), wind_compid=25))
     h = score_hover(path)
     np.testing.assert_allclose(h["window_s"], GUST_WINDOW, atol=1e-9)

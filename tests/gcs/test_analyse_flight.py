@@ -79,7 +79,7 @@ def test_analyse_json_finds_the_gust_and_the_recorded_objective(recording: Path)
     gust = next(e for e in f["summary"]["events"] if e["kind"] == "gust")
     t0, t1 = h["window_s"]
     # the gust span in vehicle time; a lost WIND_COV (UDP on a loaded machine) may stretch it by its 0.1 s
-    # period, since the window follows the latest received wind sample (DESIGN.md)
+    # period, since the window follows the latest received wind sample (docs/architecture.md)
     assert GUST_S - 1.0 < t1 - t0 <= GUST_S + 0.6, h["window_s"]
     assert abs(t0 - gust["t_s"]) < 1.0, (t0, gust["t_s"])  # starts when the gust command was sent
     assert h["rms_3d_m"] < 0.3 and 0.5 < h["fraction_within_0p1"] <= 1.0, h

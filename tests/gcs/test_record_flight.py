@@ -2,8 +2,8 @@
 
 Arm, take off, go to the objective (1, 1, 1) m, hold it under a 3-5 m/s gust from 225 deg, land. Then the
 recording is read with ``gcs.recorder.read_topics`` and scored with ``controllers.metrics.hover_score`` on
-vehicle time (LOCAL_POSITION_NED ``time_boot_ms``) over the gust window found from WIND_COV, as DESIGN.md
-defines it.
+vehicle time (LOCAL_POSITION_NED ``time_boot_ms``) over the gust window found from WIND_COV, as
+docs/architecture.md defines it.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ from gcs.experiment.settle import HOLD_S, SettleRule
 
 OBJ = (1.0, 1.0, 1.0)
 RATE_HZ = 50.0
-NOISE_M = 0.01  # the vehicle's position noise, as sim-vehicle's (PAPER_SPEC §6)
+NOISE_M = 0.01  # the vehicle's position noise, as sim-vehicle's (docs/paper.md §6)
 
 
 def hover(t_s: float, rng: np.random.Generator, offset_m: float = 0.0) -> tuple[tuple[float, ...], tuple[float, ...]]:

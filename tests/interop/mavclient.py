@@ -30,7 +30,7 @@ NAN = math.nan
 GCS_SYSID, GCS_COMPID = 255, 190
 VEH_SYSID, VEH_COMPID = 1, 1
 
-# PX4 custom modes (MAVLINK_CLIENTS.md §3A-3): main << 16 | sub << 24
+# PX4 custom modes (docs/clients.md §3A-3): main << 16 | sub << 24
 MAIN_POSCTL, MAIN_AUTO, MAIN_OFFBOARD = 3, 4, 6
 SUB_TAKEOFF, SUB_LOITER, SUB_MISSION, SUB_RTL, SUB_LAND = 2, 3, 4, 5, 6
 
@@ -51,8 +51,8 @@ IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
 TAKEOFF = mavlink.MAV_LANDED_STATE_TAKEOFF
 LANDING = mavlink.MAV_LANDED_STATE_LANDING
 
-HOME_ALT_M = 60.0  # DESIGN.md default home altitude
-HOVER_U1_N = 0.618  # m·g of the Mambo (PAPER_SPEC Table 1)
+HOME_ALT_M = 60.0  # docs/architecture.md default home altitude
+HOVER_U1_N = 0.618  # m·g of the Mambo (docs/paper.md §1.5, Table 1)
 
 
 def f32(x: float) -> float:
@@ -65,7 +65,7 @@ def same_f32(a: float, b: float) -> bool:
 
 
 def int32_bytewise(value: int) -> float:
-    """An INT32 parameter as PX4 puts it on the wire (MAVLINK_CLIENTS.md §3E-29)."""
+    """An INT32 parameter as PX4 puts it on the wire (docs/clients.md §3E-29)."""
     return float(struct.unpack("<f", struct.pack("<i", value))[0])
 
 
@@ -245,7 +245,7 @@ class Client:
     def command(self, command: int, *params: float, timeout: float = 2.0) -> Any:
         """COMMAND_LONG to 1/1 (missing params are 0.0, as pymavlink/MAVProxy send); returns the ACK.
 
-        Asserts the ACK's sender (1/1) and its target (our 255/190, or 0/0: MAVLINK_CLIENTS.md §3C-11).
+        Asserts the ACK's sender (1/1) and its target (our 255/190, or 0/0: docs/clients.md §3C-11).
         """
         self.send_command(command, *params)
         ack = self.wait_for("COMMAND_ACK", lambda a: a.command == command, timeout)

@@ -1,4 +1,4 @@
-"""Drive a real ``mavproxy.py`` through a pipe (MAVLINK_CLIENTS.md §4 "Automating MAVProxy").
+"""Drive a real ``mavproxy.py`` through a pipe (docs/clients.md §4 "Automating MAVProxy").
 
 MAVProxy runs in its normal interactive mode with stdin as a pipe and stdout (stderr merged) read by a
 thread into a queue, so every wait is a bounded ``expect(regex, timeout)``. Closing stdin makes it shut

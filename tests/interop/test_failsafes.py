@@ -1,4 +1,4 @@
-"""Failsafes that watch the ground station (DESIGN.md "Vehicle behaviour"; params on wall time):
+"""Failsafes that watch the ground station (docs/architecture.md "Vehicle behaviour"; params on wall time):
 GCS heartbeat loss (COM_DL_LOSS_T, then COM_DLL_LAND_T) and offboard set-point loss (COM_OF_LOSS_T)."""
 
 from __future__ import annotations

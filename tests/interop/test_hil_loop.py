@@ -187,7 +187,8 @@ def test_gust_through_the_bridge_and_hover_score_matches_one_process(spawn: Call
     assert hil_max > 0.05, "the gust did not move the vehicle"
     assert hil_after < 0.1, f"no recovery after the gust: mean error {hil_after:.3f} m"
     # The loop flies on the bridge's ground truth and runs the law at 250 Hz; the one-process vehicle flies
-    # (and reports) a state with PAPER_SPEC §6 noise at 100 Hz: the loop scores 12-17 % better here (README).
+    # (and reports) a state with docs/paper.md §6 noise at 100 Hz: the loop scores 12-17 % better here
+    # (README).
     # It must not be worse than the one-process run by more than 20 % (the bound), nor better by more
     # than 40 % (the script waits in vehicle time, so both fly the same timeline even on a loaded machine).
     assert 0.6 * ref.rms_3d_m <= hil.rms_3d_m <= 1.2 * ref.rms_3d_m, (hil, ref)

@@ -1,4 +1,4 @@
-"""MAVProxy 1.8.75 against the real ``sim-vehicle`` (MAVLINK_CLIENTS.md §2, §3 D/E/F, §4).
+"""MAVProxy 1.8.75 against the real ``sim-vehicle`` (docs/clients.md §2, §3 D/E/F, §4).
 
 The vehicle sends to ``udpout://127.0.0.1:<port>``; MAVProxy listens there (``udpin``) and is driven through
 a pipe in its normal interactive mode (``tests/interop/mavproxy_driver.py``). Every step waits on a

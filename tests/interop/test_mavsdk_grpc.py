@@ -1,6 +1,6 @@
 """MAVSDK-Python (the gRPC API, `mavsdk-grpc` with its bundled mavsdk_server) flies the real vehicle.
 
-The 14 steps of MAVLINK_CLIENTS.md: connect; health all OK; telemetry samples; arm; take off to
+The 14 steps of docs/clients.md: connect; health all OK; telemetry samples; arm; take off to
 MIS_TAKEOFF_ALT; upload 3 waypoints with speeds, download and compare; run the mission to the end;
 get / set / restore a float param; land; disarmed. Every step is bounded by a timeout.
 """

@@ -1,7 +1,7 @@
 """MAVSDK's new native Python binding (`mavsdk` 4.x: ctypes over libcmavsdk.so, no mavsdk_server) flies
 the real vehicle.
 
-The same 14 steps as MAVLINK_CLIENTS.md and test_mavsdk_grpc.py: connect; health all OK; telemetry
+The same 14 steps as docs/clients.md and test_mavsdk_grpc.py: connect; health all OK; telemetry
 samples; arm; take off to MIS_TAKEOFF_ALT; upload 3 waypoints with speeds, download and compare; run the
 mission to the end; get / set / restore a float param; land; in_air false; disarmed.
 

@@ -1,5 +1,6 @@
-"""The vehicle against a plain pymavlink client: one test per MAVLINK_CLIENTS.md §3 A–F item that plain
-pymavlink can observe, plus the DESIGN.md extras (gust command, WIND_COV, CTL telemetry, law switching).
+"""The vehicle against a plain pymavlink client: one test per docs/clients.md §3 A–F item that plain
+pymavlink can observe, plus the docs/architecture.md extras (gust command, WIND_COV, CTL telemetry, law
+switching).
 
 Two vehicle processes serve the whole module, to keep it short: ``TestOnGround`` (speed 4, never flies)
 and ``TestInFlight`` (speed 5, tests run in file order and each leaves the vehicle in the state the next
@@ -251,7 +252,7 @@ class TestOnGround:
         assert ack.result == ACCEPTED
         hb = ground.wait_armed(True, timeout=1.5)
         assert hb.system_status == mavlink.MAV_STATE_ACTIVE
-        assert hb.custom_mode == AUTO_LOITER  # hold is fine armed on the ground (DESIGN.md)
+        assert hb.custom_mode == AUTO_LOITER  # hold is fine armed on the ground (docs/architecture.md)
         assert ground.command(CMD.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ACCEPTED  # idempotent
         assert ground.command(CMD.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == ACCEPTED
         hb = ground.wait_armed(False, timeout=1.5)
@@ -410,8 +411,8 @@ class TestOnGround:
 
     def test_e26_param_set_with_another_integer_type_is_rejected(self, ground: Client) -> None:
         """PX4 refuses a PARAM_SET whose type is not the parameter's ("param types mismatch"); the echo must
-        carry the type that was sent (E-26); NaN is rejected (DESIGN.md). A UINT8 PARAM_SET whose float is
-        NaN (bytes 00 00 c0 7f) reads as the integer 0 when decoded bytewise as UINT8."""
+        carry the type that was sent (E-26); NaN is rejected (docs/architecture.md). A UINT8 PARAM_SET whose
+        float is NaN (bytes 00 00 c0 7f) reads as the integer 0 when decoded bytewise as UINT8."""
         try:
             ground.param_set("CTL_LAW", NAN, mavlink.MAV_PARAM_TYPE_UINT8)
             got = ground.collect(("PARAM_ERROR", "PARAM_VALUE"), 0.4, lambda m: m.param_id == "CTL_LAW")
@@ -864,7 +865,8 @@ class TestInFlight:
         flight.wait_sim(1.0)
 
     def test_ctl_law_switch_from_csmc(self, flight: Client) -> None:
-        """DESIGN.md: the law is switchable while flying. Leaving CSMC must not upset the hover either."""
+        """docs/architecture.md: the law is switchable while flying. Leaving CSMC must not upset the hover
+        either."""
         p0 = flight.position(0.3)
         self._switch_law(flight, 0)  # CSMC
         flight.wait_sim(1.0)

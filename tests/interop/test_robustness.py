@@ -1,4 +1,5 @@
-"""Bad input never crashes or destabilises the vehicle (DESIGN.md "Bad input", MAVLINK_CLIENTS.md §3C-12).
+"""Bad input never crashes or destabilises the vehicle (docs/architecture.md "Bad input", docs/clients.md
+§3C-12).
 
 While the vehicle hovers, 10,000 fuzzed datagrams (seeded) go to the vehicle's source address: random
 bytes, valid frames with flipped bits, truncated frames, well-formed COMMAND_LONG / COMMAND_INT /
@@ -42,7 +43,8 @@ N_DATAGRAMS = 10_000
 SEED = 20240522
 NONFINITE = (math.nan, math.inf, -math.inf)
 # Commands whose all-NaN/±inf form must be refused or be harmless in hover. NAV_LAND (21) and RTL (20)
-# are left out: NaN legitimately means "land / return from here" (DESIGN.md); DO_REPOSITION (192) goes
+# are left out: NaN legitimately means "land / return from here" (docs/architecture.md); DO_REPOSITION (192)
+# goes
 # only as COMMAND_LONG, where all-NaN means "stay" (its COMMAND_INT x/y are integers; see the report).
 FUZZ_COMMANDS = (
     12345,
@@ -333,7 +335,7 @@ def test_fuzzed_datagrams_in_hover(hovering: tuple[Client, Any]) -> None:
 
 
 def test_non_finite_command_params_are_refused_in_hover(hovering: tuple[Client, Any]) -> None:
-    """DESIGN.md: ±inf is rejected wherever it appears; an out-of-range command changes nothing."""
+    """docs/architecture.md: ±inf is rejected wherever it appears; an out-of-range command changes nothing."""
     c, vp = hovering
     p0 = c.position(0.3)
     inf = math.inf

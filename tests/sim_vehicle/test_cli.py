@@ -77,7 +77,7 @@ def test_plots_are_pngs(tmp_path: Path) -> None:
         (["reproduce", "sim1", "--json", "/nonexistent-dir/out.json"], "cannot write JSON"),
         (["reproduce"], "the following arguments are required: scenario"),
         (["hil", "--autopilot", "udpin://127.0.0.1:4560"], "a udpin:// link cannot be used here; use tcpin:// or "
-         "serial://"),  # PX4 connects to its simulator over TCP (HIL.md)
+         "serial://"),  # PX4 connects to its simulator over TCP (docs/hil.md)
         (["hil", "--autopilot", "tcpout://127.0.0.1:4560"], "a tcpout:// link cannot be used here"),
         (["autopilot", "--sim", "tcpin://127.0.0.1:4560"], "a tcpin:// link cannot be used here; use tcpout:// or "
          "serial://"),

@@ -71,7 +71,7 @@ def test_roll_moves_y_negative_and_pitch_moves_x_positive() -> None:
     q = Plant(ground=False).vector()
     x = np.zeros(12)
     x[2], x[3] = 1.0, 0.1
-    assert accelerations(x, HOVER, q)[1] < 0.0  # ÿ ∝ −sin φ at ψ = 0 (PAPER_SPEC §9 #2)
+    assert accelerations(x, HOVER, q)[1] < 0.0  # ÿ ∝ −sin φ at ψ = 0 (docs/paper.md §9 #2)
     x[3], x[4] = 0.0, 0.1
     assert accelerations(x, HOVER, q)[0] > 0.0
 

@@ -1,4 +1,4 @@
-"""Closed-loop checks: Simulations I and II against PAPER_SPEC §5-6, and the default preset's numbers."""
+"""Closed-loop checks: Simulations I and II against docs/paper.md §5-6, and the default preset's numbers."""
 
 from __future__ import annotations
 
@@ -53,7 +53,7 @@ def test_sim1_csmc_chatters_ten_times_more(sim1_doc: dict) -> None:
 
 
 def test_r4_closed_loop_reaching_times(sim1_runs: dict) -> None:
-    """PAPER_SPEC §3.5 R-4: CSMC reaches σ4 = 0 at |σ0|/k = 2.50 s after the step; TSTA and ASTRL settle
+    """docs/paper.md §3.5 R-4: CSMC reaches σ4 = 0 at |σ0|/k = 2.50 s after the step; TSTA and ASTRL settle
     |σ4| < 0.05 deg/s before their unperturbed reaching times."""
     h = 0.01
     tr = sim1_runs["csmc"]

@@ -6,7 +6,7 @@ returns a ``BridgeOutput`` (encoded frames for each side); ``step`` advances the
 emits HIL_SENSOR (+ HIL_GPS, HIL_STATE_QUATERNION, WIND_COV when due); ``poll`` runs the wall-clock
 timers (the bridge's HEARTBEAT, parameter lists, the silent-controller watchdog). ``bridge_io`` does the I/O.
 
-Lockstep (HIL.md), one table::
+Lockstep (docs/hil.md), one table::
 
     phase      event                                   next       effect
     NO_FC      fc_connected                            FREE_RUN   clock continues, decoder reset

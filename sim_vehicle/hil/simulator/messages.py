@@ -1,6 +1,6 @@
 """The HIL messages the bridge sends, built from readings and the true state (pure, no I/O).
 
-Units on the wire as PX4 reads them (HIL.md): HIL_SENSOR m/s², rad/s, gauss, hPa, °C, body FRD;
+Units on the wire as PX4 reads them (docs/hil.md): HIL_SENSOR m/s², rad/s, gauss, hPa, °C, body FRD;
 HIL_GPS degE7, mm, cm, cm/s, cdeg; HIL_STATE_QUATERNION FRD-in-NED quaternion (w, x, y, z), rad/s, degE7,
 mm, cm/s, mG; WIND_COV NED m/s (the direction the air moves toward), as the vehicle sends it.
 """
@@ -17,7 +17,7 @@ from link.frames import enu_to_geodetic, enu_to_ned, euler_enu_to_ned, quaternio
 from sim_vehicle.physics.sensors import G0, GpsReading, ImuReading
 
 #: accel 0x7 | gyro 0x38 | mag 0x1C0 | abs_pressure 0x200, pressure_alt 0x800, temperature 0x1000
-#: (diff_pressure 0x400 left out): what a multicopter needs (HIL.md)
+#: (diff_pressure 0x400 left out): what a multicopter needs (docs/hil.md)
 FIELDS_UPDATED = 0x1BFF
 INT16_MAX = 32767
 

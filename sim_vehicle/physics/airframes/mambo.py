@@ -1,4 +1,5 @@
-"""Parrot Mambo as the paper models it: Table 1, with the physical rotor coefficients of PAPER_SPEC §1.5."""
+"""Parrot Mambo as the paper models it: Table 1, with the physical rotor coefficients of docs/paper.md
+§1.5."""
 
 from __future__ import annotations
 
@@ -28,5 +29,5 @@ MAMBO = Airframe(
     omega_min=math.sqrt(10.0 * COMMAND_TO_W2),  # rad/s, motor command 10 (372 rad/s)
     omega_max=math.sqrt(500.0 * COMMAND_TO_W2),  # rad/s, motor command 500 (2631 rad/s)
     rho_air=RHO_AIR,  # kg/m^3
-    cd_area=1.0 * 0.18 * 0.04,  # m^2, C_D x (span x height), PAPER_SPEC §8 [assumption]
+    cd_area=1.0 * 0.18 * 0.04,  # m^2, C_D x (span x height), docs/paper.md §8 [assumption]
 )
