@@ -1,1 +1,3 @@
-"""MAVLink layer (later issue): codec, transports, sans-IO microservices, frames."""
+"""MAVLink layer: the codec over pymavlink's generated dialect, transports (udp, tcp, serial), sans-IO
+microservices (heartbeat, command, mission, param, ftp), frames and units, and our profile
+(``link.profile``)."""

@@ -1,7 +1,8 @@
 """The autopilot: arming, modes, takeoff/land/RTL/mission/offboard, failsafes and the control law.
 
 ``Autopilot.step(t_s, x_meas, wall_s)`` runs once per 10 ms of simulation time and returns the squared
-rotor-speed commands; commands arrive through ``handle_command`` and return a MAV_RESULT. Flight timers
+rotor-speed commands. The vehicle (``sim_vehicle.vehicle.core``) decodes MAVLink commands and calls ``arm``,
+``set_mode``, ``start_takeoff``, ``reposition``, ..., each of which returns a MAV_RESULT. Flight timers
 run on simulation time; the two ground-station timers (heartbeat loss, offboard set-point loss) on wall
 time. All positions are ENU metres around home.
 """

@@ -9,8 +9,9 @@ Two evaluation rules (docs/paper.md §2.6):
 
 Sensor noise, wind and external force are sampled once per control period (zero-order hold) and passed
 in as arrays drawn by the caller from its seeded generator, so runs are reproducible and the kernel
-holds no random state. ``step_sampled`` is the single step that the batch runner, the single runner and
-(later) the vehicle process share.
+holds no random state. ``step_sampled`` is the single step that the batch runner and the single runner share;
+the vehicle process runs the same law and plant in its own loop (``sim_vehicle.autopilot.flight``,
+``sim_vehicle.physics.plant``).
 """
 
 from __future__ import annotations
