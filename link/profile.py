@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 from link.dialect import mav
 from link.errors import LinkError
-from link.heartbeat import px4_custom_mode, px4_mode_from_custom
+from link.heartbeat import px4_mode_from_custom
 
 # -- identity ----
 

@@ -29,7 +29,8 @@ def _laws(text: str) -> tuple[str, ...]:
     names = tuple(LAW_NAMES) if text == "all" else tuple(s.strip() for s in text.split(",") if s.strip())
     bad = [n for n in names if n not in LAW_NAMES]
     if bad or not names:
-        raise argparse.ArgumentTypeError(f"unknown law {','.join(bad) or text!r}; choose from {', '.join(LAW_NAMES)} or all")
+        raise argparse.ArgumentTypeError(f"unknown law {','.join(bad) or text!r}; "
+                                         f"choose from {', '.join(LAW_NAMES)} or all")
     return names
 
 
@@ -180,9 +181,9 @@ def _reproduce(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
 def _vehicle(args: argparse.Namespace) -> int:
     import asyncio
 
+    from controllers._jit import hold
     from link.frames import DEFAULT_HOME
     from sim_vehicle.vehicle.core import Vehicle, VehicleConfig
-    from controllers._jit import hold
     from sim_vehicle.vehicle.runner import DEFAULT_OUTPUTS, VehicleRunner
 
     if args.verbose:

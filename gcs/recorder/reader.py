@@ -106,21 +106,21 @@ def columns(messages: Sequence[tuple[int, int, dict[str, Any]]],
         on the wire) or a missing value becomes float64 with NaN there.
     """
     out: dict[str, np.ndarray] = {}
-    for field in fields:
-        if field == LOG_TIME:
-            out[field] = np.array([m[0] for m in messages], dtype=np.int64)
+    for name in fields:
+        if name == LOG_TIME:
+            out[name] = np.array([m[0] for m in messages], dtype=np.int64)
             continue
-        if field == PUBLISH_TIME:
-            out[field] = np.array([m[1] for m in messages], dtype=np.int64)
+        if name == PUBLISH_TIME:
+            out[name] = np.array([m[1] for m in messages], dtype=np.int64)
             continue
-        values = [m[2].get(field) for m in messages]
+        values = [m[2].get(name) for m in messages]
         if any(v is None or (isinstance(v, list) and None in v) for v in values):
-            out[field] = _float_column(values)
+            out[name] = _float_column(values)
         else:
             try:
-                out[field] = np.array(values)
+                out[name] = np.array(values)
             except OverflowError:
-                out[field] = np.array(values, dtype=np.uint64)
+                out[name] = np.array(values, dtype=np.uint64)
     return out
 
 

@@ -60,7 +60,10 @@ class EstimatorConfig:
     min_gps_sigma_m: float = 0.05
 
 
-def _qmul(a: tuple[float, float, float, float], b: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+Quat = tuple[float, float, float, float]
+
+
+def _qmul(a: Quat, b: Quat) -> Quat:
     aw, ax, ay, az = a
     bw, bx, by, bz = b
     return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,

@@ -6,8 +6,18 @@ from __future__ import annotations
 from enum import Enum
 
 from link.dialect import mav
-from link.profile import MAIN_AUTO, MAIN_OFFBOARD, MAIN_POSCTL, SUB_LAND, SUB_LOITER, SUB_MISSION, SUB_READY, SUB_RTL
-from link.profile import SUB_TAKEOFF, px4_mode_name
+from link.profile import (
+    MAIN_AUTO,
+    MAIN_OFFBOARD,
+    MAIN_POSCTL,
+    SUB_LAND,
+    SUB_LOITER,
+    SUB_MISSION,
+    SUB_READY,
+    SUB_RTL,
+    SUB_TAKEOFF,
+    px4_mode_name,
+)
 
 
 class Mode(Enum):

@@ -31,24 +31,24 @@ def _approach(pos: list[float], vel: list[float], target: list[float], v_max: fl
 
     Vectors of 1 or 2 floats as lists (plain floats: this runs every control period, and numpy's per-call
     overhead on 2-vectors cost more than the arithmetic)."""
-    d = [t - p for t, p in zip(target, pos)]
+    d = [t - p for t, p in zip(target, pos, strict=True)]
     dist = math.sqrt(sum(x * x for x in d))
     zeros = [0.0] * len(d)
     if dist < 1e-9 and math.sqrt(sum(v * v for v in vel)) < 1e-9:
         return list(target), zeros, list(zeros)
     direction = [x / dist for x in d] if dist > 1e-12 else zeros
     speed = min(v_max, math.sqrt(2.0 * a_max * dist))
-    dv = [u * speed - v for u, v in zip(direction, vel)]
+    dv = [u * speed - v for u, v in zip(direction, vel, strict=True)]
     ndv = math.sqrt(sum(x * x for x in dv))
     step = a_max * dt
     if ndv > step:
         k = step / ndv
         dv = [x * k for x in dv]
     acc = [x / dt for x in dv]
-    vel_new = [v + x for v, x in zip(vel, dv)]
-    pos_new = [p + 0.5 * (v + vn) * dt for p, v, vn in zip(pos, vel, vel_new)]
+    vel_new = [v + x for v, x in zip(vel, dv, strict=True)]
+    pos_new = [p + 0.5 * (v + vn) * dt for p, v, vn in zip(pos, vel, vel_new, strict=True)]
     # do not overshoot the target through integration error
-    if sum((t - p) * u for t, p, u in zip(target, pos_new, direction)) < 0.0 and dist < v_max * dt + 1e-9:
+    if sum((t - p) * u for t, p, u in zip(target, pos_new, direction, strict=True)) < 0.0 and dist < v_max * dt + 1e-9:
         return list(target), zeros, list(zeros)
     return pos_new, vel_new, acc
 

@@ -20,10 +20,10 @@ from controllers.interface import (
     REF_SIZE,
     REF_VEL,
 )
-from sim_vehicle.physics.sensors import SensorNoise
-from sim_vehicle.physics.wind import GaussianWind, GustWind, WindModel
 from sim_vehicle.physics.kernel import MODE_CONTINUOUS, MODE_SAMPLED
 from sim_vehicle.physics.params import Plant
+from sim_vehicle.physics.sensors import SensorNoise
+from sim_vehicle.physics.wind import GaussianWind, GustWind, WindModel
 
 Reference = Callable[[np.ndarray], np.ndarray]  # t_s (S,) -> ref (S, REF_SIZE)
 

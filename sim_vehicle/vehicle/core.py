@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -32,14 +32,14 @@ from link.mission import MissionServer, MissionSetCurrent, MissionUploaded
 from link.params import ParamChanged, ParamServer
 from link.profile import LAW_CODES, MAV_CMD_GUST, VEHICLE_COMPID, VEHICLE_SYSID
 from link.service import Output, addressed_to_us
-from sim_vehicle.physics.airframes import MAMBO
 from sim_vehicle.autopilot.autopilot import Autopilot
 from sim_vehicle.autopilot.modes import Mode, mode_from_px4
 from sim_vehicle.autopilot.params import apply_gain, base_specs, gain_specs, law_name, tunings_for
-from sim_vehicle.vehicle.telemetry import Telemetry
-from sim_vehicle.physics.sensors import SensorNoise
+from sim_vehicle.physics.airframes import MAMBO
 from sim_vehicle.physics.params import Airframe, Plant
 from sim_vehicle.physics.plant import PlantSim
+from sim_vehicle.physics.sensors import SensorNoise
+from sim_vehicle.vehicle.telemetry import Telemetry
 from sim_vehicle.vehicle.wind_control import WIND_PARAM_NAMES, apply_gust_command, apply_wind_param
 
 log = logging.getLogger(__name__)
@@ -189,7 +189,8 @@ class Vehicle:
         return [self.codec.encode(m) for m in due], answers
 
     # ------------------------------------------------------------------ input
-    def receive(self, data: bytes, wall_s: float, *, datagram: bool = True, address: object | None = None) -> list[bytes]:
+    def receive(self, data: bytes, wall_s: float, *, datagram: bool = True,
+                address: object | None = None) -> list[bytes]:
         frames = self.codec.decode_datagram(data) if datagram else self.codec.decode(data)
         out: list[MAVLinkMessage] = []
         for frame in frames:

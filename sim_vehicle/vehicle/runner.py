@@ -32,8 +32,8 @@ import numpy as np
 from controllers._jit import compile_in_child, release
 from link.dialect import mav
 from link.transport import Transport, open_transport
-from sim_vehicle.physics import plant as plant_mod
 from sim_vehicle.autopilot import flight
+from sim_vehicle.physics import plant as plant_mod
 from sim_vehicle.physics.plant import PlantSim
 from sim_vehicle.vehicle.core import H_S, Vehicle
 

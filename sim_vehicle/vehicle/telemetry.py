@@ -154,10 +154,13 @@ class Telemetry:
 
     def heartbeat(self) -> MAVLinkMessage:
         ap = self.ap
-        base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED | mav.MAV_MODE_FLAG_GUIDED_ENABLED
+        base = (mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
+                | mav.MAV_MODE_FLAG_GUIDED_ENABLED)
         if ap.armed:
             base |= mav.MAV_MODE_FLAG_SAFETY_ARMED
-        status = (mav.MAV_STATE_CRITICAL if ap.failsafe else mav.MAV_STATE_ACTIVE) if ap.armed else mav.MAV_STATE_STANDBY
+        status = mav.MAV_STATE_STANDBY
+        if ap.armed:
+            status = mav.MAV_STATE_CRITICAL if ap.failsafe else mav.MAV_STATE_ACTIVE
         return mav.MAVLink_heartbeat_message(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base,
                                              ap.mode.custom_mode, status, 3)
 

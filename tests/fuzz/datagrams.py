@@ -264,7 +264,8 @@ class Fuzzer:
 
 
 def send(port: int, count: int, seed: int, *, host: str = "127.0.0.1", burst: int = 50,
-         pause_s: float = 0.002, fuzzer: Fuzzer | None = None, stop: Callable[[], bool] = lambda: False) -> Counter[str]:
+         pause_s: float = 0.002, fuzzer: Fuzzer | None = None,
+         stop: Callable[[], bool] = lambda: False) -> Counter[str]:
     """Send ``count`` fuzz datagrams to ``host:port`` (``burst`` at a time, ``pause_s`` between bursts);
     returns the count per kind. A send the kernel refuses (a full buffer) is counted as ``send_failed``."""
     fz = fuzzer or Fuzzer(seed)

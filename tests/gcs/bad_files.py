@@ -86,8 +86,9 @@ def first_position_chunk_end(data: bytes, topic: str = LPOS) -> int:
 
 class _Stream:
     def __init__(self, data: bytes) -> None:
-        from mcap.data_stream import ReadDataStream
         import io
+
+        from mcap.data_stream import ReadDataStream
 
         self._s = ReadDataStream(io.BytesIO(data))
 

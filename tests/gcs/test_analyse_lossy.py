@@ -44,7 +44,7 @@ def recorded_frames(path: Path) -> list[bytes]:
     """The bytes of system 1 component 1's received frames in the file, in file (receive) order."""
     out = []
     with open(path, "rb") as f:
-        for _s, ch, m in make_reader(f).iter_messages(topics=["/mavlink/raw"], log_time_order=False):
+        for _s, _ch, m in make_reader(f).iter_messages(topics=["/mavlink/raw"], log_time_order=False):
             o = json.loads(m.data)
             if o["dir"] == "rx" and (o["_sysid"], o["_compid"]) == (1, 1):
                 out.append(base64.b64decode(o["b64"]))

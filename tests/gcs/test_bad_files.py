@@ -186,7 +186,8 @@ def _many_events(src: Path, dst: Path, n: int) -> None:
 
 CONVERT_CASES = [c for c in CASES if c.name in {
     "empty", "random-bytes", "magic-only", "magic-then-random", "text-file", "second-chunk-bad-opcode",
-    "second-chunk-bad-opcode-no-footer", "second-chunk-length-2^62", "second-chunk-length-2^62-no-footer", "footer-summary-offset-damaged", "protobuf-mcap", "ros1-mcap",
+    "second-chunk-bad-opcode-no-footer", "second-chunk-length-2^62", "second-chunk-length-2^62-no-footer",
+    "footer-summary-offset-damaged", "protobuf-mcap", "ros1-mcap",
     "json-mcap-of-another-program", "unchunked-mcap-of-ours"}]
 
 

@@ -137,7 +137,8 @@ def test_two_laws_fly_record_score_and_agree(run: Run) -> None:
         assert 0.0 < h["rms_3d_m"] < 0.5 and h["max_abs_m"] >= h["rms_3d_m"] and 0.0 <= h["fraction_within_0p1"] <= 1
         assert report.controller is not None and report.controller.law == law  # CTL[37]: CTL_LAW took effect
         tl = entry["timeline_s"]
-        assert tl["armed"] < tl["airborne"] <= tl["goto"] < tl["settled"] <= tl["gust_start"] < tl["land"] < tl["landed"]
+        assert (tl["armed"] < tl["airborne"] <= tl["goto"] < tl["settled"] <= tl["gust_start"] < tl["land"]
+                < tl["landed"])
         assert tl["settled"] - tl["goto"] >= 2.0  # the 2 s settle hold
         assert abs(tl["gust_start"] - t0) < 0.5
         # the printed table says the same numbers

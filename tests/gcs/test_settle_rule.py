@@ -58,7 +58,7 @@ def test_a_full_stream_settles_after_the_hold() -> None:
 def test_a_hover_settles_under_uniform_loss(loss: float) -> None:
     for seed in range(5):
         keep = np.random.default_rng(100 + seed).random(2000) >= loss
-        t = settle_time(stream(20.0, lambda k, t: bool(keep[k]), seed=seed))
+        t = settle_time(stream(20.0, lambda k, t, keep=keep: bool(keep[k]), seed=seed))
         assert t is not None and t < 8.0, (loss, seed, t)
 
 

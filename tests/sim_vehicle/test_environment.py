@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from sim_vehicle.errors import SimParamError
 from sim_vehicle.physics.sensors import SensorNoise
 from sim_vehicle.physics.wind import GaussianWind, GustWind, SteadyWind, wind_unit_from
-from sim_vehicle.errors import SimParamError
 
 
 def test_wind_direction_is_where_it_comes_from() -> None:

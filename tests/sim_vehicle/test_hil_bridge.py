@@ -10,11 +10,11 @@ import pytest
 from link.codec import Codec
 from link.dialect import mav
 from link.params import REAL32
-from sim_vehicle.physics.airframes import IRIS, MAMBO
-from sim_vehicle.hil.simulator.bridge import BRIDGE_COMPID, Bridge, BridgeConfig, HilError, Phase
 from sim_vehicle.hil.motors import PX4_TO_ROTOR, motor_command
-from sim_vehicle.physics.sensors import isa_pressure_hpa
+from sim_vehicle.hil.simulator.bridge import BRIDGE_COMPID, Bridge, BridgeConfig, HilError, Phase
+from sim_vehicle.physics.airframes import IRIS, MAMBO
 from sim_vehicle.physics.params import Q_L, Q_LP, Plant
+from sim_vehicle.physics.sensors import isa_pressure_hpa
 
 HOME = (37.2939, 126.9754, 60.0)
 
@@ -220,7 +220,8 @@ def test_gcs_heartbeat_sysid_gust_and_wind_params() -> None:
     out = [f.msg for f in gcs.decode(b"".join(b.receive_gcs(gcs.encode(bad), 2.0).to_gcs))]
     assert out[0].result == mav.MAV_RESULT_DENIED
     other = mav.MAVLink_command_long_message(7, BRIDGE_COMPID, mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, 0)
-    assert gcs.decode(b"".join(b.receive_gcs(gcs.encode(other), 2.0).to_gcs))[0].msg.result == mav.MAV_RESULT_UNSUPPORTED
+    answer = gcs.decode(b"".join(b.receive_gcs(gcs.encode(other), 2.0).to_gcs))[0].msg
+    assert answer.result == mav.MAV_RESULT_UNSUPPORTED
     ps = mav.MAVLink_param_set_message(7, BRIDGE_COMPID, b"SIM_WIND_SPD", 3.0, REAL32)
     echo = gcs.decode(b"".join(b.receive_gcs(gcs.encode(ps), 2.0).to_gcs))[0].msg
     assert echo.get_type() == "PARAM_VALUE" and echo.param_value == 3.0

@@ -11,9 +11,9 @@ import pytest
 
 from controllers.metrics import hover_score
 from link.frames import DEFAULT_HOME, enu_to_ned, euler_enu_to_ned, flu_to_frd, ned_to_enu
+from sim_vehicle.autopilot.estimator import Estimator, EstimatorConfig
 from sim_vehicle.hil.fc.cli import build
 from sim_vehicle.hil.simulator.bridge import Bridge, BridgeConfig
-from sim_vehicle.autopilot.estimator import Estimator, EstimatorConfig
 from sim_vehicle.physics.sensors import NO_NOISE, SensorSpec, SensorSuite, body_rates_flu, isa_altitude_m
 from sim_vehicle.vehicle.wind_control import apply_gust_command
 

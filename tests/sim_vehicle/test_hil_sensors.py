@@ -73,7 +73,8 @@ def test_isa_known_answers() -> None:
 def test_specific_force_at_rest_and_tilted() -> None:
     np.testing.assert_allclose(specific_force_frd(_x(), np.zeros(3)), [0.0, 0.0, -G], atol=1e-12)
     phi = 0.3  # right side down (FLU roll = FRD roll): the accelerometer sees (0, -g sin φ, -g cos φ)
-    np.testing.assert_allclose(specific_force_frd(_x(phi=phi), np.zeros(3)), [0, -G * math.sin(phi), -G * math.cos(phi)],
+    np.testing.assert_allclose(specific_force_frd(_x(phi=phi), np.zeros(3)),
+                               [0, -G * math.sin(phi), -G * math.cos(phi)],
                                atol=1e-12)
     th = 0.2  # FLU pitch +: nose down (FRD pitch −0.2): gravity pulls toward the nose, f_x = −g sin 0.2
     np.testing.assert_allclose(specific_force_frd(_x(th=th), np.zeros(3)), [-G * math.sin(th), 0, -G * math.cos(th)],

@@ -13,10 +13,10 @@ from link.codec import Codec
 from link.dialect import mav
 from link.frames import DEFAULT_HOME
 from sim_vehicle.hil.fc.cli import build
+from sim_vehicle.hil.fc.remote_plant import TRUTH_STALE_S, RemotePlant, state_from_hil_state
+from sim_vehicle.hil.motors import PX4_TO_ROTOR, motor_command
 from sim_vehicle.hil.simulator.bridge import Bridge, BridgeConfig
 from sim_vehicle.hil.simulator.messages import hil_state_quaternion
-from sim_vehicle.hil.motors import PX4_TO_ROTOR, motor_command
-from sim_vehicle.hil.fc.remote_plant import TRUTH_STALE_S, RemotePlant, state_from_hil_state
 from sim_vehicle.vehicle.core import Vehicle, VehicleConfig
 
 OMEGA_MAX = 2631.0

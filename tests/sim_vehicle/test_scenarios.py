@@ -9,7 +9,7 @@ from controllers import metrics
 from controllers.presets import preset
 from controllers.reaching_time import simulate_reaching_time, sta_reaching_time
 from sim_vehicle.paper.reproduce import on_limit_fraction, reproduce
-from sim_vehicle.paper.scenarios import SQUARE_WAYPOINTS_ENU_M, exp1, sim1, sim2, square
+from sim_vehicle.paper.scenarios import SQUARE_WAYPOINTS_ENU_M, exp1, sim1, square
 from sim_vehicle.paper.simulate import simulate, simulate_batch
 
 LAWS = ("csmc", "tsta", "astrl")

@@ -11,9 +11,9 @@ import sys
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add the ``autopilot`` subcommand to the subparsers ``sub``; it runs :func:`run`."""
     from controllers.presets import PRESET_NAMES
-    from sim_vehicle.physics.airframes import AIRFRAMES
     from sim_vehicle.cli import _home, _one_law, _seed, _url, _url_of
     from sim_vehicle.hil.fc.remote_plant import SOURCES
+    from sim_vehicle.physics.airframes import AIRFRAMES
 
     p = sub.add_parser("autopilot", help="our autopilot alone: a PX4-style HIL client of a simulator (TCP 4560)",
                        description="Our autopilot (modes, missions, CSMC/TSTA/ASTRL/PID, the vehicle's MAVLink "
@@ -45,9 +45,9 @@ def build(args: argparse.Namespace):  # noqa: ANN201 - (HilClient, urls), kept i
     """The client from parsed arguments (also used by tests and benchmarks)."""
     from link.frames import DEFAULT_HOME
     from link.transport import parse_url
-    from sim_vehicle.physics.airframes import AIRFRAMES
     from sim_vehicle.hil.fc.client import HilClient
     from sim_vehicle.hil.fc.remote_plant import RemotePlant
+    from sim_vehicle.physics.airframes import AIRFRAMES
     from sim_vehicle.vehicle.core import Vehicle, VehicleConfig
 
     home = args.home or DEFAULT_HOME

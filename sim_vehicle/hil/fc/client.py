@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 from link.codec import Codec, Frame
 from link.dialect import MAVLinkMessage, mav
 from link.profile import VEHICLE_COMPID, VEHICLE_SYSID
-from sim_vehicle.hil.motors import MODE_FLAG_ARMED, PX4_TO_ROTOR
 from sim_vehicle.hil.fc.remote_plant import RemotePlant
+from sim_vehicle.hil.motors import MODE_FLAG_ARMED, PX4_TO_ROTOR
 from sim_vehicle.vehicle.core import Vehicle
 
 log = logging.getLogger(__name__)

@@ -15,9 +15,9 @@ one write per answer), with no task switch in between; the serial link and the g
 from __future__ import annotations
 
 import asyncio
-import os
 import contextlib
 import logging
+import os
 import socket
 import time
 
@@ -67,7 +67,8 @@ class _SimProtocol(asyncio.Protocol):
 class AutopilotRunner:
     """Owns the transports of one HIL-client autopilot."""
 
-    def __init__(self, client: HilClient, *, sim: str = DEFAULT_SIM, outputs: tuple[str, ...] = DEFAULT_OUTPUTS) -> None:
+    def __init__(self, client: HilClient, *, sim: str = DEFAULT_SIM,
+                 outputs: tuple[str, ...] = DEFAULT_OUTPUTS) -> None:
         self.client = client
         self.sim_url = sim
         self.outputs = outputs

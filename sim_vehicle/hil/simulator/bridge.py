@@ -40,13 +40,13 @@ from link.frames import DEFAULT_HOME
 from link.ftp import FtpResponder
 from link.params import ParamChanged, ParamServer
 from link.profile import BRIDGE_COMPID, MAV_CMD_GUST, VEHICLE_SYSID
-from sim_vehicle.physics.airframes import AIRFRAMES
 from sim_vehicle.errors import SimParamError
-from sim_vehicle.hil.simulator.messages import hil_gps, hil_sensor, hil_state_quaternion, wind_cov
 from sim_vehicle.hil.motors import motor_command
-from sim_vehicle.physics.sensors import SensorSpec, SensorSuite
+from sim_vehicle.hil.simulator.messages import hil_gps, hil_sensor, hil_state_quaternion, wind_cov
+from sim_vehicle.physics.airframes import AIRFRAMES
 from sim_vehicle.physics.params import Plant
 from sim_vehicle.physics.plant import PlantSim
+from sim_vehicle.physics.sensors import SensorSpec, SensorSuite
 from sim_vehicle.vehicle.wind_control import apply_gust_command, apply_wind_param, wind_param_specs
 
 log = logging.getLogger(__name__)

@@ -9,8 +9,8 @@ import sys
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add the ``hil`` subcommand to the subparsers ``sub``; it runs :func:`run`."""
-    from sim_vehicle.physics.airframes import AIRFRAMES
     from sim_vehicle.cli import _home, _seed, _speed, _url, _url_of
+    from sim_vehicle.physics.airframes import AIRFRAMES
 
     p = sub.add_parser("hil", help="HIL bridge: our plant as the simulator of PX4's simulator API (TCP 4560)",
                        description="Our quadrotor plant and sensor models on PX4's simulator MAVLink API: a flight "
