@@ -30,10 +30,8 @@ HEADER = """\
 # mypy errors per file allowed outside the strict packages (link/, controllers/ must have none).
 # Checked by .ci/mypy_gate.py in `make lint`; a file's count may only go down. Regenerate with
 # `python .ci/mypy_gate.py --update` after fixing errors, and review the diff.
-# Most of the count is the mixin classes (gcs/client: Vehicle's ActionsMixin/CommandMixin/ParamMissionMixin
-# and the store; sim_vehicle/autopilot: Autopilot's MissionMixin/FlightMixin): each mixin reads state
-# another one defines, which mypy cannot see (attr-defined, has-type). They are being rewritten as
-# composed service objects (issue 12, item 4), which removes those errors; do not annotate around them.
+# What is left after the mixins became composed services: mostly numpy and mcap typing at the edges
+# (gcs/recorder/mcap_fast.py builds mcap records by hand; numpy scalars against float in the analysis).
 """
 
 

@@ -12,7 +12,7 @@ client answers the address it heard from:
   * baseline: a raw pymavlink echo server (this script with ``--echo-server PORT``: a UDP socket and
     pymavlink's generated ``MAVLink`` object, a COMMAND_ACK for every COMMAND_LONG, a HEARTBEAT a second);
   * ``sim-vehicle --speed 1`` and ``--speed 0``. The vehicle answers from its asyncio reader task, which
-    shares the event loop with the simulation loop (which yields at least every vehicle_io.SLICE_S of wall time).
+    shares the event loop with the simulation loop (which yields at least every vehicle.runner.SLICE_S of wall time).
     At speed 0 (and at every speed with ``--prefilter``) the vehicle is measured a second time with a
     client that drops datagrams whose header msgid is not COMMAND_ACK before decoding them, which takes
     the client's telemetry decoding out of the round trip and leaves the vehicle's share;
@@ -364,7 +364,7 @@ def main() -> int:
         action="append",
         default=[],
         metavar="S",
-        help="diagnostic, repeatable: also a vehicle at speed 0 with vehicle_io.SLICE_S patched to S seconds",
+        help="diagnostic, repeatable: also a vehicle at speed 0 with vehicle.runner.SLICE_S patched to S seconds",
     )
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--echo-server", type=int, default=None, metavar="PORT", help=argparse.SUPPRESS)
@@ -397,7 +397,7 @@ def main() -> int:
         for b in args.slice:
             peers.append(
                 (
-                    f"DIAGNOSTIC sim-vehicle --speed 0 with vehicle_io.SLICE_S = {b} s (default 0.0005), "
+                    f"DIAGNOSTIC sim-vehicle --speed 0 with vehicle.runner.SLICE_S = {b} s (default 0.0005), "
                     "header prefilter",
                     lambda port, b=b: patched_vehicle_argv(port, 0.0, b),
                     True,
@@ -451,7 +451,7 @@ def main() -> int:
         print(
             f"  Vehicle.tick (one 10 ms period): p50 {pieces['tick p50']:6.0f} us, "
             f"p99 {pieces['tick p99']:6.0f} us, "
-            f"max {pieces['tick max']:6.0f} us; ticks run in slices of vehicle_io.SLICE_S between two yields; "
+            f"max {pieces['tick max']:6.0f} us; ticks run in slices of vehicle.runner.SLICE_S between two yields; "
             f"a 50-tick stretch "
             f"~{pieces['tick p50'] * 50 / 1000:.1f} ms"
         )

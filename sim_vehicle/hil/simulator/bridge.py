@@ -4,7 +4,7 @@ Two links: the **flight controller** (``receive_fc``; PX4 SITL over TCP, a board
 autopilot) and the **ground stations** (``receive_gcs``). Every method takes bytes and a wall time and
 returns a ``BridgeOutput`` (encoded frames for each side); ``step`` advances the plant one 4 ms period and
 emits HIL_SENSOR (+ HIL_GPS, HIL_STATE_QUATERNION, WIND_COV when due); ``poll`` runs the wall-clock
-timers (the bridge's HEARTBEAT, parameter lists, the silent-controller watchdog). ``bridge_io`` does the I/O.
+timers (the bridge's HEARTBEAT, parameter lists, the silent-controller watchdog). ``hil.simulator.runner`` does the I/O.
 
 Lockstep (docs/hil.md), one table::
 
