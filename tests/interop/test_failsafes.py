@@ -70,14 +70,15 @@ def test_gcs_heartbeat_loss_holds_then_lands(vehicle_process: Callable[..., Any]
         assert msg.severity <= mavlink.MAV_SEVERITY_WARNING
         hb = c.wait_mode(AUTO_LOITER, 1.0)
         assert hb.system_status == mavlink.MAV_STATE_CRITICAL  # armed, in a failsafe
-        assert 1.9 <= t_lost - t_stop <= 2.8, f"hold {t_lost - t_stop:.2f} s wall after the last heartbeat"
+        # Not before COM_DL_LOSS_T (2 s) of silence; the wait above bounds the late side. The exact timing is
+        # tested in memory against a fake wall clock (tests/sim_vehicle/test_vehicle_failsafes.py): here a
+        # loaded machine may delay any step, so no upper window is asserted on wall time.
+        assert t_lost - t_stop >= 1.9, f"hold {t_lost - t_stop:.2f} s wall after the last heartbeat"
         assert c.expect("EXTENDED_SYS_STATE").landed_state == IN_AIR
 
         msg, t_land = _statustext(c, "landing", 5.0)
         c.wait_mode(AUTO_LAND, 1.0)
-        assert 1.9 <= t_land - t_lost <= 2.8, (
-            f"land after {t_land - t_lost:.2f} s wall in hold (COM_DLL_LAND_T 2)"
-        )
+        assert t_land - t_lost >= 1.9, f"land after {t_land - t_lost:.2f} s wall in hold (COM_DLL_LAND_T 2)"
         print(
             f"GCS loss: hold {t_lost - t_stop:.2f} s after the last heartbeat, "
             f"land {t_land - t_lost:.2f} s later"
@@ -135,10 +136,9 @@ def test_offboard_setpoints_then_loss_holds(vehicle_process: Callable[..., Any])
         _, t_lost = _statustext(c, "offboard", 3.0)
         c.wait_mode(AUTO_LOITER, 1.0)
         t_hold = time.monotonic()
-        assert 0.9 <= t_lost - t_last <= 2.0, (
-            f"loss noticed {t_lost - t_last:.2f} s wall after the last set-point"
-        )
-        assert t_hold - t_last <= 2.0
+        # not before COM_OF_LOSS_T (1 s); the waits bound the late side (exact timing: in memory, see above)
+        assert t_lost - t_last >= 0.9, f"loss noticed {t_lost - t_last:.2f} s wall after the last set-point"
+        assert t_hold >= t_lost
         print(
             f"offboard loss: STATUSTEXT {t_lost - t_last:.2f} s, "
             f"AUTO.LOITER {t_hold - t_last:.2f} s after the last set-point"

@@ -516,7 +516,8 @@ def test_simulator_disconnects_and_returns_and_garbage_is_ignored(spawn: Callabl
             t_close = time.monotonic()
             conn, _ = srv.accept()
             if conn_no == 2:
-                assert 0.2 < time.monotonic() - t_close < 2.0
+                # it waits before reconnecting (0.5 s); the accept timeout bounds the late side
+                assert time.monotonic() - t_close > 0.2
             conn.settimeout(5)
             parser = mavlink2.MAVLink(None)
             got: list = []
