@@ -324,8 +324,12 @@ def wait_first(consumer: PymavlinkConsumer | _SocketConsumer, vp: VehicleProcess
 def tick_baseline(seconds: float) -> tuple[float, object]:
     """Vehicle.tick in this process, no I/O: simulated s per wall s (after 1 s of warm-up ticks)."""
     from sim_vehicle.vehicle.core import Vehicle, VehicleConfig
+    from sim_vehicle.vehicle.runner import prime_kernels
 
     v = Vehicle(VehicleConfig())
+    # the compiled kernels, as the vehicle process flies once they are ready (without this the baseline
+    # measured the plain-Python fallback that runs until then: 10 sim-s/wall-s instead of ~50)
+    prime_kernels(v, child=False)
     t_end = time.perf_counter() + WARMUP_S
     while time.perf_counter() < t_end:
         v.tick(time.monotonic())

@@ -8,6 +8,7 @@ map as (φ, θ, ψ)_NED = (φ, −θ, π/2 − ψ); the tests check this against
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -97,6 +98,21 @@ def enu_to_geodetic(pos_enu_m: np.ndarray,
     return float(lat), float(lon), float(alt)
 
 
+#: m: within this of home, ``enu_to_geodetic_near`` uses the tangent plane (``LocalFrame``).
+PLANE_M = 200.0
+
+
+def enu_to_geodetic_near(pos_enu_m: np.ndarray,
+                         home: tuple[float, float, float] = DEFAULT_HOME) -> tuple[float, float, float]:
+    """``enu_to_geodetic`` for the vehicles' telemetry: the tangent plane within ``PLANE_M`` of home (< 7 mm
+    off pymap3d there, below GLOBAL_POSITION_INT's 1e-7° ≈ 1 cm; ~100x faster: the vehicle and the bridge
+    convert 20-200 times a second), pymap3d beyond."""
+    e, n, u = float(pos_enu_m[0]), float(pos_enu_m[1]), float(pos_enu_m[2])
+    if abs(e) < PLANE_M and abs(n) < PLANE_M:
+        return _plane(tuple(home)).to_geodetic(e, n, u)
+    return enu_to_geodetic(pos_enu_m, home)
+
+
 def geodetic_to_enu(lat_deg: float, lon_deg: float, alt_m: float,
                     home: tuple[float, float, float] = DEFAULT_HOME) -> np.ndarray:
     """(lat, lon, alt) -> local ENU metres around home, shape (3,)."""
@@ -129,3 +145,8 @@ class LocalFrame:
         dlat, dlon = lat_deg - self.origin[0], lon_deg - self.origin[1]
         return (self.e_per_deg_lon * dlon + self.e_per_deg_lat * dlat,
                 self.n_per_deg_lat * dlat + self.n_per_deg_lon * dlon, alt_m - self.origin[2])
+
+
+@functools.lru_cache(maxsize=8)
+def _plane(home: tuple[float, float, float]) -> LocalFrame:
+    return LocalFrame(home)

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from pygeomag import GeoMag
 
-from link.frames import DEFAULT_HOME, enu_to_geodetic, enu_to_ned, flu_to_frd, ned_to_enu, rotation_zyx
+from link.frames import DEFAULT_HOME, enu_to_geodetic_near, enu_to_ned, flu_to_frd, ned_to_enu, rotation_zyx
 from sim_vehicle.errors import SimParamError
 
 
@@ -301,6 +301,6 @@ class SensorSuite:
         """One GPS fix for the true state x (12,)."""
         s, r = self.spec, self.rng
         d = r.standard_normal(3) * np.array([s.gps_h_m, s.gps_h_m, s.gps_v_m])
-        lat, lon, alt = enu_to_geodetic(np.asarray(x[:3], dtype=float) + d, self.home)
+        lat, lon, alt = enu_to_geodetic_near(np.asarray(x[:3], dtype=float) + d, self.home)
         v = enu_to_ned(np.asarray(x[6:9], dtype=float)) + r.standard_normal(3) * s.gps_vel_m_s
         return GpsReading(lat, lon, alt, v, s.gps_eph_cm, s.gps_epv_cm, s.gps_satellites)

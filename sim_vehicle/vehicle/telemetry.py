@@ -27,7 +27,7 @@ import numpy as np
 
 from controllers.params import D_ATT, D_E, D_EDOT, D_L, D_SIGMA
 from link.dialect import MAVLinkMessage, mav
-from link.frames import enu_to_geodetic, enu_to_ned, euler_enu_to_ned, flu_to_frd, quaternion_from_euler
+from link.frames import enu_to_geodetic_near, enu_to_ned, euler_enu_to_ned, flu_to_frd, quaternion_from_euler
 from link.profile import CTL_ARRAY_ID, CTL_ARRAY_NAME, CTL_LAYOUT, LAW_CODES, Ctl
 
 if TYPE_CHECKING:
@@ -200,7 +200,7 @@ class Telemetry:
         return mav.MAVLink_local_position_ned_message(self.boot_ms, *(float(a) for a in p), *(float(a) for a in v))
 
     def _geo(self) -> tuple[float, float, float]:
-        return enu_to_geodetic(self.ap.x_meas[:3], self.ap.home)
+        return enu_to_geodetic_near(self.ap.x_meas[:3], self.ap.home)
 
     def _heading_deg(self) -> float:
         return math.degrees(self._att_ned()[2]) % 360.0

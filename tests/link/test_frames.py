@@ -11,7 +11,9 @@ from hypothesis import strategies as st
 
 from link.frames import (
     DEFAULT_HOME,
+    PLANE_M,
     enu_to_geodetic,
+    enu_to_geodetic_near,
     enu_to_ned,
     euler_enu_to_ned,
     euler_ned_to_enu,
@@ -74,3 +76,20 @@ def test_geodetic_known_offsets() -> None:
     lat, lon, alt = enu_to_geodetic(np.array([0.0, 111.0, 0.0]), DEFAULT_HOME)  # ~0.001° north
     assert lat - DEFAULT_HOME[0] == pytest.approx(111.0 / 110_950.0, rel=2e-3)
     assert lon == pytest.approx(DEFAULT_HOME[1], abs=1e-9) and alt == pytest.approx(DEFAULT_HOME[2], abs=1e-3)
+
+
+@given(st.floats(-199.9, 199.9), st.floats(-199.9, 199.9), st.floats(-10, 150))
+def test_geodetic_near_home_is_the_tangent_plane_within_7_mm(e: float, n: float, u: float) -> None:
+    """The vehicles' fast path: within PLANE_M of home it is < 7 mm from pymap3d (GLOBAL_POSITION_INT's
+    resolution, 1e-7°, is ~1 cm), and it inverts to the same ENU through pymap3d to that tolerance."""
+    near = enu_to_geodetic_near(np.array([e, n, u]), DEFAULT_HOME)
+    np.testing.assert_allclose(geodetic_to_enu(*near, DEFAULT_HOME), [e, n, u], atol=7e-3)
+
+
+def test_geodetic_near_takes_the_plane_inside_and_pymap3d_beyond() -> None:
+    inside = np.array([150.0, -150.0, 30.0])
+    near, exact = enu_to_geodetic_near(inside, DEFAULT_HOME), enu_to_geodetic(inside, DEFAULT_HOME)
+    assert near != exact  # the plane, not pymap3d
+    assert np.max(np.abs(geodetic_to_enu(*near, DEFAULT_HOME) - inside)) < 7e-3
+    far = np.array([PLANE_M + 1.0, -3000.0, 20.0])
+    assert enu_to_geodetic_near(far, DEFAULT_HOME) == enu_to_geodetic(far, DEFAULT_HOME)

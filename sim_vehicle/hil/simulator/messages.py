@@ -7,13 +7,12 @@ mm, cm/s, mG; WIND_COV NED m/s (the direction the air moves toward), as the vehi
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
 
 from link.dialect import MAVLinkMessage, mav
-from link.frames import enu_to_geodetic, enu_to_ned, euler_enu_to_ned, quaternion_from_euler
+from link.frames import enu_to_geodetic_near, enu_to_ned, euler_enu_to_ned, quaternion_from_euler
 from sim_vehicle.physics.sensors import G0, GpsReading, ImuReading
 
 #: accel 0x7 | gyro 0x38 | mag 0x1C0 | abs_pressure 0x200, pressure_alt 0x800, temperature 0x1000
@@ -46,21 +45,8 @@ def hil_gps(utc_usec: int, r: GpsReading) -> MAVLinkMessage:
         r.satellites, 0, 0)
 
 
-PLANE_M = 200.0  # within this of home the tangent plane stands in for pymap3d (< 7 mm off; ~100x faster)
-
-
-@functools.lru_cache(maxsize=8)
-def _plane(home: tuple[float, float, float]):  # noqa: ANN202
-    from link.frames import LocalFrame
-
-    return LocalFrame(home)
-
-
 def _geodetic(pos_enu_m: np.ndarray, home: tuple[float, float, float]) -> tuple[float, float, float]:
-    e, n, u = float(pos_enu_m[0]), float(pos_enu_m[1]), float(pos_enu_m[2])
-    if abs(e) < PLANE_M and abs(n) < PLANE_M:
-        return _plane(tuple(home)).to_geodetic(e, n, u)
-    return enu_to_geodetic(pos_enu_m, home)
+    return enu_to_geodetic_near(pos_enu_m, home)
 
 
 def hil_state_quaternion(time_usec: int, x: np.ndarray, accel_enu_m_s2: np.ndarray, wind_enu_m_s: np.ndarray,
