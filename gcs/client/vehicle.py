@@ -319,7 +319,9 @@ class Vehicle:
         self.sysid = sysid
         for svc in self._services:
             svc.attach(sysid)
-        self._next_heartbeat_s = 0.0  # announce ourselves at once (udpin had nobody to send to before)
+        # our HEARTBEAT before connect() returns: a command sent at once must not overtake it (the vehicle's
+        # GCS-loss failsafe would judge the link by an earlier station's HEARTBEAT and hold a takeoff)
+        self._send_heartbeat(self._loop.time())
         self._found.set_result(sysid)
 
     async def _receive_loop(self) -> None:
@@ -376,14 +378,17 @@ class Vehicle:
             self._wind_compid = frame.src_component
         return True
 
+    def _send_heartbeat(self, now: float) -> None:
+        self._next_heartbeat_s = now + HEARTBEAT_PERIOD_S
+        self._send(Output(messages=[heartbeat_message(
+            mav_type=mav.MAV_TYPE_GCS, autopilot=mav.MAV_AUTOPILOT_INVALID, base_mode=0, custom_mode=0,
+            system_status=mav.MAV_STATE_ACTIVE)]))
+
     async def _timer_loop(self) -> None:
         while True:
             now = self._loop.time()
             if now >= self._next_heartbeat_s:
-                self._next_heartbeat_s = now + HEARTBEAT_PERIOD_S
-                self._send(Output(messages=[heartbeat_message(
-                    mav_type=mav.MAV_TYPE_GCS, autopilot=mav.MAV_AUTOPILOT_INVALID, base_mode=0,
-                    custom_mode=0, system_status=mav.MAV_STATE_ACTIVE)]))
+                self._send_heartbeat(now)
             for svc in self._services:
                 try:
                     svc.poll(now)

@@ -244,3 +244,27 @@ def test_set_law_reads_then_sets_ctl_law_and_unknown_laws_send_nothing() -> None
             await v.close()
 
     asyncio.run(main())
+
+
+def test_our_heartbeat_goes_out_before_connect_returns_and_before_any_command() -> None:
+    """A script that arms the moment connect() returns: the vehicle must have our HEARTBEAT first, or its
+    GCS-loss failsafe judges the link by an earlier station's last HEARTBEAT (found by a new user: a
+    takeoff held on the ground by "GCS connection lost")."""
+    async def main() -> list[str]:
+        transport = MemoryTransport()
+        v = Vehicle(transport, Events())
+        v._tasks = [asyncio.create_task(v._receive_loop())]  # no timer task: only what _on_target sends
+        ap = Autopilot(transport)
+        ap.say(heartbeat_message(mav_type=mav.MAV_TYPE_QUADROTOR, autopilot=mav.MAV_AUTOPILOT_PX4,
+                                 base_mode=mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode=0,
+                                 system_status=mav.MAV_STATE_STANDBY))
+        await bounded(asyncio.shield(v._found))  # what connect() waits for
+        arm = asyncio.create_task(v.arm())
+        ap.ack(await ap.next_command(), mav.MAV_RESULT_ACCEPTED)
+        await bounded(arm)
+        names = [f.name for f in ap.rx.decode_datagram(b"".join(transport.sent))]
+        await v.close()
+        return names
+
+    names = asyncio.run(main())
+    assert names[0] == "HEARTBEAT" and names[0:2] == ["HEARTBEAT", "COMMAND_LONG"], names
