@@ -112,6 +112,7 @@ def _one_law(text: str) -> str:
 SUBCOMMANDS: tuple[str, ...] = (
     "sim_vehicle.hil.simulator.cli",  # sim-vehicle hil
     "sim_vehicle.hil.fc.cli",  # sim-vehicle autopilot
+    "sim_vehicle.campaign.cli",  # sim-vehicle campaign
 )
 
 

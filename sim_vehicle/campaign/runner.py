@@ -1,0 +1,158 @@
+"""Fly a campaign: chunks of runs as Dask tasks (or in this process), each returning one row per run.
+
+A task flies one chunk: runs of one law and one parameter combination, many seeds. exp1 goes through the
+compiled batch kernel (``simulate_batch``, all the chunk's vehicles stepped at once; its draws and its steps
+are a single run's, bit for bit); sim2 is a continuous-time scenario and square's metrics need the attitude,
+so those fly the single runner (``simulate``), as ``reproduce`` does. The metrics are ``reproduce``'s own
+functions, so a row holds the numbers ``sim-vehicle reproduce --json`` writes for the same law and seed.
+
+``run_campaign(spec, client)`` is the function other commands (``sim-vehicle tune``) call.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from itertools import groupby
+from typing import Any
+
+import numpy as np
+
+from controllers.params import ControlParams
+from sim_vehicle.campaign.spec import CampaignSpec, Run
+from sim_vehicle.paper.reproduce import exp1_metrics, sim2_metrics
+from sim_vehicle.paper.scenarios import Scenario
+from sim_vehicle.paper.simulate import BatchResult, Trajectory, simulate, simulate_batch
+
+log = logging.getLogger(__name__)
+
+Row = dict[str, Any]
+Progress = Callable[[int, int], None]  # (runs done, runs total)
+
+#: Most runs in one task: big enough that the batch kernel steps many vehicles at once, small enough that
+#: the progress bar moves and Ctrl+C loses little.
+MAX_CHUNK_RUNS = 16
+#: Tasks per worker aimed at, so that the workers stay busy to the end.
+TASKS_PER_WORKER = 3
+
+
+@dataclass(frozen=True)
+class CampaignResult:
+    """The rows of the runs that finished (in run-list order), how many runs there were, and whether the
+    campaign was interrupted (Ctrl+C) before all finished."""
+
+    rows: list[Row]
+    total: int
+    interrupted: bool = False
+
+
+def _partial_trajectory(batch: BatchResult, i: int) -> Trajectory:
+    """Vehicle ``i`` of a batch as a Trajectory: positions and inputs; what the batch does not keep is NaN."""
+    n = batch.t_s.size
+    x = np.full((n, 12), np.nan)
+    x[:, :3] = batch.pos_enu_m[i]
+    empty = np.full((n, 0), np.nan)
+    return Trajectory(t_s=batch.t_s, x=x, u=batch.u[i], u_act=empty, w=empty, sigma=empty, e=empty,
+                      e_dot=empty, L=empty, att_d_rad=empty, wind_m_s=empty)
+
+
+def _exp1(sc: Scenario, p: ControlParams, seeds: list[int], duration_s: float | None) -> list[Row]:
+    batch = simulate_batch(sc, p, seeds, duration_s=duration_s)
+    rows = []
+    for i in range(len(seeds)):
+        m = exp1_metrics(sc, _partial_trajectory(batch, i), p)
+        rows.append(dict(m["hover"]) | {"u_on_limit_fraction": m["u_on_limit_fraction"]})
+    return rows
+
+
+def _tracking(sc: Scenario, p: ControlParams, seeds: list[int], duration_s: float | None) -> list[Row]:
+    rows = []
+    for s in seeds:
+        m = sim2_metrics(sc, simulate(sc, p, seed=s, duration_s=duration_s))
+        # the 3-D RMS of the position error, from reproduce's per-axis RMS (the same figure as exp1's)
+        m["rms_3d_m"] = math.sqrt(sum(v * v for v in m["rms_m"]))
+        rows.append(m)
+    return rows
+
+
+#: Scenario -> how one chunk of it is flown and scored.
+FLY: dict[str, Callable[[Scenario, ControlParams, list[int], float | None], list[Row]]] = {
+    "exp1": _exp1, "sim2": _tracking, "square": _tracking,
+}
+#: The metric the paired comparison ranks by (lower is better), per scenario.
+PRIMARY_METRIC = "rms_3d_m"
+
+
+def _set_numba_threads(n: int | None) -> None:
+    if n is None:
+        return
+    try:
+        import numba
+    except ImportError:  # the plain-Python fallback has no threads
+        return
+    numba.set_num_threads(max(1, min(n, int(numba.config.NUMBA_NUM_THREADS))))  # type: ignore[attr-defined]
+
+
+def run_chunk(spec: CampaignSpec, runs: list[Run], numba_threads: int | None = None) -> list[Row]:
+    """Fly ``runs`` (one law, one parameter combination) and return one row per run, in order."""
+    _set_numba_threads(numba_threads)
+    sc = spec.scenario_obj()
+    rows: list[Row] = []
+    for (law, values), group in groupby(runs, key=lambda r: (r.law, r.values)):
+        seeds = [r.seed for r in group]
+        p = spec.control_params(law, values)
+        for seed, metrics in zip(seeds, FLY[spec.scenario](sc, p, seeds, spec.duration_s), strict=True):
+            rows.append({"law": law, "seed": seed, "preset": spec.preset_name, "scenario": spec.scenario}
+                        | dict(zip(spec.param_names, values, strict=True)) | metrics)
+    return rows
+
+
+def chunks(runs: list[Run], n_workers: int) -> list[list[Run]]:
+    """Split the run list into tasks: consecutive runs of one law and parameter combination."""
+    size = max(1, min(MAX_CHUNK_RUNS, math.ceil(len(runs) / max(1, TASKS_PER_WORKER * n_workers))))
+    out: list[list[Run]] = []
+    for _, group in groupby(runs, key=lambda r: (r.law, r.values)):
+        g = list(group)
+        out.extend(g[i : i + size] for i in range(0, len(g), size))
+    return out
+
+
+def _order(spec: CampaignSpec, rows: list[Row]) -> list[Row]:
+    rank = {(r.law, r.values, r.seed): i for i, r in enumerate(spec.runs())}
+    return sorted(rows, key=lambda row: rank[(row["law"], tuple(row[n] for n in spec.param_names), row["seed"])])
+
+
+def run_campaign(spec: CampaignSpec, client: Any = None, *, progress: Progress | None = None,
+                 numba_threads: int | None = None) -> CampaignResult:
+    """Fly every run of ``spec``: on the Dask ``client`` (a ``distributed.Client``), or in this process when
+    it is None. Ctrl+C (KeyboardInterrupt) cancels what has not finished and returns what has, with
+    ``interrupted=True``. ``numba_threads``: the compiled batch kernel's threads in each task (None: leave)."""
+    spec.validate()
+    runs = spec.runs()
+    n_workers = 1 if client is None else max(1, len(client.scheduler_info().get("workers", {})))
+    tasks = chunks(runs, n_workers)
+    rows: list[Row] = []
+    report = progress or (lambda done, total: None)
+    report(0, len(runs))
+    if client is None:
+        try:
+            for task in tasks:
+                rows.extend(run_chunk(spec, task, numba_threads))
+                report(len(rows), len(runs))
+        except KeyboardInterrupt:
+            return CampaignResult(_order(spec, rows), len(runs), interrupted=True)
+        return CampaignResult(_order(spec, rows), len(runs))
+    from distributed import as_completed
+
+    futures = [client.submit(run_chunk, spec, task, numba_threads, pure=False) for task in tasks]
+    try:
+        for fut in as_completed(futures):
+            rows.extend(fut.result())
+            report(len(rows), len(runs))
+    except KeyboardInterrupt:
+        log.info("interrupted: cancelling %d tasks", sum(not f.done() for f in futures))
+        client.cancel(futures, force=True)
+        return CampaignResult(_order(spec, rows), len(runs), interrupted=True)
+    return CampaignResult(_order(spec, rows), len(runs))
