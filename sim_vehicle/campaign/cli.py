@@ -8,6 +8,7 @@ import contextlib
 import logging
 import math
 import os
+import signal
 import sys
 import time
 from collections.abc import Iterator
@@ -121,6 +122,7 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator[tuple[Any, int 
         return
     from distributed import Client, LocalCluster
 
+    logging.getLogger("distributed").setLevel(logging.ERROR)  # its INFO lines would bury the progress line
     if scheduler is not None:
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
@@ -142,6 +144,17 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator[tuple[Any, int 
     finally:
         client.close(timeout=2)
         cluster.close(timeout=2)
+
+
+def kill_local_workers(client: Any) -> None:
+    """After Ctrl+C: end the LocalCluster's worker processes at once (a worker inside a compiled kernel
+    answers a graceful close only when its task ends); their tasks are cancelled and nothing is lost."""
+    cluster = getattr(client, "cluster", None)
+    for nanny in getattr(cluster, "workers", {}).values():
+        pid = getattr(getattr(nanny, "process", None), "pid", None)
+        if pid is not None:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
@@ -171,9 +184,12 @@ def run(args: argparse.Namespace) -> int:
                         airframe=args.airframe, duration_s=args.duration, gust_m_s=args.gust,
                         params=tuple(args.param)).validate()
     _check_outputs(args)
+    import scipy.stats  # noqa: F401 - imported now, not after a Ctrl+C (the report must be quick then)
     try:
         with dask_client(args.scheduler, args.workers) as (client, threads):
             result = run_campaign(spec, client, progress=ProgressLine(), numba_threads=threads)
+            if result.interrupted and client is not None:
+                kill_local_workers(client)
     except KeyboardInterrupt:  # before any run finished (e.g. while the cluster started)
         print("\nsim-vehicle campaign: interrupted before any run finished; nothing written", file=sys.stderr)
         return EXIT_INTERRUPTED
