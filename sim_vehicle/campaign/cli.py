@@ -99,8 +99,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 class ProgressLine:
     """``campaign  12/40 runs  3.1 runs/s  ETA 9 s``, redrawn in place with ``\\r`` on ``stream``."""
 
-    def __init__(self, stream: TextIO = sys.stderr) -> None:
-        self.stream = stream
+    def __init__(self, stream: TextIO | None = None) -> None:
+        self.stream = sys.stderr if stream is None else stream
         self.t0_s = time.monotonic()
 
     def __call__(self, done: int, total: int) -> None:

@@ -1,0 +1,173 @@
+"""``sim-vehicle campaign`` in this process (``--workers 0``): rows equal to reproduce's JSON, the parquet and
+report formats, parameter sweeps, preset files and the bad inputs (one line, exit 2)."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from controllers.presets import preset
+from sim_vehicle.campaign import CampaignError, CampaignSpec, build_report, run_campaign
+from sim_vehicle.campaign.spec import load_preset, params_from_dict
+from sim_vehicle.cli import main
+from sim_vehicle.paper.reproduce import reproduce, to_json_text
+from tests.cli_main import call_main
+
+EXP1_KEYS = ("rms_3d_m", "max_abs_m", "steady_state_m", "fraction_within_0p1", "rms_m", "window_s")
+
+
+def _reproduce_json(scenario: str, law: str, seed: int, duration_s: float) -> dict:
+    """What ``sim-vehicle reproduce SCENARIO --law LAW --seed S --duration D --json`` writes, read back."""
+    doc, _ = reproduce(scenario, (law,), seed=seed, duration_s=duration_s)
+    return json.loads(to_json_text(doc))["laws"][law]
+
+
+def test_exp1_rows_are_reproduces_figures_bit_for_bit() -> None:
+    spec = CampaignSpec("exp1", ("astrl", "csmc"), (3, 6), duration_s=7.0)
+    result = run_campaign(spec)
+    assert not result.interrupted and result.total == 6
+    assert [(r["law"], r["seed"]) for r in result.rows] == [(law, s) for law in ("astrl", "csmc") for s in (3, 4, 5)]
+    for row in result.rows:
+        ref = _reproduce_json("exp1", row["law"], row["seed"], 7.0)
+        for key in EXP1_KEYS:
+            assert row[key] == ref["hover"][key], key
+        assert row["u_on_limit_fraction"] == ref["u_on_limit_fraction"]
+    assert len({r["rms_3d_m"] for r in result.rows}) == 6  # every seed is its own realization
+
+
+@pytest.mark.parametrize("scenario", ["sim2", "square"])
+def test_tracking_scenarios_carry_reproduces_tracking_figures(scenario: str) -> None:
+    result = run_campaign(CampaignSpec(scenario, ("tsta",), (1, 2), duration_s=6.0))
+    (row,) = result.rows
+    sc_preset = "paper-sim2" if scenario == "sim2" else "default"
+    assert row["preset"] == sc_preset and row["scenario"] == scenario
+    if scenario == "sim2":
+        ref = _reproduce_json("sim2", "tsta", 1, 6.0)
+        for key in ("rms_m", "max_tilt_deg", "u_min", "u_max", "chatter_index", "window_s"):
+            assert row[key] == ref[key], key
+    assert row["rms_3d_m"] == math.sqrt(sum(v * v for v in row["rms_m"]))
+
+
+def test_cli_writes_the_parquet_and_the_report(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "camp"
+    code, stdout, err = call_main(main, ["campaign", "exp1", "--laws", "astrl,csmc", "--seeds", "0:5",
+                                         "--duration", "6", "--workers", "0", "--out", out,
+                                         "--json", tmp_path / "r.json", "--plot", tmp_path / "plots"], capsys)
+    assert code == 0, err
+    table = pq.read_table(out / "runs.parquet")
+    assert table.column_names[:4] == ["law", "seed", "preset", "scenario"]
+    assert str(table.schema.field("seed").type) == "int64"
+    assert str(table.schema.field("rms_3d_m").type) == "double"
+    rows = table.to_pylist()
+    assert len(rows) == 10 and {r["preset"] for r in rows} == {"default"}
+    doc = json.loads((out / "report.json").read_text())
+    assert (tmp_path / "r.json").read_bytes() == (out / "report.json").read_bytes()
+    for law in ("astrl", "csmc"):
+        x = np.array([r["rms_3d_m"] for r in rows if r["law"] == law])
+        s = doc["laws"][law]["rms_3d_m"]
+        assert doc["laws"][law]["n"] == 5
+        assert s["mean"] == pytest.approx(x.mean(), rel=1e-12)
+        assert s["median"] == pytest.approx(np.median(x), rel=1e-12)
+        assert s["std"] == pytest.approx(x.std(ddof=1), rel=1e-12)
+        assert s["ci95"][0] < s["mean"] < s["ci95"][1]
+    a = {r["seed"]: r["rms_3d_m"] for r in rows if r["law"] == "astrl"}
+    b = {r["seed"]: r["rms_3d_m"] for r in rows if r["law"] == "csmc"}
+    d = np.array([a[s] - b[s] for s in sorted(a)])
+    paired = doc["paired"]["astrl-csmc"]
+    assert paired["mean_diff"] == pytest.approx(d.mean(), rel=1e-12)
+    assert paired["fraction_won"] == pytest.approx(float(np.mean(d < 0)))
+    assert paired["ci95"][0] <= paired["mean_diff"] <= paired["ci95"][1]
+    assert "astrl-csmc" in stdout and "rms_3d_m" in stdout
+    assert "10/10 runs" in err  # the progress line
+    assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == ["campaign_distributions.png",
+                                                                     "campaign_paired.png"]
+
+
+def test_paired_is_over_the_seeds_both_laws_ran() -> None:
+    spec = CampaignSpec("exp1", ("astrl", "pid"), (0, 4))
+    rows = [{"law": "astrl", "seed": s, "preset": "default", "scenario": "exp1", "rms_3d_m": 0.1 + s}
+            for s in range(4)]
+    rows += [{"law": "pid", "seed": s, "preset": "default", "scenario": "exp1", "rms_3d_m": 0.5 * s}
+             for s in (1, 2, 3)]  # seed 0 of pid did not finish
+    doc = build_report(rows, spec)
+    p = doc["paired"]["astrl-pid"]
+    d = np.array([(0.1 + s) - 0.5 * s for s in (1, 2, 3)])
+    assert p["n"] == 3 and p["mean_diff"] == pytest.approx(d.mean())
+    assert p["fraction_won"] == 0.0  # astrl's error is the larger on every common seed
+    assert doc["laws"]["astrl"]["n"] == 4 and doc["laws"]["pid"]["n"] == 3
+
+
+def test_param_sweep_is_one_run_per_value_with_its_column(tmp_path: Path,
+                                                          capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, err = call_main(main, ["campaign", "exp1", "--laws", "astrl", "--seeds", "2:4", "--duration", "6",
+                                    "--param", "k1[2]=3.0,4.0", "--workers", "0", "--out", tmp_path], capsys)
+    assert code == 0, err
+    rows = pq.read_table(tmp_path / "runs.parquet").to_pylist()
+    assert [(r["k1[2]"], r["seed"]) for r in rows] == [(3.0, 2), (3.0, 3), (4.0, 2), (4.0, 3)]
+    base = preset("default", "astrl")
+    swept = CampaignSpec("exp1", ("astrl",), (2, 4), params=(("k1[2]", (4.0,)),)).control_params("astrl", (4.0,))
+    assert swept.k1 == base.k1[:2] + (4.0,) + base.k1[3:]
+    by_value = {v: [r["rms_3d_m"] for r in rows if r["k1[2]"] == v] for v in (3.0, 4.0)}
+    assert by_value[3.0] != by_value[4.0]
+    doc = json.loads((tmp_path / "report.json").read_text())
+    assert set(doc["laws"]) == {"astrl k1[2]=3.0", "astrl k1[2]=4.0"}
+
+
+def test_a_preset_file_round_trips_the_gains(tmp_path: Path) -> None:
+    tuned = replace(preset("default", "astrl"), k1=(2.5, 2.5, 3.0, 0.03, 0.03, 0.002))
+    path = tmp_path / "preset.json"
+    path.write_text(json.dumps({"laws": {"astrl": tuned.to_dict()}}))
+    assert load_preset(str(path), "astrl") == tuned
+    assert load_preset(str(path), "pid") == preset("default", "pid")  # not in the file: default's gains
+    assert params_from_dict(tuned.to_dict(), "astrl") == tuned
+    a = run_campaign(CampaignSpec("exp1", ("astrl",), (0, 1), preset=str(path), duration_s=6.0)).rows
+    b = run_campaign(CampaignSpec("exp1", ("astrl",), (0, 1), duration_s=6.0)).rows
+    assert a[0]["preset"] == str(path) and a[0]["rms_3d_m"] != b[0]["rms_3d_m"]
+
+
+def test_gust_range_changes_the_wind() -> None:
+    calm = CampaignSpec("exp1", ("astrl",), (0, 1), duration_s=8.0, gust_m_s=(0.0, 0.0))
+    assert all(getattr(w, "speed_max_m_s", 0.0) == 0.0 for w in calm.scenario_obj().winds)
+    windy = replace(calm, gust_m_s=(6.0, 8.0))
+    assert run_campaign(calm).rows[0]["rms_3d_m"] < run_campaign(windy).rows[0]["rms_3d_m"]
+
+
+BAD = [
+    (["exp1", "--laws", "astrl", "--seeds", "5:5"], "empty seed range"),
+    (["exp1", "--laws", "astrl", "--seeds", "6:2"], "empty seed range"),
+    (["exp1", "--laws", "astrl", "--seeds", "x"], "seeds must be A:B"),
+    (["sim9", "--laws", "astrl", "--seeds", "0:2"], "invalid choice"),
+    (["exp1", "--laws", "astrl,foo", "--seeds", "0:2"], "unknown law"),
+    (["exp1", "--laws", "astrl", "--seeds", "0:2", "--param", "nope=1"], "unknown parameter 'nope'"),
+    (["exp1", "--laws", "astrl", "--seeds", "0:2", "--param", "k1[7]=1"], "k1 has 6 entries"),
+    (["exp1", "--laws", "astrl", "--seeds", "0:2", "--param", "alpha=1.5"], "alpha must be in"),
+    (["exp1", "--laws", "astrl", "--seeds", "0:2", "--param", "alpha"], "NAME=V1,V2"),
+    (["exp1", "--laws", "astrl", "--seeds", "0:2", "--preset", "nosuch"], "unknown preset 'nosuch'"),
+    (["square", "--laws", "astrl", "--seeds", "0:2", "--gust", "1:2"], "no gust"),
+    (["exp1", "--laws", "astrl", "--seeds", "0:2", "--gust", "3:1"], "gust must be"),
+    (["exp1", "--laws", "astrl", "--seeds", "0:2", "--workers", "-1"], "workers must be"),
+]
+
+
+@pytest.mark.parametrize(("argv", "message"), BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_bad_input_is_one_line_and_exit_2(argv: list[str], message: str, tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    code, stdout, err = call_main(main, ["campaign", *argv, "--workers", "0", "--out", tmp_path / "o"]
+                                  if "--workers" not in argv else ["campaign", *argv, "--out", tmp_path / "o"],
+                                  capsys)
+    assert code == 2
+    assert message in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "o").exists()  # nothing was written
+
+
+def test_a_bad_preset_file_is_named(tmp_path: Path) -> None:
+    path = tmp_path / "p.json"
+    path.write_text(json.dumps({"astrl": {"k9": 1.0}}))
+    with pytest.raises(CampaignError, match="unknown gain field"):
+        CampaignSpec("exp1", ("astrl",), (0, 1), preset=str(path)).validate()
