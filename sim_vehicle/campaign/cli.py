@@ -116,7 +116,7 @@ class ProgressLine:
 @contextlib.contextmanager
 def dask_client(scheduler: str | None, workers: int) -> Iterator[tuple[Any, int | None]]:
     """(client, numba threads per task): the --scheduler's cluster, a LocalCluster of ``workers`` processes
-    (one thread each, numba's threads so that workers x threads <= cores), or (None, None) for 0 workers."""
+    (one Dask thread and one numba thread each), or (None, None) for 0 workers."""
     if scheduler is None and workers == 0:
         yield None, None
         return
@@ -134,7 +134,10 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator[tuple[Any, int 
         finally:
             client.close(timeout=2)
         return
-    threads = max(1, (os.cpu_count() or 1) // workers)
+    # One numba thread per worker: workers x threads <= cores whenever workers <= cores, and the batch kernel's
+    # prange synchronises its threads every step, so on 2 shared cores one thread stepped a chunk faster than
+    # two (bench/campaign_speed.py; README "sim-vehicle campaign"). More cores: more workers.
+    threads = 1
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                            dashboard_address=None, silence_logs=logging.ERROR,
                            env={"NUMBA_NUM_THREADS": str(threads)})

@@ -49,7 +49,7 @@ def _rms(rows: list[dict]) -> dict[tuple[str, int], float]:
 def test_local_cluster_rows_equal_in_process_rows() -> None:
     in_process = run_campaign(SPEC).rows
     with campaign_cli.dask_client(None, 2) as (client, threads):
-        assert threads == max(1, (os.cpu_count() or 1) // 2)
+        assert threads == 1  # workers x numba threads <= cores
         result = run_campaign(SPEC, client, numba_threads=threads)
     assert not result.interrupted
     assert result.rows == in_process  # every column, bit for bit, in the same order
