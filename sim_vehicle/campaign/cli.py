@@ -22,6 +22,8 @@ log = logging.getLogger(__name__)
 #: How long connecting to ``--scheduler`` may take before the campaign gives up (exit 2).
 CONNECT_TIMEOUT_S = 5.0
 EXIT_INTERRUPTED = 130
+#: How long the LocalCluster may take to close gracefully before its worker processes are ended.
+CLOSE_TIMEOUT_S = 3.0
 
 
 def _seed_range(text: str) -> tuple[int, int]:
@@ -145,13 +147,20 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator[tuple[Any, int 
     try:
         yield client, threads
     finally:
-        client.close(timeout=2)
-        cluster.close(timeout=2)
+        with contextlib.suppress(TimeoutError, OSError):
+            client.close(timeout=2)
+        try:
+            cluster.close(timeout=CLOSE_TIMEOUT_S)
+        except (TimeoutError, OSError):  # a loaded machine: the results are in, end the workers
+            log.info("LocalCluster did not close within %.0f s; ending its workers", CLOSE_TIMEOUT_S)
+            kill_local_workers(client)
+            with contextlib.suppress(TimeoutError, OSError):
+                cluster.close(timeout=CLOSE_TIMEOUT_S)
 
 
 def kill_local_workers(client: Any) -> None:
-    """After Ctrl+C: end the LocalCluster's worker processes at once (a worker inside a compiled kernel
-    answers a graceful close only when its task ends); their tasks are cancelled and nothing is lost."""
+    """End the LocalCluster's worker processes at once (after Ctrl+C: a worker inside a compiled kernel
+    answers a graceful close only when its task ends); their tasks are cancelled or done, nothing is lost."""
     cluster = getattr(client, "cluster", None)
     for nanny in getattr(cluster, "workers", {}).values():
         pid = getattr(getattr(nanny, "process", None), "pid", None)
