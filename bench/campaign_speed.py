@@ -3,7 +3,7 @@
 
 Prints, for N Experiment I runs (ASTRL, seeds 0..N-1, 30 s each):
   1. reproduce: one `sim-vehicle reproduce exp1 --law astrl` process: its whole-process rate (30 sim-s over the
-     process's wall time) and its marginal rate ((T(300 s run) - T(30 s run)) / 270 s, start-up excluded);
+     process's wall time) and its marginal rate ((T(1500 s run) - T(30 s run)) / 1470 s, start-up excluded);
   2. bare batch: `simulate_batch` on all N seeds at once in this process (numba on every core, no metrics);
   3. campaign with --workers 1 and 2: the runs on a warm LocalCluster (`run_campaign`, cluster started and the
      kernels loaded before the clock starts), and a whole `sim-vehicle campaign` process (start-up included);
@@ -36,11 +36,11 @@ def process_time(*args: str) -> float:
 
 
 def reproduce_rates(repeats: int = 3) -> tuple[float, float]:
-    """(whole-process sim-s/wall-s of a 30 s run, marginal sim-s/wall-s without start-up)."""
+    """(whole-process sim-s/wall-s of a 30 s run, marginal sim-s/wall-s without start-up: from a 1500 s run)."""
     base = ("reproduce", "exp1", "--law", "astrl")
     short = min(process_time(*base) for _ in range(repeats))
-    long = min(process_time(*base, "--duration", "300") for _ in range(repeats))
-    return RUN_S / short, 270.0 / (long - short)
+    long = min(process_time(*base, "--duration", "1500") for _ in range(repeats))
+    return RUN_S / short, 1470.0 / (long - short)
 
 
 def bare_batch_rate(n: int) -> float:
