@@ -95,14 +95,20 @@ def _set_numba_threads(n: int | None) -> None:
     numba.set_num_threads(max(1, min(n, int(numba.config.NUMBA_NUM_THREADS))))  # type: ignore[attr-defined]
 
 
-def run_chunk(spec: CampaignSpec, runs: list[Run], numba_threads: int | None = None) -> list[Row]:
-    """Fly ``runs`` (one law, one parameter combination) and return one row per run, in order."""
+def run_chunk(spec: CampaignSpec, runs: list[Run], params: ControlParams | None = None,
+              numba_threads: int | None = None) -> list[Row]:
+    """Fly ``runs`` and return one row per run, in order. ``params``: the gains of the chunk's runs when they
+    are all of one law and parameter combination, resolved by the caller (a preset file is read where the
+    campaign starts, not on a remote worker); None: resolved here from the spec."""
     _set_numba_threads(numba_threads)
     sc = spec.scenario_obj()
     rows: list[Row] = []
-    for (law, values), group in groupby(runs, key=lambda r: (r.law, r.values)):
+    groups = [(key, list(g)) for key, g in groupby(runs, key=lambda r: (r.law, r.values))]
+    if params is not None and len(groups) != 1:
+        raise ValueError("params are given for a chunk of one law and parameter combination only")
+    for (law, values), group in groups:
         seeds = [r.seed for r in group]
-        p = spec.control_params(law, values)
+        p = params if params is not None else spec.control_params(law, values)
         for seed, metrics in zip(seeds, FLY[spec.scenario](sc, p, seeds, spec.duration_s), strict=True):
             rows.append({"law": law, "seed": seed, "preset": spec.preset_name, "scenario": spec.scenario}
                         | dict(zip(spec.param_names, values, strict=True)) | metrics)
@@ -133,20 +139,22 @@ def run_campaign(spec: CampaignSpec, client: Any = None, *, progress: Progress |
     runs = spec.runs()
     n_workers = 1 if client is None else max(1, len(client.scheduler_info().get("workers", {})))
     tasks = chunks(runs, n_workers)
+    gains = {(law, values): spec.control_params(law, values) for law in spec.laws for values in spec.param_grid()}
     rows: list[Row] = []
     report = progress or (lambda done, total: None)
     report(0, len(runs))
     if client is None:
         try:
             for task in tasks:
-                rows.extend(run_chunk(spec, task, numba_threads))
+                rows.extend(run_chunk(spec, task, gains[(task[0].law, task[0].values)], numba_threads))
                 report(len(rows), len(runs))
         except KeyboardInterrupt:
             return CampaignResult(_order(spec, rows), len(runs), interrupted=True)
         return CampaignResult(_order(spec, rows), len(runs))
     from distributed import as_completed
 
-    futures = [client.submit(run_chunk, spec, task, numba_threads, pure=False) for task in tasks]
+    futures = [client.submit(run_chunk, spec, task, gains[(task[0].law, task[0].values)], numba_threads,
+                             pure=False) for task in tasks]
     try:
         for fut in as_completed(futures):
             rows.extend(fut.result())

@@ -13,7 +13,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from controllers.presets import preset
-from sim_vehicle.campaign import CampaignError, CampaignSpec, build_report, run_campaign
+from sim_vehicle.campaign import CampaignError, CampaignSpec, build_report, run_campaign, run_chunk
 from sim_vehicle.campaign.spec import load_preset, params_from_dict
 from sim_vehicle.cli import main
 from sim_vehicle.paper.reproduce import reproduce, to_json_text
@@ -171,3 +171,13 @@ def test_a_bad_preset_file_is_named(tmp_path: Path) -> None:
     path.write_text(json.dumps({"astrl": {"k9": 1.0}}))
     with pytest.raises(CampaignError, match="unknown gain field"):
         CampaignSpec("exp1", ("astrl",), (0, 1), preset=str(path)).validate()
+
+
+def test_a_task_flies_the_gains_it_is_given_not_a_file_on_the_worker(tmp_path: Path) -> None:
+    tuned = replace(preset("default", "astrl"), k1=(2.5, 2.5, 3.0, 0.03, 0.03, 0.002))
+    path = tmp_path / "preset.json"
+    path.write_text(json.dumps({"astrl": tuned.to_dict()}))
+    spec = CampaignSpec("exp1", ("astrl",), (0, 2), preset=str(path), duration_s=6.0)
+    here = run_campaign(spec).rows  # resolves the file where the campaign starts
+    path.unlink()  # a remote worker has no such file
+    assert run_chunk(spec, spec.runs(), tuned) == here

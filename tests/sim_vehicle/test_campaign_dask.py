@@ -78,7 +78,7 @@ def dask_cluster() -> Iterator[str]:
             p.terminate()
         for p in reversed(procs):
             try:
-                p.wait(timeout=20)
+                p.wait(timeout=5)  # they hold nothing to save: a slow graceful close is not waited for
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait(timeout=10)
