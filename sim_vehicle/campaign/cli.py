@@ -196,7 +196,8 @@ def run(args: argparse.Namespace) -> int:
                         airframe=args.airframe, duration_s=args.duration, gust_m_s=args.gust,
                         params=tuple(args.param)).validate()
     _check_outputs(args)
-    import scipy.stats  # noqa: F401 - imported now, not after a Ctrl+C (the report must be quick then)
+    import pyarrow.parquet  # type: ignore[import-untyped]  # noqa: F401 - imported now, not after a Ctrl+C
+    import scipy.stats  # noqa: F401 - (the report must be quick then)
     try:
         with dask_client(args.scheduler, args.workers) as (client, threads):
             result = run_campaign(spec, client, progress=ProgressLine(), numba_threads=threads)
