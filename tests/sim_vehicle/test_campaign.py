@@ -181,3 +181,18 @@ def test_a_task_flies_the_gains_it_is_given_not_a_file_on_the_worker(tmp_path: P
     here = run_campaign(spec).rows  # resolves the file where the campaign starts
     path.unlink()  # a remote worker has no such file
     assert run_chunk(spec, spec.runs(), tuned) == here
+
+
+def test_an_interrupt_keeps_the_runs_that_finished() -> None:
+    spec = CampaignSpec("exp1", ("astrl", "csmc"), (0, 3), duration_s=6.0)
+    seen: list[int] = []
+
+    def progress(done: int, total: int) -> None:
+        seen.append(done)
+        if done >= 3:  # the first task (astrl's three seeds) is in: Ctrl+C
+            raise KeyboardInterrupt
+
+    result = run_campaign(spec, progress=progress)
+    assert result.interrupted and result.total == 6
+    assert [(r["law"], r["seed"]) for r in result.rows] == [("astrl", 0), ("astrl", 1), ("astrl", 2)]
+    assert result.rows == run_campaign(replace(spec, laws=("astrl",))).rows
