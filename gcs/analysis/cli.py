@@ -6,11 +6,16 @@ files in it. Each input that cannot be analysed (missing, unreadable, not a regu
 on stderr and the others are still analysed; exit 0 when all were, 1 when some were, 2 when none was (and for
 a malformed option). A truncated file, or one with undecodable or malformed messages, is analysed and the
 report has a ``recovered: ...`` line that says what was skipped (on stderr with ``--json -``).
+
+``--workers N``, ``--scheduler ADDR`` or ``--summary PATH.parquet`` analyse the files on Dask, one task per file
+(``gcs.analysis.cluster``), and add the per-law comparison table (``gcs.analysis.fleet``); without them the files
+are analysed one after the other in this process, as before. A glob (quoted, ``'logs/*.mcap'``) is expanded here.
 """
 
 from __future__ import annotations
 
 import argparse
+import glob
 import logging
 import math
 import sys
@@ -46,18 +51,35 @@ def parse_window(text: str) -> tuple[float, float]:
     return vals[0], vals[1]
 
 
+def parse_workers(text: str) -> int:
+    """``"N"`` -> a worker count N >= 1. Raises argparse.ArgumentTypeError."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of workers >= 1, got {text!r}")
+    return n
+
+
 def register(sub: Any) -> None:
     """Add the ``analyse`` subparser to ``gcs``'s subparsers (``func=run``)."""
     p = sub.add_parser("analyse", help="analyse MCAP flight logs (hover score, controller, link, summary)",
                        description="Offline analysis of MCAP flight logs recorded by gcs.")
     p.add_argument("files", nargs="+", type=Path, metavar="FILE",
-                   help="MCAP recordings (finished or truncated), or directories of them (*.mcap)")
+                   help="MCAP recordings (finished or truncated), directories of them (*.mcap), or globs")
     p.add_argument("--objective", type=parse_objective, metavar="E,N,U", default=None,
                    help="objective point, m ENU (default: last objective event, else 1,1,1)")
     p.add_argument("--window", type=parse_window, metavar="T0:T1", default=None,
                    help="hover window, s of vehicle time (default: the gust seen in WIND_COV, else all)")
     p.add_argument("--json", metavar="PATH", default=None, help="write the JSON report to PATH ('-' = stdout)")
     p.add_argument("--plot", metavar="DIR", type=Path, default=None, help="write PNG figures into DIR")
+    p.add_argument("--summary", metavar="PATH", type=Path, default=None,
+                   help="write one row per file to this parquet file (analyses on Dask)")
+    p.add_argument("--workers", metavar="N", type=parse_workers, default=None,
+                   help="analyse on a local Dask cluster of N worker processes (default: the core count)")
+    p.add_argument("--scheduler", metavar="ADDR", default=None,
+                   help="analyse on the Dask cluster of this scheduler (tcp://host:8786)")
     p.set_defaults(func=run, parser=p)
 
 
@@ -85,11 +107,28 @@ def _check_outputs(args: argparse.Namespace) -> str | None:
         return f"--plot: {args.plot} is not a directory"
     if args.json not in (None, "-") and not Path(args.json).parent.is_dir():
         return f"--json: directory {Path(args.json).parent} does not exist"
+    if args.summary is not None and not args.summary.parent.is_dir():
+        return f"--summary: directory {args.summary.parent} does not exist"
+    if args.summary is not None and args.summary.is_dir():
+        return f"--summary: {args.summary} is a directory"
+    if args.workers is not None and args.scheduler is not None:
+        return "--workers is for the local cluster; with --scheduler the cluster has its own workers"
     return None
 
 
 def _expand(path: Path) -> tuple[list[Path], str | None]:
-    """(files, None) for one input (a directory: its ``*.mcap`` files, sorted), or ([], the error)."""
+    """(files, None) for one input (a directory: its ``*.mcap`` files, sorted; a glob that names no existing path:
+    what it matches, sorted, directories expanded), or ([], the error)."""
+    text = str(path)
+    if glob.has_magic(text) and not path.exists():
+        matches = sorted(glob.glob(text))
+        if not matches:
+            return [], f"{path}: no file matches"
+        found: list[Path] = []
+        for m in matches:
+            got, _error = _expand(Path(m))
+            found += [p for p in got if p not in found]
+        return (found, None) if found else ([], f"{path}: matches no *.mcap file")
     try:
         if path.is_dir():
             found = sorted(p for p in path.glob("*.mcap") if p.is_file())
@@ -105,6 +144,11 @@ def _expand(path: Path) -> tuple[list[Path], str | None]:
 
 def _analyse_one(path: Path, args: argparse.Namespace) -> tuple[Any, str | None]:
     """((flight, report), None) or (None, the error line's message)."""
+    return analyse_path(path, objective=args.objective, window=args.window)
+
+
+def analyse_path(path: Path, *, objective: Any = None, window: Any = None) -> tuple[Any, str | None]:
+    """((flight, report), None) or (None, the error line's message): one file, never an exception."""
     from gcs.analysis.errors import AnalysisError
     from gcs.analysis.report import analyse_flight
     from gcs.recorder.reader import RecordingReadError
@@ -113,7 +157,7 @@ def _analyse_one(path: Path, args: argparse.Namespace) -> tuple[Any, str | None]
         with open(path, "rb"):  # unreadable: say so before anything else
             pass
         flight = _load(path, sys.stderr)
-        return (flight, analyse_flight(flight, objective=args.objective, window=args.window)), None
+        return (flight, analyse_flight(flight, objective=objective, window=window)), None
     except (AnalysisError, RecordingReadError) as exc:
         return None, " ".join(str(exc).split()) or type(exc).__name__
     except OSError as exc:
@@ -130,6 +174,10 @@ def run(args: argparse.Namespace) -> int:
     problem = _check_outputs(args)
     if problem is not None:
         return _fail(problem)
+    if args.summary is not None or args.workers is not None or args.scheduler is not None:
+        from gcs.analysis.fleet_cli import run_fleet
+
+        return run_fleet(args)
     done, failed = [], 0
     for given in args.files:
         files, error = _expand(given)
@@ -147,19 +195,24 @@ def run(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
-def _outputs(args: argparse.Namespace, done: list[Any]) -> None:
+def print_reports(args: argparse.Namespace, reports: list[Any]) -> None:
+    """The text reports on stdout, or with ``--json -`` only their ``recovered:`` lines, as warnings on stderr."""
     from gcs.analysis.report import render_text
 
-    info = sys.stderr if args.json == "-" else sys.stdout
     if args.json != "-":
-        print("\n\n".join(render_text(r) for _f, r in done))
+        print("\n\n".join(render_text(r) for r in reports))
     else:
-        for _f, r in done:
+        for r in reports:
             for line in render_text(r).splitlines():
                 if line.startswith("recovered:"):
                     print(f"gcs analyse: warning: {r.path}: {line}", file=sys.stderr)
+
+
+def _outputs(args: argparse.Namespace, done: list[Any]) -> None:
+    info = sys.stderr if args.json == "-" else sys.stdout
+    print_reports(args, [r for _f, r in done])
     if args.json is not None:
-        _write_json(args.json, [r for _f, r in done])
+        write_json(args.json, [r for _f, r in done])
     if args.plot is not None:
         from gcs.analysis.plots import write_plots
 
@@ -170,12 +223,14 @@ def _outputs(args: argparse.Namespace, done: list[Any]) -> None:
                 print(f"wrote {png}", file=info)
 
 
-def _write_json(target: str, reports: list[Any]) -> None:
+def write_json(target: str, reports: list[Any], extra: dict[str, Any] | None = None) -> None:
+    """``{"files": [report.to_dict(), ...], **extra}`` to ``target`` ('-' = stdout)."""
     import json
 
     from gcs.recorder.schemas import json_safe
 
-    text = json.dumps({"files": [json_safe(r.to_dict()) for r in reports]}, indent=2, allow_nan=False)
+    doc = {"files": [json_safe(r.to_dict()) for r in reports], **{k: json_safe(v) for k, v in (extra or {}).items()}}
+    text = json.dumps(doc, indent=2, allow_nan=False)
     if target == "-":
         sys.stdout.write(text + "\n")
     else:

@@ -1,0 +1,68 @@
+"""``gcs analyse ... --summary PATH.parquet | --workers N | --scheduler ADDR``: the files on Dask, one task each.
+
+Every input gives rows: a bad one (missing, not MCAP, truncated beyond use, no position data) one row with its
+``error`` and its own ``gcs analyse: error: ...`` line on stderr, never the end of the run. Then the text
+reports of the analysed files (as without Dask), the per-law table when the files carry two or more laws
+(stdout; stderr with ``--json -``), the JSON (``files`` as without Dask, plus ``laws``: the table) and the
+summary. Exit status as without Dask: 0 all analysed, 1 some, 2 none (the summary is still written), 2 for a
+bad option or an unreachable scheduler.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from gcs.analysis.cli import _expand, _fail, print_reports, write_json
+from gcs.analysis.cluster import SchedulerError, run_tasks
+from gcs.analysis.fleet import law_table, render_table, summary_row, write_summary
+
+
+def run_fleet(args: argparse.Namespace) -> int:
+    """Expand the inputs, analyse the files on Dask, write the outputs; the exit status."""
+    rows: list[tuple[int, dict[str, Any]]] = []  # (place among the inputs' files, row)
+    paths: list[str] = []
+    for given in args.files:
+        files, error = _expand(given)
+        if error is not None:
+            _fail(error)
+            rows.append((len(paths), summary_row(str(given), None, error)))
+        paths += [str(p) for p in files]
+    prefixes = [f"{k}_{Path(p).stem}" if len(paths) > 1 else Path(p).stem for k, p in enumerate(paths)]
+    try:
+        results = run_tasks(paths, workers=args.workers, scheduler=args.scheduler, objective=args.objective,
+                            window=args.window, plot_dir=None if args.plot is None else str(args.plot),
+                            plot_prefixes=prefixes)
+    except SchedulerError as exc:
+        return _fail(str(exc))
+    reports, pngs = [], []
+    for k, res in enumerate(results):
+        if res.error is not None:
+            _fail(res.error)
+        else:
+            reports.append(res.report)
+            pngs += res.pngs
+        rows.append((k, summary_row(res.path, res.report, res.error)))
+    rows.sort(key=lambda kr: kr[0])  # stable: an input's error row stays before the files that follow it
+    ordered = [r for _k, r in rows]
+    table = law_table(ordered)
+    if reports:
+        _outputs(args, reports, table, pngs)
+    if args.summary is not None:
+        write_summary(args.summary, ordered)
+    if not reports:
+        return 2
+    return 1 if any(r["error"] is not None for r in ordered) else 0
+
+
+def _outputs(args: argparse.Namespace, reports: list[Any], table: dict[str, Any] | None, pngs: list[str]) -> None:
+    info = sys.stderr if args.json == "-" else sys.stdout
+    print_reports(args, reports)
+    if table is not None:
+        print(("\n" if info is sys.stdout else "") + render_table(table), file=info)
+    if args.json is not None:
+        write_json(args.json, reports, None if table is None else {"laws": table})
+    for png in pngs:
+        print(f"wrote {png}", file=info)
