@@ -1,6 +1,7 @@
 """Run :func:`gcs.analysis.fleet.analyse_task` over many files on Dask: one task per file, on an embedded
-``distributed.LocalCluster`` (``workers`` processes, one thread each, loopback only, no dashboard) or on the
-cluster whose scheduler is at ``scheduler`` (its workers must run this package and see the same paths).
+``distributed.LocalCluster`` (``workers`` processes, one thread each, loopback only, no dashboard: the
+scheduler's HTTP endpoint on a free loopback port) or on the cluster whose scheduler is at ``scheduler`` (its
+workers must run this package and see the same paths).
 
 A task that fails anyway (its worker died, the cluster lost it) becomes that file's error; the others go on.
 """
@@ -41,6 +42,7 @@ def _client(stack: ExitStack, workers: int | None, scheduler: str | None) -> Any
             raise SchedulerError(f"--scheduler {scheduler}: cannot reach a Dask scheduler there ({why})") from exc
     cluster = stack.enter_context(LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
                                                processes=True, host="127.0.0.1", dashboard_address=None,
+                                               scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                                                silence_logs=logging.ERROR))
     return stack.enter_context(Client(cluster))
 
