@@ -196,3 +196,24 @@ def test_unreachable_scheduler_one_line_exit_2(logs: Path, monkeypatch: pytest.M
                                           f"tcp://127.0.0.1:{port}"], capsys)
     assert code == 2 and out == ""
     assert len(err.splitlines()) == 1 and f"--scheduler tcp://127.0.0.1:{port}" in err
+
+
+@pytest.mark.process
+def test_scheduler_address(logs: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``--scheduler ADDR``: the tasks go to the cluster at that address (here one started on loopback for the
+    test, one worker process), and the summary is what the in-process rows are."""
+    import pyarrow.parquet as pq
+    from distributed import LocalCluster
+
+    files = [logs / "a_csmc.mcap", logs / "d_astrl.mcap", logs / "g_empty.mcap"]
+    summary = tmp_path / "s.parquet"
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                      scheduler_kwargs={"dashboard_address": "127.0.0.1:0"}) as cl:
+        code, out, err = call_main(gcs_main, ["analyse", *files, "--scheduler", cl.scheduler_address,
+                                              "--summary", summary], capsys)
+        assert code == 1 and len(err.splitlines()) == 1 and "g_empty.mcap" in err
+        assert cl.scheduler is not None and len(cl.scheduler.task_prefixes["analyse_task"].states) > 0
+    rows = pq.read_table(summary).to_pylist()
+    expected = [summary_row(r.path, r.report, r.error) for r in map(analyse_task, map(str, files))]
+    assert rows == expected and [r["law"] for r in rows] == ["csmc", "astrl", None]
+    assert "hover score rms_3d_m per law" in out
