@@ -11,6 +11,8 @@ score").
 * :mod:`gcs.analysis.summary` — duration, mode timeline, events.
 * :mod:`gcs.analysis.report` — :class:`FileReport` (``to_dict()`` = one JSON ``files`` element), text.
 * :mod:`gcs.analysis.plots` — PNGs (matplotlib, Agg). :mod:`gcs.analysis.cli` — the subcommand.
+* Many files on Dask: :mod:`gcs.analysis.fleet` (the task, the summary rows, the per-law table),
+  :mod:`gcs.analysis.cluster` (LocalCluster or ``--scheduler``), :mod:`gcs.analysis.fleet_cli` (the command).
 
 Public API: :func:`analyse_file`, :func:`score_hover`, :class:`FileReport`, :func:`load_flight`,
 :func:`analyse_flight`, the errors.
