@@ -25,7 +25,8 @@ from gcs.analysis.report import FileReport
 
 log = logging.getLogger(__name__)
 
-#: Resamples of the bootstrap CI; its generator is seeded so that a table is the same on every run.
+#: Resamples of the bootstrap CI; its generator is seeded so that a table is the same on every run (the values
+#: and the method of ``sim-vehicle campaign``'s report, sim_vehicle/campaign/report.py, which gcs may not import).
 BOOTSTRAP_RESAMPLES = 9999
 BOOTSTRAP_SEED = 0
 
@@ -116,7 +117,7 @@ def _ci95(x: np.ndarray) -> list[float] | None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # BCa on a handful of values may warn; the interval is still returned
         res = bootstrap((x,), np.mean, confidence_level=0.95, n_resamples=BOOTSTRAP_RESAMPLES,
-                        random_state=np.random.default_rng(BOOTSTRAP_SEED))
+                        rng=np.random.default_rng(BOOTSTRAP_SEED))
     lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
     return [lo, hi] if math.isfinite(lo) and math.isfinite(hi) else None
 
