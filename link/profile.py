@@ -127,7 +127,7 @@ class GustCommand:
         if self.duration_s < 0.0:
             raise GustError(f"gust duration must be >= 0 s (0: until cleared), got {self.duration_s:g}")
         if abs(self.vertical_m_s) > GUST_MAX_VERTICAL_M_S:
-            raise GustError(f"gust vertical speed must be within ±{GUST_MAX_VERTICAL_M_S:g} m/s, "
+            raise GustError(f"gust vertical speed must be within +/-{GUST_MAX_VERTICAL_M_S:g} m/s, "
                             f"got {self.vertical_m_s:g}")
         object.__setattr__(self, "from_deg", self.from_deg % 360.0)
 

@@ -14,9 +14,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from link.codec import Frame
 from link.dialect import MAVLinkMessage, mav
 from link.frames import ned_to_enu
 from link.profile import CTL_ARRAY_NAME, Ctl, px4_mode_name
+from link.statustext import StatusTextJoiner
 
 #: STATUSTEXT entries kept in ``State.statustext``.
 MAX_STATUSTEXT = 200
@@ -209,7 +211,23 @@ def _mission_current(s: State, m: MAVLinkMessage) -> None:
 
 def _statustext(s: State, m: MAVLinkMessage) -> None:
     text = m.text.decode(errors="replace") if isinstance(m.text, bytes) else str(m.text)
-    s.statustext.append(StatusText(int(m.severity), text.rstrip("\x00")))
+    add_statustext(s, int(m.severity), text.rstrip("\x00"))
+
+
+def fold_chunk(s: State, joiner: StatusTextJoiner, frame: Frame) -> bool:
+    """A chunked STATUSTEXT (MAVLink 2 ``id`` != 0) goes into the state once whole (False: not applied as it
+    is); a single one is True (applied as usual)."""
+    if not getattr(frame.msg, "id", 0):
+        return True
+    text = joiner.feed(frame.msg, (frame.src_system, frame.src_component))
+    if text is not None:
+        add_statustext(s, int(frame.msg.severity), text)
+    return False
+
+
+def add_statustext(s: State, severity: int, text: str) -> None:
+    """One STATUSTEXT (a single message, or chunks already joined by ``link.statustext``)."""
+    s.statustext.append(StatusText(severity, text))
     del s.statustext[:-MAX_STATUSTEXT]
 
 

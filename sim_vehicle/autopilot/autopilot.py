@@ -123,8 +123,9 @@ class Autopilot:
 
     # ------------------------------------------------------------------ helpers
     def say(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
-        log.info("%s", text)
-        self.statustexts.append(StatusText(severity, text[:50]))
+        """A STATUSTEXT, whole (longer than 50 characters it goes out in MAVLink 2 chunks), and a log line."""
+        log.log(logging.WARNING if severity <= mav.MAV_SEVERITY_WARNING else logging.INFO, "%s", text)
+        self.statustexts.append(StatusText(severity, text))
 
     @property
     def pos(self) -> np.ndarray:

@@ -53,7 +53,7 @@ def apply_gust_command(plant: PlantSim, p: Sequence[float]) -> GustOutcome:
     try:
         gust = GustCommand.from_params(p)
     except GustError as exc:
-        return GustOutcome(False, f"Gust denied: {exc}"[:50], warning=True)
+        return GustOutcome(False, f"Gust denied: {exc}", warning=True)
     plant.set_gust(gust)
     if gust.clears:
         return GustOutcome(True, "Gust cleared")

@@ -195,7 +195,7 @@ def test_gust_command_checked_once_by_the_profile() -> None:
         with pytest.raises(ValueError) as exc:
             GustCommand.from_params(bad)
         res = apply_gust_command(plant, bad + (math.nan, math.nan))
-        assert not res.accepted and res.warning and res.text == f"Gust denied: {exc.value}"[:50]
+        assert not res.accepted and res.warning and res.text == f"Gust denied: {exc.value}"
         assert plant.gust == GUST
     res = apply_gust_command(plant, (0.0, 0.0, math.nan, math.nan, math.nan, math.nan, math.nan))
     assert res.accepted and res.text == "Gust cleared" and plant.gust is None

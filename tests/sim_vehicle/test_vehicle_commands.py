@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from link.dialect import mav
+from link.profile import GustCommand, GustError
 from sim_vehicle.vehicle.core import VehicleConfig
 from tests.sim_vehicle.vehicle_harness import AUTO_LOITER, AUTO_TAKEOFF, NAN, GroundLink, position_ned
 
@@ -148,6 +149,10 @@ def test_gust_command_ack(params: tuple[float, ...], result: int) -> None:
         return
     assert len(texts) == 1, link.statustexts(mark)
     assert texts[0].startswith("Gust denied") == (result == DENIED), texts
+    if result == DENIED:  # the whole reason, however long (MAVLink 2 chunks on the wire, joined here)
+        with pytest.raises(GustError) as exc:
+            GustCommand.from_params(params)
+        assert texts[0] == f"Gust denied: {exc.value}"
 
 
 def test_accepted_gust_blows_from_its_direction_within_its_speeds() -> None:

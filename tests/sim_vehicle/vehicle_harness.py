@@ -22,6 +22,7 @@ from link.codec import Codec, Frame
 from link.dialect import MAVLinkMessage, mav
 from link.mission import MissionClient, MissionItem, MissionUploadDone
 from link.params.values import decode_value, encode_value
+from link.statustext import StatusTextJoiner
 from sim_vehicle.vehicle.core import H_S, Vehicle, VehicleConfig
 
 GCS_SYSID, GCS_COMPID = 255, 190
@@ -159,7 +160,10 @@ class GroundLink:
         return r.msg
 
     def statustexts(self, since: int = 0) -> list[str]:
-        return [text(r) for r in self.received("STATUSTEXT", since)]
+        """Whole texts, as a ground station shows them (MAVLink 2 chunks of a long one joined)."""
+        joiner = StatusTextJoiner()
+        texts = (joiner.feed(r.msg) for r in self.received("STATUSTEXT", since))
+        return [t for t in texts if t is not None]
 
     # ------------------------------------------------------------------ ground-station actions
     def gcs_heartbeat(self) -> None:

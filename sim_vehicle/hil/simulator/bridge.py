@@ -40,6 +40,7 @@ from link.frames import DEFAULT_HOME
 from link.ftp import FtpResponder
 from link.params import ParamChanged, ParamServer
 from link.profile import BRIDGE_COMPID, MAV_CMD_GUST, VEHICLE_SYSID
+from link.statustext import StatusTextIds, statustext_messages
 from sim_vehicle.errors import SimParamError
 from sim_vehicle.hil.motors import motor_command
 from sim_vehicle.hil.simulator.messages import hil_gps, hil_sensor, hil_state_quaternion, wind_cov
@@ -116,8 +117,12 @@ class BridgeOutput:
         return self
 
 
-def _statustext(text: str, severity: int) -> MAVLinkMessage:
-    return mav.MAVLink_statustext_message(severity, text[:50].encode(), 0, 0)
+_TEXT_IDS = StatusTextIds()
+
+
+def _statustext(text: str, severity: int) -> list[MAVLinkMessage]:
+    """``text`` as STATUSTEXT: one message, or MAVLink 2 chunks when longer than 50 characters."""
+    return statustext_messages(severity, text, _TEXT_IDS.next())
 
 
 class Bridge:
@@ -212,7 +217,7 @@ class Bridge:
         if v0[2] < -HARD_TOUCHDOWN_M_S and x[2] <= 0.0 and x[8] == 0.0:  # the ground stopped a fast descent
             self.stats.hard_touchdowns += 1
             log.warning("hit the ground at %.1f m/s (time_usec=%d): a crash for a real vehicle", -v0[2], t)
-            gcs.append(_statustext(f"HIL: hit the ground at {-v0[2]:.1f} m/s", mav.MAV_SEVERITY_CRITICAL))
+            gcs.extend(_statustext(f"HIL: hit the ground at {-v0[2]:.1f} m/s", mav.MAV_SEVERITY_CRITICAL))
         if self._conn_first_usec is None:
             self._conn_first_usec = t
         self.awaiting = True
@@ -239,7 +244,7 @@ class Bridge:
                 log.warning("flight controller silent: no HIL_ACTUATOR_CONTROLS for %.1f s since HIL_SENSOR "
                             "time_usec=%d; waiting, with one HIL_SENSOR per %.0f s (a new connection is accepted)",
                             wall_s - self._last_sensor_wall_s, self.time_usec, SILENT_S)
-                gcs.append(_statustext("HIL: flight controller silent > 1 s", mav.MAV_SEVERITY_WARNING))
+                gcs.extend(_statustext("HIL: flight controller silent > 1 s", mav.MAV_SEVERITY_WARNING))
         return BridgeOutput([], [self._gcs_tx.encode(m) for m in gcs])
 
     # ------------------------------------------------------------------ flight-controller link
@@ -374,6 +379,6 @@ class Bridge:
         else:
             res = apply_gust_command(self.plant, req.params)
             log.info("%s", res.text)
-            extra.append(_statustext(res.text, mav.MAV_SEVERITY_WARNING if res.warning else mav.MAV_SEVERITY_INFO))
+            extra.extend(_statustext(res.text, mav.MAV_SEVERITY_WARNING if res.warning else mav.MAV_SEVERITY_INFO))
             result = mav.MAV_RESULT_ACCEPTED if res.accepted else mav.MAV_RESULT_DENIED
         return self.commands.ack(req, result, wall_s).messages + extra
