@@ -33,8 +33,9 @@ from gcs.client.state import Geodetic, Home, MissionProgress, State, StatusText,
 from gcs.client.threaded import ThreadedVehicle
 from gcs.client.vehicle import Vehicle
 from link.mission import MissionItem
+from link.profile import GustCommand, GustError
 
 __all__ = ["LAWS", "Actions", "CommandDenied", "CommandError", "CommandFailed", "CommandTimeout",
-           "CommandUnsupported", "Commands", "ConnectTimeout", "Geodetic", "GcsError", "Home", "LinkHealth",
-           "MissionError", "MissionItem", "MissionProgress", "Missions", "ParamError", "Params", "State",
-           "StatusText", "ThreadedVehicle", "Vehicle", "Wind"]
+           "CommandUnsupported", "Commands", "ConnectTimeout", "Geodetic", "GcsError", "GustCommand",
+           "GustError", "Home", "LinkHealth", "MissionError", "MissionItem", "MissionProgress", "Missions",
+           "ParamError", "Params", "State", "StatusText", "ThreadedVehicle", "Vehicle", "Wind"]

@@ -27,7 +27,7 @@ from gcs.client.health import HealthMonitor, LinkHealth
 from gcs.client.missions import Missions
 from gcs.client.params import Params
 from gcs.client.recording import RecorderLike, RecordHook
-from gcs.client.state import State, apply
+from gcs.client.state import State, apply, fold_chunk
 from link.codec import Codec, Frame
 from link.command import CommandResult
 from link.dialect import MAVLinkMessage, mav
@@ -36,6 +36,7 @@ from link.heartbeat import PeerTracker, heartbeat_message
 from link.mission import MissionItem, MissionTimeouts
 from link.profile import GustCommand
 from link.service import Output
+from link.statustext import StatusTextJoiner
 from link.transport import Transport, open_transport
 
 log = logging.getLogger(__name__)
@@ -88,11 +89,12 @@ class Vehicle:
         self._closed = False
         self._next_heartbeat_s = 0.0  # loop time of our next HEARTBEAT
         #: per message name, a hook run before the services; False stops the frame there.
+        self._texts = StatusTextJoiner()  # MAVLink 2 chunks of a long STATUSTEXT, joined
         self._frame_hooks: dict[str, Callable[[Frame, float], bool]] = {
-            "HEARTBEAT": self._on_heartbeat, "WIND_COV": self._on_wind_cov}
+            "HEARTBEAT": self._on_heartbeat, "WIND_COV": self._on_wind_cov,
+            "STATUSTEXT": lambda frame, now: fold_chunk(self._state, self._texts, frame)}
 
     # ------------------------------------------------------------------ lifecycle
-
     @classmethod
     async def connect(cls, url: str = "udpin://0.0.0.0:14550", *, timeout_s: float = 10.0,
                       recorder: RecorderLike | None = None) -> Vehicle:
@@ -154,8 +156,8 @@ class Vehicle:
 
     @property
     def wind_component(self) -> int | None:
-        """The component of the vehicle's system that streams WIND_COV (it takes the gust command and the
-        ``SIM_WIND_*`` parameters): 1 for ``sim-vehicle``, 25 for the HIL bridge; None before any WIND_COV."""
+        """The component that streams WIND_COV and takes gusts and ``SIM_WIND_*``: 1 for ``sim-vehicle``, 25 for
+        the HIL bridge; None before any WIND_COV."""
         return self._wind_compid
 
     async def __aenter__(self) -> Vehicle:
@@ -166,7 +168,6 @@ class Vehicle:
         await self.close()
 
     # ------------------------------------------------------------------ state and streams
-
     @property
     def state(self) -> State:
         """A snapshot of the latest state (a copy: later messages do not change it)."""
@@ -179,10 +180,8 @@ class Vehicle:
         return self._health.snapshot(peers, self._loop.time(), self._codec.stats)
 
     async def telemetry(self, rate_hz: float = 10.0) -> AsyncIterator[State]:
-        """State snapshots, at most ``rate_hz`` per second; a newer state replaces one not yet taken.
-
-        Ends when the vehicle is closed. Raises ValueError for ``rate_hz`` <= 0.
-        """
+        """State snapshots, at most ``rate_hz`` per second (a newer one replaces one not yet taken), until
+        the vehicle closes. Raises ValueError for ``rate_hz`` <= 0."""
         if not rate_hz > 0:
             raise ValueError(f"rate_hz must be > 0, got {rate_hz!r}")
         period = 1.0 / rate_hz
@@ -200,10 +199,8 @@ class Vehicle:
             self._state_events.remove(ev)
 
     async def messages(self, name: str) -> AsyncIterator[MAVLinkMessage]:
-        """Every message of type ``name`` (e.g. ``"WIND_COV"``) received from now on, from any peer.
-
-        A slow consumer loses the oldest of ``MESSAGE_QUEUE`` queued messages; ends when the vehicle closes.
-        """
+        """Every message of type ``name`` (e.g. ``"WIND_COV"``) received from now on, from any peer; a slow
+        consumer loses the oldest of ``MESSAGE_QUEUE`` queued ones. Ends when the vehicle closes."""
         q: asyncio.Queue[object] = asyncio.Queue(MESSAGE_QUEUE)
         self._message_queues.setdefault(name, []).append(q)
         try:
@@ -305,7 +302,6 @@ class Vehicle:
         self._hook.event(kind, data)
 
     # ------------------------------------------------------------------ internals
-
     def _send(self, out: Output) -> None:
         for msg in out.messages:
             raw = self._codec.encode(msg)
@@ -380,9 +376,8 @@ class Vehicle:
 
     def _send_heartbeat(self, now: float) -> None:
         self._next_heartbeat_s = now + HEARTBEAT_PERIOD_S
-        self._send(Output(messages=[heartbeat_message(
-            mav_type=mav.MAV_TYPE_GCS, autopilot=mav.MAV_AUTOPILOT_INVALID, base_mode=0, custom_mode=0,
-            system_status=mav.MAV_STATE_ACTIVE)]))
+        self._send(Output(messages=[heartbeat_message(mav_type=mav.MAV_TYPE_GCS, autopilot=mav.MAV_AUTOPILOT_INVALID,
+                                                      base_mode=0, custom_mode=0, system_status=mav.MAV_STATE_ACTIVE)]))
 
     async def _timer_loop(self) -> None:
         while True:

@@ -17,7 +17,6 @@ import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 
@@ -32,6 +31,7 @@ from link.mission import MissionServer, MissionSetCurrent, MissionUploaded
 from link.params import ParamChanged, ParamServer
 from link.profile import LAW_CODES, MAV_CMD_GUST, VEHICLE_COMPID, VEHICLE_SYSID
 from link.service import Output, addressed_to_us
+from link.statustext import StatusTextIds, statustext_messages
 from sim_vehicle.autopilot.autopilot import Autopilot
 from sim_vehicle.autopilot.modes import Mode, mode_from_px4
 from sim_vehicle.autopilot.params import apply_gain, base_specs, gain_specs, law_name, tunings_for
@@ -39,6 +39,7 @@ from sim_vehicle.physics.airframes import MAMBO
 from sim_vehicle.physics.params import Airframe, Plant
 from sim_vehicle.physics.plant import PlantSim
 from sim_vehicle.physics.sensors import SensorNoise
+from sim_vehicle.vehicle.seam import PlantLike
 from sim_vehicle.vehicle.telemetry import Telemetry
 from sim_vehicle.vehicle.wind_control import WIND_PARAM_NAMES, apply_gust_command, apply_wind_param
 
@@ -59,38 +60,6 @@ class VehicleConfig:
     preset: str = "default"
     seed: int = 0
     home: tuple[float, float, float] = DEFAULT_HOME
-
-
-class PlantLike(Protocol):
-    """The plant side of the seam as the vehicle uses it.
-
-    ``t_s``: simulation time of the state ``measure()`` returns; ``h_s``: the control period (s) that ends
-    at ``t_s``'s next step; ``step(w_sq)``: apply squared rotor speeds (rad²/s², our rotor order) for one
-    period; ``w_sq``: the rotor speeds² being delivered (SERVO_OUTPUT_RAW); ``x``: the state, ENU (12,);
-    ``simulates_wind`` (optional, read with ``getattr``; False when absent, except for the vehicle's own
-    ``PlantSim``): True when ``wind_m_s`` is the true wind and gusts can be applied.
-    Only the vehicle (telemetry's ground truth, the wind commands) reads ``x`` and ``wind_m_s``; the autopilot
-    gets ``measure()``.
-    """
-
-    @property
-    def t_s(self) -> float: ...
-
-    @property
-    def h_s(self) -> float: ...
-
-    @property
-    def w_sq(self) -> np.ndarray: ...
-
-    @property
-    def x(self) -> np.ndarray: ...
-
-    @property
-    def wind_m_s(self) -> np.ndarray | None: ...
-
-    def measure(self) -> np.ndarray: ...
-
-    def step(self, w_sq_cmd: np.ndarray) -> None: ...
 
 
 def _finite(*vals: float) -> bool:
@@ -126,6 +95,7 @@ class Vehicle:
         self.telemetry = Telemetry(self.autopilot, self.plant, u1_max_n=4 * airframe.b * airframe.omega_max**2,
                                    omega_max_rad_s=airframe.omega_max, wind=self.simulates_wind)
         self.commands = CommandServer(sysid=SYSID, compid=COMPID)
+        self._text_ids = StatusTextIds()  # MAVLink 2 chunk ids of STATUSTEXT longer than 50 characters
         self.missions = MissionServer(sysid=SYSID, compid=COMPID)
         self.ftp = FtpResponder(sysid=SYSID, compid=COMPID)
         self.peers = PeerTracker(own_sysid=SYSID, own_compid=COMPID)
@@ -255,7 +225,7 @@ class Vehicle:
         out.messages.extend(self.autopilot.messages)  # type: ignore[arg-type]
         self.autopilot.messages.clear()
         for st in self.autopilot.statustexts:
-            out.messages.append(mav.MAVLink_statustext_message(st.severity, st.text.encode(), 0, 0))
+            out.messages.extend(statustext_messages(st.severity, st.text, self._text_ids.next()))
         self.autopilot.statustexts.clear()
         return out
 

@@ -32,7 +32,7 @@ from link.profile import CTL_ARRAY_ID, CTL_ARRAY_NAME, CTL_LAYOUT, LAW_CODES, Ct
 
 if TYPE_CHECKING:
     from sim_vehicle.autopilot.autopilot import Autopilot
-    from sim_vehicle.vehicle.core import PlantLike
+    from sim_vehicle.vehicle.seam import PlantLike
 
 __all__ = ["CTL_LAYOUT", "DEFAULT_RATES_HZ", "Telemetry"]
 #: DEBUG_FLOAT_ARRAY's data field holds 58 floats; the CTL values first, zeros after
