@@ -204,3 +204,29 @@ def hover_score(t_s: np.ndarray, pos_enu_m: np.ndarray, objective_enu_m: tuple[f
         window_s=[t0, t1],
         objective_enu_m=[float(v) for v in obj],
     )
+
+
+#: Resamples and seed of ``ci95_of_mean``: seeded, so the same values give the same interval on every run.
+BOOTSTRAP_RESAMPLES = 9999
+BOOTSTRAP_SEED = 0
+
+
+def ci95_of_mean(x: npt.ArrayLike) -> list[float] | None:
+    """95 % bootstrap confidence interval of the mean (``scipy.stats.bootstrap``, BCa, seeded): ``[lo, hi]``;
+    ``[x, x]`` when every value is the same; None below two values or when the interval is not finite. Shared by
+    ``sim-vehicle campaign``'s report and ``gcs analyse``'s per-law table."""
+    import warnings
+
+    from scipy.stats import bootstrap  # imported here: the rest of this module needs numpy only
+
+    a = _arr(x).ravel()
+    if a.size < 2:
+        return None
+    if np.all(a == a[0]):
+        return [float(a[0]), float(a[0])]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # BCa on a handful of values may warn; the interval is still returned
+        res = bootstrap((a,), np.mean, confidence_level=0.95, n_resamples=BOOTSTRAP_RESAMPLES,
+                        rng=np.random.default_rng(BOOTSTRAP_SEED))
+    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    return [lo, hi] if math.isfinite(lo) and math.isfinite(hi) else None

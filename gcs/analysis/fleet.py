@@ -13,7 +13,6 @@ from __future__ import annotations
 import logging
 import math
 import os
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,14 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from controllers.metrics import ci95_of_mean
 from gcs.analysis.report import FileReport
 
 log = logging.getLogger(__name__)
-
-#: Resamples of the bootstrap CI; its generator is seeded so that a table is the same on every run (the values
-#: and the method of ``sim-vehicle campaign``'s report, sim_vehicle/campaign/report.py, which gcs may not import).
-BOOTSTRAP_RESAMPLES = 9999
-BOOTSTRAP_SEED = 0
 
 #: The summary's columns, in order, with their Arrow type names ("string", "double", "int64", "bool").
 COLUMNS: tuple[tuple[str, str], ...] = (
@@ -106,22 +101,6 @@ def summary_row(path: str, report: FileReport | None, error: str | None = None) 
     return {k: (float(v) if isinstance(v, np.floating) else v) for k, v in row.items()}
 
 
-def _ci95(x: np.ndarray) -> list[float] | None:
-    """95 % bootstrap CI of the mean (BCa, seeded); [x, x] for identical values; None below two values."""
-    if x.size < 2:
-        return None
-    if np.all(x == x[0]):
-        return [float(x[0]), float(x[0])]
-    from scipy.stats import bootstrap
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # BCa on a handful of values may warn; the interval is still returned
-        res = bootstrap((x,), np.mean, confidence_level=0.95, n_resamples=BOOTSTRAP_RESAMPLES,
-                        rng=np.random.default_rng(BOOTSTRAP_SEED))
-    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    return [lo, hi] if math.isfinite(lo) and math.isfinite(hi) else None
-
-
 def law_table(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]] | None:
     """``{law: {"n", "rms_3d_m": {"mean", "std", "median", "ci95"}}}`` over the analysed files that name a law
     and have a finite score, laws sorted; None unless two or more laws are present (nothing to compare)."""
@@ -137,7 +116,7 @@ def law_table(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]] | Non
         x = np.array(by_law[law])
         out[law] = {"n": int(x.size), "rms_3d_m": {
             "mean": float(np.mean(x)), "std": float(np.std(x, ddof=1)) if x.size > 1 else None,
-            "median": float(np.median(x)), "ci95": _ci95(x)}}
+            "median": float(np.median(x)), "ci95": ci95_of_mean(x)}}
     return out
 
 

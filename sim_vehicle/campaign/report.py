@@ -14,13 +14,11 @@ from typing import Any
 
 import numpy as np
 
+from controllers.metrics import ci95_of_mean
 from sim_vehicle.campaign.runner import PRIMARY_METRIC, Row
 from sim_vehicle.campaign.spec import CampaignSpec
 
 ID_COLUMNS = ("law", "seed", "preset", "scenario")
-#: Bootstrap: resamples and the seed of its generator (a fixed seed: the report is reproducible).
-N_RESAMPLES = 9999
-BOOTSTRAP_SEED = 0
 
 
 def write_parquet(rows: list[Row], spec: CampaignSpec, path: Path) -> None:
@@ -64,19 +62,6 @@ def scalar_metrics(rows: list[Row], spec: CampaignSpec) -> list[str]:
         names.extend(k for k, v in row.items() if k not in skip and k not in names
                      and (v is None or isinstance(v, int | float)) and not isinstance(v, bool))
     return [n for n in names if any(isinstance(r.get(n), int | float) for r in rows)]
-
-
-def ci95_of_mean(x: np.ndarray) -> list[float] | None:
-    """95 % bootstrap CI of the mean (scipy, BCa); None with fewer than two values."""
-    from scipy.stats import bootstrap
-
-    if x.size < 2:
-        return None
-    if np.ptp(x) == 0.0:  # every resample has the same mean
-        return [float(x[0]), float(x[0])]
-    res = bootstrap((x,), np.mean, confidence_level=0.95, n_resamples=N_RESAMPLES,
-                    rng=np.random.default_rng(BOOTSTRAP_SEED))
-    return [float(res.confidence_interval.low), float(res.confidence_interval.high)]
 
 
 def _stats(x: np.ndarray) -> dict[str, Any]:

@@ -122,3 +122,14 @@ def test_convergence_time() -> None:
     assert metrics.convergence_time(t, e, 0.1) == pytest.approx(2.3)
     assert metrics.convergence_time(t, np.ones_like(t), 0.1) is None
     assert metrics.convergence_time(t, np.zeros_like(t), 0.1) == 0.0
+
+
+def test_ci95_of_mean_edges_and_a_real_interval() -> None:
+    from controllers.metrics import ci95_of_mean
+
+    assert ci95_of_mean([]) is None and ci95_of_mean([0.3]) is None
+    assert ci95_of_mean([0.2, 0.2, 0.2]) == [0.2, 0.2]
+    x = np.random.default_rng(3).normal(0.1, 0.02, 40)
+    lo, hi = ci95_of_mean(x)  # type: ignore[misc]
+    assert lo < float(np.mean(x)) < hi and hi - lo < 0.05
+    assert ci95_of_mean(x) == [lo, hi]  # seeded: the same values give the same interval
