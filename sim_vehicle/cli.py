@@ -139,7 +139,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="gain set (default: paper-sim1 for sim1, paper-sim2 for sim2, default for exp1)")
     r.add_argument("--seed", type=_seed, default=0, help="random seed for noise and wind (default 0)")
     r.add_argument("--duration", type=_duration, default=None, help="run length in s (default: the scenario's)")
-    r.add_argument("--json", type=Path, default=None, metavar="PATH", help="write the figures as JSON here")
+    r.add_argument("--json", type=Path, default=None, metavar="PATH",
+                   help="write the figures as JSON here ('-': stdout, the table then goes to stderr)")
     r.add_argument("--plot", type=Path, default=None, metavar="DIR", help="write one PNG per figure into DIR")
     for name in SUBCOMMANDS:
         importlib.import_module(name).register(sub)
@@ -148,7 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _check_writable(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
     """Fail before simulating when an output cannot be written."""
-    if args.json is not None:
+    if args.json is not None and str(args.json) != "-":
         parent = args.json.resolve().parent
         if args.json.is_dir() or not parent.is_dir() or not os.access(parent, os.W_OK):
             parser.error(f"cannot write JSON to {args.json}: not a writable file path")
@@ -169,13 +170,16 @@ def _reproduce(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
     _check_writable(args, parser)
     laws = args.law or DEFAULT_LAWS
     doc, runs = reproduce(args.scenario, laws, preset_name=args.preset, seed=args.seed, duration_s=args.duration)
-    print(format_table(doc))
-    if args.json is not None:
+    to_stdout = args.json is not None and str(args.json) == "-"
+    print(format_table(doc), file=sys.stderr if to_stdout else sys.stdout)
+    if to_stdout:
+        sys.stdout.write(to_json_text(doc))
+    elif args.json is not None:
         args.json.write_text(to_json_text(doc))
         print(f"wrote {args.json}")
     if args.plot is not None:
         for path in FIGURES[args.scenario](SCENARIOS[args.scenario](), runs, args.plot):
-            print(f"wrote {path}")
+            print(f"wrote {path}", file=sys.stderr if to_stdout else sys.stdout)
     return 0
 
 

@@ -110,3 +110,14 @@ def test_python_dash_m_works() -> None:
                        env=os.environ | {"PYTHONPATH": str(Path(__file__).resolve().parents[2])})
     assert r.returncode == 0, r.stderr
     assert "rms_3d_m" in r.stdout
+
+
+def test_reproduce_json_dash_writes_the_json_to_stdout_and_the_table_to_stderr(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    """``--json -`` is stdout (as ``gcs analyse --json -``), not a file named ``-`` (found by a new user)."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["reproduce", "exp1", "--law", "astrl", "--duration", "0.5", "--json", "-"]) == 0
+    out, err = capsys.readouterr()
+    doc = json.loads(out)
+    assert doc["scenario"] == "exp1" and doc["laws"]["astrl"]["hover"]["rms_3d_m"] > 0.0
+    assert "astrl" in err and not (tmp_path / "-").exists()
