@@ -198,6 +198,9 @@ def run(args: argparse.Namespace) -> int:
     _check_outputs(args)
     import pyarrow.parquet  # type: ignore[import-untyped]  # noqa: F401 - imported now, not after a Ctrl+C
     import scipy.stats  # noqa: F401 - (the report must be quick then)
+    # Ctrl+C / SIGINT cancels and writes what finished, also when started where SIGINT is ignored (a shell's
+    # background job, nohup'ed CI): Python installs no KeyboardInterrupt handler then
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         with dask_client(args.scheduler, args.workers) as (client, threads):
             result = run_campaign(spec, client, progress=ProgressLine(), numba_threads=threads)
