@@ -59,6 +59,7 @@ bench: $(VENV)/.installed-bench $(VENV)/.compiled
 	$(PY) bench/sim_speed.py
 	$(PY) bench/vehicle_loop.py
 	$(PY) bench/command_rtt.py
+	$(PY) bench/campaign_speed.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

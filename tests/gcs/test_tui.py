@@ -160,6 +160,10 @@ def test_fly_the_sim_from_the_tui() -> None:
             await pilot.press("enter")  # "Set & fly" with the default 1, 1, 1
             await _until(pilot, lambda: math.dist(v.state.position_enu or (0, 0, 0), (1, 1, 1)) < 0.15,
                          30.0, "at the objective")
+            # before the gust the live score covers everything since the objective was set; once the gust is in
+            # WIND_COV its window is the gust's, which starts later: wait for that one, not a stale all-of-it score
+            await _until(pilot, lambda: screen.session.hover.score is not None, 10.0, "a score before the gust")
+            t_all_s = screen.session.hover.score.window_s[0]
             await pilot.press("g")
             await _until(pilot, lambda: isinstance(app.screen, FormScreen), 5.0, "gust form")
             gust_form = app.screen
@@ -172,6 +176,7 @@ def test_fly_the_sim_from_the_tui() -> None:
             await _until(pilot, lambda: v.state.wind is not None and v.state.wind.speed_m_s > 2.5, 10.0,
                          "wind from the gust")
             await _until(pilot, lambda: screen.session.hover.score is not None
+                         and screen.session.hover.score.window_s[0] > t_all_s + 1.0
                          and screen.session.hover.score.window_s[1] - screen.session.hover.score.window_s[0] > 3,
                          20.0, "hover score over the gust")
             sc = screen.session.hover.score
