@@ -113,6 +113,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "sim_vehicle.hil.simulator.cli",  # sim-vehicle hil
     "sim_vehicle.hil.fc.cli",  # sim-vehicle autopilot
     "sim_vehicle.campaign.cli",  # sim-vehicle campaign
+    "sim_vehicle.tune.cli",  # sim-vehicle tune
 )
 
 
