@@ -110,27 +110,30 @@ def test_rejected_gains_are_an_infeasible_trial_not_a_crash(monkeypatch: pytest.
     assert doc["trials"][1]["train_rms_3d_m"] is None and doc["trials"][1]["max_on_limit_fraction"] is None
 
 
-def _tune_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str, *extra: str) -> Path:
-    out = tmp_path / name
-    code, stdout, err = call_main(main, ["tune", "--law", "astrl", *TINY_ARGV, "--out", out, *extra], capsys)
-    assert code == 0, err
-    assert "wrote" in stdout and "tuned" in stdout
-    assert len([ln for ln in err.splitlines() if ln.startswith("tune astrl trial")]) == 3
+ASTRL_ARGV = ["tune", "--law", "astrl", *TINY_ARGV]
+
+
+@pytest.fixture(scope="module")
+def tuned(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``sim-vehicle tune --law astrl`` (tiny) once for this module's tests: its output directory."""
+    out = tmp_path_factory.mktemp("tune") / "astrl"
+    assert main([*ASTRL_ARGV, "--out", str(out)]) == 0
     return out
 
 
-def test_same_arguments_give_the_same_bytes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    a = _tune_cli(tmp_path, capsys, "a")
-    b = _tune_cli(tmp_path, capsys, "b")
+def test_same_arguments_give_the_same_bytes(tuned: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, stdout, err = call_main(main, [*ASTRL_ARGV, "--out", tmp_path / "again"], capsys)
+    assert code == 0, err
+    assert "wrote" in stdout and "tuned" in stdout
+    assert len([ln for ln in err.splitlines() if ln.startswith("tune astrl trial")]) == 3
     for name in ("preset.json", "report.json"):
-        assert (a / name).read_bytes() == (b / name).read_bytes(), name
-    c = _tune_cli(tmp_path, capsys, "c", "--seed", "1")  # another sampler seed: other proposals
-    assert json.loads((c / "report.json").read_text())["trials"][1] != json.loads((a / "report.json").read_text())[
-        "trials"][1]
+        assert (tmp_path / "again" / name).read_bytes() == (tuned / name).read_bytes(), name
+    other = run_tune(TuneConfig(law="astrl", seed=1, **TINY))  # type: ignore[arg-type]  # other proposals
+    assert other.trials[1].multipliers != json.loads((tuned / "report.json").read_text())["trials"][1]["params"]
 
 
-def test_report_schema_and_figures(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    doc = json.loads((_tune_cli(tmp_path, capsys, "r") / "report.json").read_text())
+def test_report_schema_and_figures(tuned: Path) -> None:
+    doc = json.loads((tuned / "report.json").read_text())
     assert list(doc) == ["law", "scenario", "airframe", "start_preset", "train_seeds", "test_seeds", "duration_s",
                          "sampler", "trials_requested", "same_c", "constraint", "search_space", "trials",
                          "feasible_trials", "best_trial", "start", "tuned", "interrupted"]
@@ -157,9 +160,9 @@ def test_report_schema_and_figures(tmp_path: Path, capsys: pytest.CaptureFixture
     assert doc["start"]["test"]["mean"] == _mean_rms(test_start)  # the held-out seeds, flown as a campaign
 
 
-def test_preset_json_flies_in_campaign_and_keeps_the_other_laws(tmp_path: Path,
+def test_preset_json_flies_in_campaign_and_keeps_the_other_laws(tuned: Path, tmp_path: Path,
                                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    out = _tune_cli(tmp_path, capsys, "p")
+    out = tuned
     doc, path = json.loads((out / "report.json").read_text()), out / "preset.json"
     pre = json.loads(path.read_text())
     assert pre["format"] == "astrl-preset/1" and pre["name"] == "tuned-astrl" and pre["airframe"] == "mambo"
@@ -177,8 +180,9 @@ def test_preset_json_flies_in_campaign_and_keeps_the_other_laws(tmp_path: Path,
         assert camp["laws"]["astrl"]["rms_3d_m"]["mean"] == doc["tuned"][part]["mean"]  # the very same figure
 
 
-def test_start_chains_presets_into_one_complete_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    first = _tune_cli(tmp_path, capsys, "astrl") / "preset.json"
+def test_start_chains_presets_into_one_complete_file(tuned: Path, tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    first = tuned / "preset.json"
     out = tmp_path / "pid"
     code, _, err = call_main(main, ["tune", "--law", "pid", *TINY_ARGV, "--start", first, "--out", out], capsys)
     assert code == 0, err
