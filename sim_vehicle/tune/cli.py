@@ -34,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("tune", help="tune one law's gains with Optuna on training seeds, score on held-out seeds",
                        description="Optuna's TPE sampler proposes gain multipliers for LAW (trial 0 = --start); "
                        "each trial is a campaign on the training seeds (objective: mean rms_3d_m; constraint: no "
-                       "input on a limit more than 5 %% of the hover window); the best feasible gains and the "
+                       "input on a limit more than 5 % of the hover window); the best feasible gains and the "
                        "start are then flown on the test seeds. Writes DIR/preset.json (a complete preset for "
                        "--preset) and DIR/report.json.")
     p.add_argument("--law", type=_one_law, required=True, help="the law tuned: csmc, tsta, astrl or pid")
