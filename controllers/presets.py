@@ -1,14 +1,17 @@
-"""Named gain sets: the paper's Tables 2, 4 and 5, and the project's ``default`` tuning.
+"""Named gain sets: the paper's Tables 2, 4 and 5, and the project's ``default`` tuning; and the pure half of
+preset files (a parsed JSON document -> gains per law; reading and writing files is ``sim_vehicle.presets``).
 
 ``default`` is the one tuning per law that the vehicle and every Experiment I run use, for the full
 plant (rotational drag on, rotor limits, control sampled at 100 Hz). How it was derived from the
-paper's gains is written in the README ("Default tuning").
+paper's gains is written in the README ("Default tuning"). The file format is in the README ("Preset files").
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from collections.abc import Mapping
+from dataclasses import MISSING, fields, replace
+from typing import Any
 
 from controllers.errors import ControllerParamError
 from controllers.params import LAW_NAMES, ControlParams, PlantModel
@@ -117,3 +120,108 @@ def preset(name: str, law: str = "astrl") -> ControlParams:
     except KeyError:
         raise ControllerParamError(f"unknown preset {name!r}; choose one of {PRESET_NAMES}") from None
     return replace(base, law=law)
+
+
+# ---- preset documents (the parsed JSON of a preset file; README "Preset files") ----
+#: The ``"format"`` of the preset files this version writes and reads.
+PRESET_FORMAT = "astrl-preset/1"
+#: The airframe whose frame a preset file's gains are in (as the named presets: the Mambo's).
+PRESET_AIRFRAME = "mambo"
+
+
+def _is_number(v: object) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _field_value(owner: str, name: str, value: object, default: object) -> object:
+    """One JSON value checked against the type of the field's default; lists become tuples, ints floats."""
+    where = f"{owner}{name}"
+    if isinstance(default, tuple):
+        names = isinstance(default[0], str)
+        ok = isinstance(value, list | tuple) and len(value) == len(default) and all(
+            isinstance(x, str) if names else _is_number(x) for x in value)
+        if not ok:
+            what = "names" if names else "numbers"
+            raise ControllerParamError(f"{where} must be a list of {len(default)} {what}, got {value!r}")
+        return tuple(value) if names else tuple(float(x) for x in value)  # type: ignore[union-attr]
+    if isinstance(default, bool) or isinstance(default, str):
+        if not isinstance(value, type(default)):
+            raise ControllerParamError(f"{where} must be a {'true/false' if isinstance(default, bool) else 'name'}, "
+                                       f"got {value!r}")
+        return value
+    if value is None and default is None:  # optional numbers (l_min, u1_floor): null = the derived value
+        return None
+    if not _is_number(value):
+        raise ControllerParamError(f"{where} must be a number{' or null' if default is None else ''}, got {value!r}")
+    return float(value)  # type: ignore[arg-type]
+
+
+def _fields_from(cls: type, d: Mapping[str, Any], owner: str) -> dict[str, Any]:
+    known = {f.name: f for f in fields(cls)}
+    extra = sorted(set(d) - set(known))
+    if extra:
+        raise ControllerParamError(f"unknown {'model ' if owner else 'gain '}field(s) {', '.join(map(str, extra))}")
+    kw: dict[str, Any] = {}
+    for key, value in d.items():
+        f = known[key]
+        if f.default is MISSING:  # the nested model
+            if not isinstance(value, Mapping):
+                raise ControllerParamError(f"{key} must be an object of PlantModel fields, got {value!r}")
+            kw[key] = PlantModel(**_fields_from(PlantModel, value, f"{key}."))
+        else:
+            kw[key] = _field_value(owner, key, value, f.default)
+    return kw
+
+
+def params_from_dict(d: Mapping[str, Any], law: str | None = None) -> ControlParams:
+    """The inverse of ``ControlParams.to_dict``: every field optional (missing ones keep the ControlParams
+    defaults), unknown fields (also of the nested ``model``) and values of the wrong JSON type are an error.
+    ``law`` (when given) is the law the gains fly, whatever the dict's own ``law`` says.
+
+    Raises ``ControllerParamError`` with a one-line message naming the field.
+    """
+    if not isinstance(d, Mapping):
+        raise ControllerParamError(f"gains must be an object of ControlParams fields, got {type(d).__name__}")
+    kw = _fields_from(ControlParams, d, "")
+    if law is not None:
+        kw["law"] = law
+    return ControlParams(**kw)
+
+
+def tunings_from_doc(doc: object) -> dict[str, ControlParams]:
+    """The gains of every law (``LAW_NAMES``) from a parsed preset document; a law the document does not hold
+    keeps the ``default`` gains. Accepted: ``{"format": PRESET_FORMAT, "name", "airframe", "tuned", "laws":
+    {law: gains}}`` (``name`` and ``tuned`` are free metadata), ``{"laws": {law: gains}}`` and the plain
+    ``{law: gains}``; ``gains`` as ``ControlParams.to_dict`` writes them (Mambo frame).
+
+    Raises ``ControllerParamError`` (one line): another ``format``, another ``airframe``, a law that is not one,
+    an unknown or ill-typed gain field, gains out of range.
+    """
+    if not isinstance(doc, Mapping):
+        raise ControllerParamError(f"a preset is a JSON object of law -> gains, got {type(doc).__name__}")
+    if "format" in doc and doc["format"] != PRESET_FORMAT:
+        raise ControllerParamError(f"format {doc['format']!r} is not {PRESET_FORMAT!r}, the one this version reads")
+    if "laws" in doc:
+        laws = doc["laws"]
+        if "airframe" in doc and doc["airframe"] != PRESET_AIRFRAME:
+            raise ControllerParamError(f"airframe {doc['airframe']!r}: preset gains are in the {PRESET_AIRFRAME}'s "
+                                       "frame (another airframe rescales them)")
+    elif "format" in doc:
+        raise ControllerParamError('no "laws" object of law -> gains')
+    else:
+        laws = doc  # the plain {law: gains}
+    if not isinstance(laws, Mapping):
+        raise ControllerParamError(f'"laws" must be an object of law -> gains, got {type(laws).__name__}')
+    unknown = [str(k) for k in laws if k not in LAW_NAMES]
+    if unknown:
+        raise ControllerParamError(f"unknown law(s) {', '.join(unknown)}; the laws are {', '.join(LAW_NAMES)}")
+    out: dict[str, ControlParams] = {}
+    for law in LAW_NAMES:
+        if law not in laws:
+            out[law] = DEFAULT_BY_LAW[law]
+            continue
+        try:
+            out[law] = params_from_dict(laws[law], law)
+        except ControllerParamError as exc:
+            raise ControllerParamError(f"{law}: {exc}") from None
+    return out

@@ -14,6 +14,7 @@ from controllers.errors import ControllerError
 from controllers.params import LAW_NAMES
 from controllers.presets import PRESET_NAMES
 from sim_vehicle.errors import SimVehicleError
+from sim_vehicle.presets import preset_arg
 
 EXIT_USAGE = 2
 
@@ -120,7 +121,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="sim-vehicle", description="Simulated Parrot-Mambo quadrotor with the paper's controllers. "
                 "Without a sub-command: the MAVLink 2 vehicle (PX4 profile, sysid 1, compid 1).")
     p.add_argument("--law", type=_one_law, default="astrl", help="control law at start (default astrl)")
-    p.add_argument("--preset", choices=PRESET_NAMES, default="default", help="gain set (default: default)")
+    p.add_argument("--preset", type=preset_arg, default="default", metavar="NAME|FILE",
+                   help=f"gain set: {', '.join(PRESET_NAMES)} or a preset file (default: default)")
     p.add_argument("--out", type=_url, action="append", default=None, metavar="URL",
                    help="output link, repeatable; replaces udpout://127.0.0.1:14550 and udpout://127.0.0.1:14540")
     p.add_argument("--speed", type=_speed, default=1.0, help="simulation speed, x real time (0 = as fast as possible)")
@@ -135,8 +137,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("scenario", choices=("sim1", "sim2", "exp1"))
     r.add_argument("--law", type=_laws, default=None,
                    help="law or comma list: csmc, tsta, astrl, pid, all (default: csmc,tsta,astrl)")
-    r.add_argument("--preset", choices=PRESET_NAMES, default=None,
-                   help="gain set (default: paper-sim1 for sim1, paper-sim2 for sim2, default for exp1)")
+    r.add_argument("--preset", type=preset_arg, default=None, metavar="NAME|FILE",
+                   help=f"gain set: {', '.join(PRESET_NAMES)} or a preset file (default: paper-sim1 for sim1, "
+                   "paper-sim2 for sim2, default for exp1)")
     r.add_argument("--seed", type=_seed, default=0, help="random seed for noise and wind (default 0)")
     r.add_argument("--duration", type=_duration, default=None, help="run length in s (default: the scenario's)")
     r.add_argument("--json", type=Path, default=None, metavar="PATH",

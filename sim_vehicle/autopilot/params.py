@@ -3,7 +3,7 @@
 Gain names (≤ 16 chars): ``CSMC_C_<ch>``, ``CSMC_K_<ch>``, ``STA_C_<ch>``, ``STA_K1_<ch>``, ``STA_K2_<ch>``
 (TSTA and ASTRL share them, as in the paper), ``ASTRL_ALPHA``, ``ASTRL_BETA``, ``PID_KP_<ch>``,
 ``PID_KI_<ch>``, ``PID_KD_<ch>`` with <ch> one of X, Y, Z, ROLL, PTCH, YAW. Their defaults are the
-``default`` preset (or the preset given on the command line).
+``default`` preset (or the preset given on the command line: a name or a preset file, ``sim_vehicle.presets``).
 """
 
 from __future__ import annotations
@@ -13,11 +13,11 @@ from dataclasses import replace
 from typing import Any
 
 from controllers.params import ControlParams, PlantModel
-from controllers.presets import preset
 from link.params import INT32, REAL32, ParamSpec
 from link.profile import LAW_CODES, LAW_NAMES
 from sim_vehicle.physics.airframes import MAMBO
 from sim_vehicle.physics.params import Airframe
+from sim_vehicle.presets import load_tunings
 
 CHANNELS = ("X", "Y", "Z", "ROLL", "PTCH", "YAW")
 _GAIN_FIELDS = {  # param prefix -> (law-set, ControlParams field)
@@ -102,10 +102,11 @@ def law_name(ctl_law: float) -> str:
     return LAW_NAMES[int(ctl_law)]
 
 
-def tunings_for(preset_name: str, airframe: Airframe = MAMBO) -> dict[str, ControlParams]:
-    """The preset's gains per law, for ``airframe``: the Mambo gets the presets unchanged; another airframe gets
-    its own nominal model (m, g, l, I, r) and the presets rescaled to it (``scale_to_airframe``)."""
-    tunings = {law: preset(preset_name, law) for law in LAW_NAMES}
+def tunings_for(name_or_file: str, airframe: Airframe = MAMBO) -> dict[str, ControlParams]:
+    """The preset's gains per law (a preset name or a preset file, ``sim_vehicle.presets.load_tunings``), for
+    ``airframe``: the Mambo gets the presets unchanged; another airframe gets its own nominal model (m, g, l, I,
+    r) and the presets rescaled to it (``scale_to_airframe``). Raises ``sim_vehicle.presets.PresetError``."""
+    tunings = load_tunings(name_or_file)
     if airframe is MAMBO:
         return tunings
     return {law: scale_to_airframe(p, airframe) for law, p in tunings.items()}

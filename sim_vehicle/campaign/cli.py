@@ -72,6 +72,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add the ``campaign`` subcommand to the subparsers ``sub``; it runs :func:`run`."""
     from sim_vehicle.campaign.spec import AIRFRAME_NAMES, CAMPAIGN_SCENARIOS
     from sim_vehicle.cli import _duration, _laws
+    from sim_vehicle.presets import preset_arg
 
     p = sub.add_parser("campaign", help="many seeds per law on Dask: parquet of runs, CIs, paired differences",
                        description="Fly SCENARIO for every law x seed x parameter value (the compiled batch "
@@ -80,8 +81,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("scenario", choices=CAMPAIGN_SCENARIOS)
     p.add_argument("--laws", type=_laws, required=True, help="comma list of laws (csmc, tsta, astrl, pid) or all")
     p.add_argument("--seeds", type=_seed_range, required=True, metavar="A:B", help="seeds A <= seed < B")
-    p.add_argument("--preset", default=None, metavar="NAME|FILE",
-                   help="gain set or preset JSON file (default: the scenario's, as reproduce)")
+    p.add_argument("--preset", type=preset_arg, default=None, metavar="NAME|FILE",
+                   help="gain set: a preset name or a preset file (default: the scenario's, as reproduce)")
     p.add_argument("--airframe", choices=AIRFRAME_NAMES, default="mambo", help="plant (default mambo)")
     p.add_argument("--duration", type=_duration, default=None, metavar="S", help="run length (default: scenario's)")
     p.add_argument("--gust", type=_gust, default=None, metavar="MIN:MAX", help="gust speed range, m/s (exp1)")

@@ -7,19 +7,17 @@ deterministic, so a run is the same wherever it is flown.
 from __future__ import annotations
 
 import itertools
-import json
 import math
 import re
-from dataclasses import dataclass, fields, replace
-from pathlib import Path
+from dataclasses import dataclass, replace
 from typing import Any
 
 from controllers.errors import ControllerError
-from controllers.params import LAW_NAMES, ControlParams, PlantModel
-from controllers.presets import PRESET_NAMES, preset
+from controllers.params import LAW_NAMES, ControlParams
 from sim_vehicle.errors import SimVehicleError
 from sim_vehicle.paper.scenarios import SCENARIOS, Scenario
 from sim_vehicle.physics.wind import GustWind
+from sim_vehicle.presets import PresetError, load_preset
 
 #: The scenarios a campaign flies (the flight core's; sim1 is a roll-only step, not a flight).
 CAMPAIGN_SCENARIOS: tuple[str, ...] = ("exp1", "sim2", "square")
@@ -42,8 +40,8 @@ class CampaignSpec:
         scenario: one of ``CAMPAIGN_SCENARIOS``.
         laws: the laws, as given (``--laws``).
         seeds: ``(A, B)``, the half-open range A <= seed < B.
-        preset: a preset name, or the path of a preset file (JSON: law -> ControlParams fields); None for
-            the scenario's (as ``reproduce``: paper-sim2 for sim2, default for exp1 and square).
+        preset: a preset name, or the path of a preset file (``sim_vehicle.presets``, README "Preset files");
+            None for the scenario's (as ``reproduce``: paper-sim2 for sim2, default for exp1 and square).
         airframe: ``mambo`` or ``iris`` (the Mambo gains rescaled, ``autopilot.params.scale_to_airframe``).
         duration_s: run length, None for the scenario's.
         gust_m_s: (min, max) gust speed in m/s, None for the scenario's.
@@ -127,7 +125,10 @@ class CampaignSpec:
         from sim_vehicle.autopilot.params import scale_to_airframe
         from sim_vehicle.physics.airframes import AIRFRAMES
 
-        p = load_preset(self.preset_name, law)
+        try:
+            p = load_preset(self.preset_name, law)
+        except PresetError as exc:
+            raise CampaignError(str(exc)) from None
         return p if self.airframe == "mambo" else scale_to_airframe(p, AIRFRAMES[self.airframe])
 
     def control_params(self, law: str, values: tuple[float, ...]) -> ControlParams:
@@ -170,38 +171,3 @@ def with_param(p: ControlParams, name: str, value: float) -> ControlParams:
         return replace(p, **{field_name: new})
     except ControllerError as exc:
         raise CampaignError(f"parameter {name}={value}: {exc}") from None
-
-
-def load_preset(name_or_file: str, law: str) -> ControlParams:
-    """A named preset, or a preset file: JSON ``{law: {ControlParams fields}}`` (or that under ``"laws"``),
-    as ``ControlParams.to_dict`` writes; a law the file does not hold keeps the ``default`` gains."""
-    if name_or_file in PRESET_NAMES:
-        return preset(name_or_file, law)
-    path = Path(name_or_file)
-    if not path.is_file():
-        raise CampaignError(f"unknown preset {name_or_file!r}; choose from {', '.join(PRESET_NAMES)} or give a "
-                            "preset JSON file")
-    try:
-        doc = json.loads(path.read_text())
-        laws = doc.get("laws", doc) if isinstance(doc, dict) else None
-        if not isinstance(laws, dict):
-            raise ValueError("expected a JSON object of law -> gains")
-        entry = laws.get(law)
-        return preset("default", law) if entry is None else params_from_dict(entry, law)
-    except (OSError, ValueError, TypeError, ControllerError) as exc:
-        raise CampaignError(f"preset file {path}: {exc}") from None
-
-
-def params_from_dict(d: dict[str, Any], law: str) -> ControlParams:
-    """The inverse of ``ControlParams.to_dict`` (unknown keys are an error); ``law`` when the dict has none."""
-    known = {f.name for f in fields(ControlParams)}
-    extra = sorted(set(d) - known)
-    if extra:
-        raise ValueError(f"unknown gain field(s) {', '.join(extra)}")
-    kw: dict[str, Any] = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
-    model = d.get("model")
-    if isinstance(model, dict):
-        mkw: dict[str, Any] = {k: (tuple(v) if isinstance(v, list) else v) for k, v in model.items()}
-        kw["model"] = PlantModel(**mkw)
-    kw["law"] = law  # the file's entry for a law flies that law
-    return ControlParams(**kw)

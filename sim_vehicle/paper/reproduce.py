@@ -13,10 +13,11 @@ from typing import Any
 import numpy as np
 
 from controllers import metrics
+from controllers.errors import ControllerParamError
 from controllers.params import ControlParams
-from controllers.presets import preset
 from sim_vehicle.paper.scenarios import SCENARIOS, Scenario
 from sim_vehicle.paper.simulate import Trajectory, simulate
+from sim_vehicle.presets import load_tunings
 
 REPRODUCIBLE = ("sim1", "sim2", "exp1")
 DEFAULT_LAWS = ("csmc", "tsta", "astrl")
@@ -125,11 +126,18 @@ def on_limit_fraction(u: np.ndarray, params: ControlParams) -> list[float]:
 
 def reproduce(name: str, laws: tuple[str, ...], *, preset_name: str | None = None, seed: int = 0,
               duration_s: float | None = None) -> tuple[dict[str, Any], list[LawRun]]:
-    """Run scenario ``name`` for each law; returns the JSON document and the runs (for plots)."""
+    """Run scenario ``name`` for each law; returns the JSON document and the runs (for plots).
+
+    ``preset_name``: a preset name or a preset file (``sim_vehicle.presets``; None: the scenario's); the JSON's
+    ``preset`` is it as given. Raises ``sim_vehicle.presets.PresetError``."""
     scenario = SCENARIOS[name]()
     pname = preset_name or scenario.preset
-    runs = [LawRun(law, p, simulate(scenario, p, seed=seed, duration_s=duration_s))
-            for law in laws for p in [preset(pname, law)]]
+    tunings = load_tunings(pname)
+    unknown = [law for law in laws if law not in tunings]
+    if unknown:
+        raise ControllerParamError(f"unknown law {', '.join(unknown)}; choose from {', '.join(tunings)}")
+    runs = [LawRun(law, tunings[law], simulate(scenario, tunings[law], seed=seed, duration_s=duration_s))
+            for law in laws]
     out_laws: dict[str, Any] = {}
     for r in runs:
         if name == "sim1":

@@ -57,7 +57,7 @@ CommandResult = tuple[int, list[MAVLinkMessage]]
 @dataclass(frozen=True)
 class VehicleConfig:
     law: str = "astrl"
-    preset: str = "default"
+    preset: str = "default"  # a preset name or a preset file (sim_vehicle.presets)
     seed: int = 0
     home: tuple[float, float, float] = DEFAULT_HOME
 

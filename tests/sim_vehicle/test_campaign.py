@@ -14,9 +14,9 @@ import pytest
 
 from controllers.presets import preset
 from sim_vehicle.campaign import CampaignError, CampaignSpec, build_report, run_campaign, run_chunk
-from sim_vehicle.campaign.spec import load_preset, params_from_dict
 from sim_vehicle.cli import main
 from sim_vehicle.paper.reproduce import reproduce, to_json_text
+from sim_vehicle.presets import load_preset, params_from_dict
 from tests.cli_main import call_main
 
 EXP1_KEYS = ("rms_3d_m", "max_abs_m", "steady_state_m", "fraction_within_0p1", "rms_m", "window_s")

@@ -77,7 +77,7 @@ def test_plots_are_pngs(tmp_path: Path) -> None:
         (["reproduce", "sim1", "--duration", "-3"], "duration must be a positive number"),
         (["reproduce", "sim1", "--duration", "nan"], "duration must be a positive number"),
         (["reproduce", "sim1", "--seed", "x"], "seed must be a non-negative integer"),
-        (["reproduce", "sim1", "--preset", "fast"], "invalid choice: 'fast'"),
+        (["reproduce", "sim1", "--preset", "fast"], "unknown preset 'fast'"),
         (["reproduce", "sim1", "--json", "/nonexistent-dir/out.json"], "cannot write JSON"),
         (["reproduce"], "the following arguments are required: scenario"),
         (["hil", "--autopilot", "udpin://127.0.0.1:4560"], "a udpin:// link cannot be used here; use tcpin:// or "

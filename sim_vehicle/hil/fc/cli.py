@@ -14,6 +14,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     from sim_vehicle.cli import _home, _one_law, _seed, _url, _url_of
     from sim_vehicle.hil.fc.remote_plant import SOURCES
     from sim_vehicle.physics.airframes import AIRFRAMES
+    from sim_vehicle.presets import preset_arg
 
     p = sub.add_parser("autopilot", help="our autopilot alone: a PX4-style HIL client of a simulator (TCP 4560)",
                        description="Our autopilot (modes, missions, CSMC/TSTA/ASTRL/PID, the vehicle's MAVLink "
@@ -29,7 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="ground-station link, repeatable; replaces udpout://127.0.0.1:14550 and "
                    "udpout://127.0.0.1:14540")
     p.add_argument("--law", type=_one_law, default="astrl", help="control law at start (default astrl)")
-    p.add_argument("--preset", choices=PRESET_NAMES, default="default", help="gain set (default: default)")
+    p.add_argument("--preset", type=preset_arg, default="default", metavar="NAME|FILE",
+                   help=f"gain set: {', '.join(PRESET_NAMES)} or a preset file (default: default)")
     p.add_argument("--seed", type=_seed, default=0,
                    help="accepted for symmetry with sim-vehicle; the autopilot draws no random numbers")
     p.add_argument("--home", type=_home, default=None, metavar="LAT,LON,ALT",
