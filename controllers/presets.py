@@ -156,33 +156,35 @@ def _field_value(owner: str, name: str, value: object, default: object) -> objec
     return float(value)  # type: ignore[arg-type]
 
 
-def _fields_from(cls: type, d: Mapping[str, Any], owner: str) -> dict[str, Any]:
+def _fields_from(cls: type, d: Mapping[str, Any], owner: str, base: Any) -> dict[str, Any]:
+    """Every field of ``cls``: ``base``'s, with those ``d`` gives checked and set."""
     known = {f.name: f for f in fields(cls)}
     extra = sorted(set(d) - set(known))
     if extra:
         raise ControllerParamError(f"unknown {'model ' if owner else 'gain '}field(s) {', '.join(map(str, extra))}")
-    kw: dict[str, Any] = {}
+    kw: dict[str, Any] = {name: getattr(base, name) for name in known}
     for key, value in d.items():
         f = known[key]
         if f.default is MISSING:  # the nested model
             if not isinstance(value, Mapping):
                 raise ControllerParamError(f"{key} must be an object of PlantModel fields, got {value!r}")
-            kw[key] = PlantModel(**_fields_from(PlantModel, value, f"{key}."))
+            kw[key] = PlantModel(**_fields_from(PlantModel, value, f"{key}.", getattr(base, key)))
         else:
             kw[key] = _field_value(owner, key, value, f.default)
     return kw
 
 
-def params_from_dict(d: Mapping[str, Any], law: str | None = None) -> ControlParams:
-    """The inverse of ``ControlParams.to_dict``: every field optional (missing ones keep the ControlParams
-    defaults), unknown fields (also of the nested ``model``) and values of the wrong JSON type are an error.
-    ``law`` (when given) is the law the gains fly, whatever the dict's own ``law`` says.
+def params_from_dict(d: Mapping[str, Any], law: str | None = None, *,
+                     base: ControlParams | None = None) -> ControlParams:
+    """The inverse of ``ControlParams.to_dict``: a field the dict does not give (also of the nested ``model``)
+    keeps ``base``'s value (None: the ControlParams defaults); unknown fields and values of the wrong JSON type
+    are an error. ``law`` (when given) is the law the gains fly, whatever the dict's own ``law`` says.
 
     Raises ``ControllerParamError`` with a one-line message naming the field.
     """
     if not isinstance(d, Mapping):
         raise ControllerParamError(f"gains must be an object of ControlParams fields, got {type(d).__name__}")
-    kw = _fields_from(ControlParams, d, "")
+    kw = _fields_from(ControlParams, d, "", ControlParams() if base is None else base)
     if law is not None:
         kw["law"] = law
     return ControlParams(**kw)
@@ -190,9 +192,10 @@ def params_from_dict(d: Mapping[str, Any], law: str | None = None) -> ControlPar
 
 def tunings_from_doc(doc: object) -> dict[str, ControlParams]:
     """The gains of every law (``LAW_NAMES``) from a parsed preset document; a law the document does not hold
-    keeps the ``default`` gains. Accepted: ``{"format": PRESET_FORMAT, "name", "airframe", "tuned", "laws":
-    {law: gains}}`` (``name`` and ``tuned`` are free metadata), ``{"laws": {law: gains}}`` and the plain
-    ``{law: gains}``; ``gains`` as ``ControlParams.to_dict`` writes them (Mambo frame).
+    keeps the ``default`` gains, and so does a field a law's entry does not give. Accepted: ``{"format":
+    PRESET_FORMAT, "name", "airframe", "tuned", "laws": {law: gains}}`` (``name`` and ``tuned`` are free
+    metadata), ``{"laws": {law: gains}}`` and the plain ``{law: gains}``; ``gains`` as ``ControlParams.to_dict``
+    writes them (Mambo frame).
 
     Raises ``ControllerParamError`` (one line): another ``format``, another ``airframe``, a law that is not one,
     an unknown or ill-typed gain field, gains out of range.
@@ -221,7 +224,7 @@ def tunings_from_doc(doc: object) -> dict[str, ControlParams]:
             out[law] = DEFAULT_BY_LAW[law]
             continue
         try:
-            out[law] = params_from_dict(laws[law], law)
+            out[law] = params_from_dict(laws[law], law, base=DEFAULT_BY_LAW[law])
         except ControllerParamError as exc:
             raise ControllerParamError(f"{law}: {exc}") from None
     return out
