@@ -10,6 +10,10 @@ report has a ``recovered: ...`` line that says what was skipped (on stderr with 
 ``--workers N``, ``--scheduler ADDR`` or ``--summary PATH.parquet`` analyse the files on Dask, one task per file
 (``gcs.analysis.cluster``), and add the per-law comparison table (``gcs.analysis.fleet``); without them the files
 are analysed one after the other in this process, as before. A glob (quoted, ``'logs/*.mcap'``) is expanded here.
+
+Ctrl+C (SIGINT) stops the analysis (on Dask: cancels the tasks and ends the local workers), writes nothing and
+exits with 130 after one ``gcs analyse: interrupted: ...`` line on stderr; also when started with SIGINT ignored
+(a shell's background job), as ``sim-vehicle campaign``.
 """
 
 from __future__ import annotations
@@ -18,11 +22,14 @@ import argparse
 import glob
 import logging
 import math
+import signal
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
 PROGRESS_MIN_BYTES = 16 * 1024 * 1024
+EXIT_INTERRUPTED = 130
 
 log = logging.getLogger(__name__)
 
@@ -169,15 +176,48 @@ def analyse_path(path: Path, *, objective: Any = None, window: Any = None) -> tu
         return None, f"{path}: cannot be analysed ({type(exc).__name__}: {' '.join(str(exc).split())[:200]})"
 
 
+@dataclass
+class Count:
+    """How far a run got, for the line after Ctrl+C: files analysed (or failed) of ``total`` (None: not known
+    yet), and whether the outputs were being written."""
+
+    done: int = 0
+    total: int | None = None
+    writing: bool = False
+
+    def interrupted_line(self) -> str:
+        if self.writing:
+            return "gcs analyse: interrupted while writing the outputs; they may be incomplete"
+        of = "" if self.total is None else f" of {self.total}"
+        return f"gcs analyse: interrupted: {self.done}{of} files analysed; no report, JSON or summary written"
+
+
 def run(args: argparse.Namespace) -> int:
-    """Analyse every input; exit status 0 (all analysed), 1 (some), 2 (none, or a bad option)."""
+    """Analyse every input; exit status 0 (all analysed), 1 (some), 2 (none, or a bad option), 130 (Ctrl+C)."""
     problem = _check_outputs(args)
     if problem is not None:
         return _fail(problem)
-    if args.summary is not None or args.workers is not None or args.scheduler is not None:
-        from gcs.analysis.fleet_cli import run_fleet
+    count = Count()
+    try:  # Ctrl+C raises KeyboardInterrupt also where SIGINT was ignored at start (a background job)
+        previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    except ValueError:  # not the main thread (an embedding caller): its own handling stays
+        previous = None
+    try:
+        if args.summary is not None or args.workers is not None or args.scheduler is not None:
+            from gcs.analysis.fleet_cli import run_fleet
 
-        return run_fleet(args)
+            return run_fleet(args, count)
+        return _run_here(args, count)
+    except KeyboardInterrupt:
+        print(("\n" if sys.stderr.isatty() else "") + count.interrupted_line(), file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _run_here(args: argparse.Namespace, count: Count) -> int:
+    """The files one after the other in this process."""
     done, failed = [], 0
     for given in args.files:
         files, error = _expand(given)
@@ -185,12 +225,14 @@ def run(args: argparse.Namespace) -> int:
             failed += _fail(error) // 2
         for path in files:
             got, error = _analyse_one(path, args)
+            count.done += 1
             if error is not None:
                 failed += _fail(error) // 2
             else:
                 done.append(got)
     if not done:
         return 2
+    count.writing = True
     _outputs(args, done)
     return 1 if failed else 0
 

@@ -5,7 +5,7 @@ Every input gives rows: a bad one (missing, not MCAP, truncated beyond use, no p
 reports of the analysed files (as without Dask), the per-law table when the files carry two or more laws
 (stdout; stderr with ``--json -``), the JSON (``files`` as without Dask, plus ``laws``: the table) and the
 summary. Exit status as without Dask: 0 all analysed, 1 some, 2 none (the summary is still written), 2 for a
-bad option or an unreachable scheduler.
+bad option or an unreachable scheduler. Ctrl+C: ``gcs.analysis.cli.run``.
 """
 
 from __future__ import annotations
@@ -15,13 +15,15 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from gcs.analysis.cli import _expand, _fail, print_reports, write_json
+from gcs.analysis.cli import Count, _expand, _fail, print_reports, write_json
 from gcs.analysis.cluster import SchedulerError, run_tasks
 from gcs.analysis.fleet import law_table, render_table, summary_row, write_summary
 
 
-def run_fleet(args: argparse.Namespace) -> int:
-    """Expand the inputs, analyse the files on Dask, write the outputs; the exit status."""
+def run_fleet(args: argparse.Namespace, count: Count | None = None) -> int:
+    """Expand the inputs, analyse the files on Dask, write the outputs; the exit status. ``count`` follows the
+    progress (for the line after Ctrl+C)."""
+    count = Count() if count is None else count
     rows: list[tuple[int, dict[str, Any]]] = []  # (place among the inputs' files, row)
     paths: list[str] = []
     for given in args.files:
@@ -31,10 +33,15 @@ def run_fleet(args: argparse.Namespace) -> int:
             rows.append((len(paths), summary_row(str(given), None, error)))
         paths += [str(p) for p in files]
     prefixes = [f"{k}_{Path(p).stem}" if len(paths) > 1 else Path(p).stem for k, p in enumerate(paths)]
+    count.total = len(paths)
+
+    def progress(done: int, _total: int) -> None:
+        count.done = done
+
     try:
         results = run_tasks(paths, workers=args.workers, scheduler=args.scheduler, objective=args.objective,
                             window=args.window, plot_dir=None if args.plot is None else str(args.plot),
-                            plot_prefixes=prefixes)
+                            plot_prefixes=prefixes, progress=progress)
     except SchedulerError as exc:
         return _fail(str(exc))
     reports, pngs = [], []
@@ -48,6 +55,7 @@ def run_fleet(args: argparse.Namespace) -> int:
     rows.sort(key=lambda kr: kr[0])  # stable: an input's error row stays before the files that follow it
     ordered = [r for _k, r in rows]
     table = law_table(ordered)
+    count.writing = True
     if reports:
         _outputs(args, reports, table, pngs)
     if args.summary is not None:
