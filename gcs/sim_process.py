@@ -98,15 +98,24 @@ class SimVehicle:
         _RUNNING.append(self)
         log.info("sim-vehicle pid %d sending to port %d (log %s)", self.proc.pid, self.port, self.log_path)
 
-    def exit_reason(self) -> str | None:
-        """None while running (or never started); else its exit status and the last line of its log."""
-        if self.proc is None or self.proc.poll() is None:
-            return None
-        tail = ""
+    @property
+    def returncode(self) -> int | None:
+        """Its exit status once it has exited (2: it refused its arguments, one line in its log), else None."""
+        return None if self.proc is None else self.proc.poll()
+
+    def last_log_line(self) -> str:
+        """The last non-empty line of its log ('' if none)."""
         with contextlib.suppress(OSError):
             lines = self.log_path.read_text(errors="replace").strip().splitlines()
-            tail = f" ({lines[-1].strip()})" if lines else ""
-        return f"sim-vehicle exited with status {self.proc.returncode}{tail}"
+            return lines[-1].strip() if lines else ""
+        return ""
+
+    def exit_reason(self) -> str | None:
+        """None while running (or never started); else its exit status and the last line of its log."""
+        if self.returncode is None:
+            return None
+        tail = self.last_log_line()
+        return f"sim-vehicle exited with status {self.returncode}" + (f" ({tail})" if tail else "")
 
     def stop(self) -> None:
         """SIGTERM, wait, then SIGKILL; always reaps the process; idempotent."""

@@ -1,8 +1,8 @@
 """``gcs experiment``: the paper's Experiment I flown end to end over MAVLink (README "gcs experiment").
 
-For each law: a seeded ``sim-vehicle`` (``default`` preset) on a free loopback port, the client library
-(``gcs.client.Vehicle``) recording to ``<OUT>/<law>.mcap``, and the phases law → objective → arm → takeoff →
-goto → settle → gust → land. Then every file is scored with the offline analysis (``gcs.analysis``), a
+For each law: a seeded ``sim-vehicle`` (``--preset``, ``default`` unless given) on a free loopback port, the
+client library (``gcs.client.Vehicle``) recording to ``<OUT>/<law>.mcap``, and the phases law → objective → arm →
+takeoff → goto → settle → gust → land. Then every file is scored with the offline analysis (``gcs.analysis``), a
 comparison table is printed, and ``--json`` / ``--plot`` are written.
 
 * :mod:`gcs.experiment.cli` — ``register(sub)`` and ``run(args)`` (argument checks, outputs).

@@ -1,14 +1,16 @@
 """``gcs experiment [--laws csmc,tsta,astrl] [--objective E,N,U] [--gust MIN:MAX] [--duration S] [--speed X]
-[--seed N] [--out DIR] [--json PATH] [--plot DIR] [--connect URL]``.
+[--seed N] [--preset NAME|FILE] [--out DIR] [--json PATH] [--plot DIR] [--connect URL]``.
 
 Exit status: 0 when every law flew and scored; 1 when at least one law failed (the table says why, the
-others still ran); 2 with one line on stderr for bad arguments (nothing flies); 130 after Ctrl+C (vehicles
-stopped, files closed and readable).
+others still ran); 2 with one line on stderr for bad arguments (nothing flies), also when the first vehicle
+refuses its arguments (a preset it cannot use); 130 after Ctrl+C (vehicles stopped, files closed and readable).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import json
 import math
 import sys
 from asyncio import CancelledError
@@ -87,6 +89,31 @@ def parse_seed(text: str) -> int:
     return v
 
 
+def parse_preset(text: str) -> str:
+    """``--preset NAME|FILE``: an existing path must be a readable JSON object (a preset file; returned as an
+    absolute path, as the vehicles get it); anything else is a preset name, which the vehicle checks (it refuses
+    an unknown one at start). gcs does not read the gains: that is the vehicle's (sim_vehicle.presets)."""
+    path = Path(text)
+    try:
+        exists = bool(text) and path.exists()
+    except OSError:
+        exists = False
+    if not exists:
+        if not text.strip():
+            raise argparse.ArgumentTypeError("expected a preset name or a preset file, got ''")
+        return text
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"preset file {text}: {exc.strerror or exc}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise argparse.ArgumentTypeError(f"preset file {text}: not JSON ({exc})") from None
+    if not isinstance(doc, dict):
+        raise argparse.ArgumentTypeError(f"preset file {text}: not a JSON object (a preset file is "
+                                         '{"format": ..., "laws": {law: gains}})')
+    return str(path.resolve())
+
+
 def parse_url(text: str) -> str:
     from link.errors import TransportError
     from link.transport import parse_url as parse
@@ -102,7 +129,7 @@ def register(sub: Any) -> None:
     """Add the ``experiment`` subparser to ``gcs``'s subparsers (``func=run``)."""
     p = sub.add_parser("experiment", help="fly the paper's Experiment I per law over MAVLink and compare",
                        description="Experiment I end to end over MAVLink: per law a seeded sim-vehicle "
-                                   "(default preset), takeoff, goto the objective, settle, gust, land, one "
+                                   "(--preset, default default), takeoff, goto the objective, settle, gust, land, one "
                                    "MCAP per law; then the hover scores side by side.")
     p.add_argument("--laws", type=parse_laws, default=parse_laws(DEFAULT_LAWS), metavar="L[,L...]",
                    help=f"control laws to fly, of {', '.join(LAW_NAMES)} (default {DEFAULT_LAWS})")
@@ -116,6 +143,8 @@ def register(sub: Any) -> None:
                    help="vehicle speed, x real time (default 10; 1 = real time; not with --connect)")
     p.add_argument("--seed", type=parse_seed, default=None, metavar="N",
                    help="vehicle seed (default 0; not with --connect)")
+    p.add_argument("--preset", type=parse_preset, default=None, metavar="NAME|FILE",
+                   help="the vehicles' gains: a preset name or a preset file (default default; not with --connect)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="directory for <law>.mcap (default experiments/<UTC time>/)")
     p.add_argument("--json", type=Path, default=None, metavar="PATH", help="write the results as JSON")
@@ -134,18 +163,23 @@ def _fail(message: str) -> int:
 def _check_outputs(args: argparse.Namespace) -> str | None:
     """Check option combinations and create --out (and --plot); None if fine, else the one-line reason."""
     if args.connect is not None:
-        given = [opt for opt, v in (("--speed", args.speed), ("--seed", args.seed)) if v is not None]
+        given = [opt for opt, v in (("--speed", args.speed), ("--seed", args.seed), ("--preset", args.preset))
+                 if v is not None]
         if given:
-            return (f"{' and '.join(given)} {'sets' if len(given) == 1 else 'set'} the vehicles gcs experiment "
-                    "starts; with --connect the running vehicle keeps its own (set it where you start the vehicle)")
+            return (f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} for the vehicles gcs experiment "
+                    "starts; with --connect the running vehicle flies its own speed, seed and gains (set them "
+                    "where you start the vehicle)")
     args.speed = DEFAULT_SPEED if args.speed is None else args.speed
     args.seed = DEFAULT_SEED if args.seed is None else args.seed
     if args.out is None:
         args.out = Path("experiments") / datetime.now(UTC).strftime("%Y-%m-%dT%H-%M-%SZ")
+    args.created_dirs = []  # removed again if the first vehicle refuses its arguments (nothing flew)
     for opt, d in (("--out", args.out), ("--plot", args.plot)):
         if d is None:
             continue
         try:
+            if not d.exists():
+                args.created_dirs.append(d)
             d.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             return f"{opt}: cannot create {d}: {exc.strerror or exc}"
@@ -158,11 +192,18 @@ def _check_outputs(args: argparse.Namespace) -> str | None:
 
 def run(args: argparse.Namespace) -> int:
     """Fly, score, print, write. Exit 0 all ok, 1 a law failed, 2 bad arguments, 130 interrupted."""
+    from gcs.experiment.telemetry import VehicleRefused
+
     try:
         problem = _check_outputs(args)
         if problem is not None:
             return _fail(problem)
         return _run(args)
+    except VehicleRefused as exc:  # nothing flew; its recording and log are removed (runner.fly_law)
+        for d in reversed(args.created_dirs):
+            with contextlib.suppress(OSError):
+                d.rmdir()  # only if still empty
+        return _fail(f"the vehicle refused its arguments: {exc}")
     except (KeyboardInterrupt, CancelledError):  # SIGINT: asyncio.run's or run_experiment's handler
         from gcs.experiment.runner import stop_all
 
@@ -180,12 +221,12 @@ def _run(args: argparse.Namespace) -> int:
     import asyncio
 
     from gcs.experiment.progress import Progress
-    from gcs.experiment.runner import Config, LawResult, run_experiment
+    from gcs.experiment.runner import DEFAULT_PRESET, Config, LawResult, run_experiment
     from gcs.experiment.table import best_law, document, render_link, render_table, score_results, write_json
 
     cfg = Config(laws=args.laws, objective_enu_m=args.objective, gust_min_m_s=args.gust[0],
                  gust_max_m_s=args.gust[1], duration_s=args.duration, speed=args.speed, seed=args.seed,
-                 out=args.out, connect=args.connect)
+                 out=args.out, connect=args.connect, preset=args.preset or DEFAULT_PRESET)
     results: list[LawResult] = []
     with Progress(cfg.laws) as progress:
         asyncio.run(run_experiment(cfg, progress, results))

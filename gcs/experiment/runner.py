@@ -3,8 +3,10 @@
 Phases of one law (each announced to the progress display and written to ``/gcs/events`` as
 ``{"kind": "experiment", "data": {"law": ..., "phase": ...}}``):
 
-``start``    a seeded ``sim-vehicle --preset default`` on a free loopback UDP port (not with ``--connect``)
-``connect``  ``gcs.client.Vehicle.connect`` with the recorder of ``<OUT>/<law>.mcap`` (opened before)
+``start``    a seeded ``sim-vehicle --preset PRESET`` on a free loopback UDP port (not with ``--connect``)
+``connect``  ``gcs.client.Vehicle.connect`` with the recorder of ``<OUT>/<law>.mcap`` (opened before); a vehicle
+             process that exits first ends the wait at once: with status 2 (it refused its arguments, e.g. the
+             preset) before the first law flew, the experiment stops (:class:`VehicleRefused`, exit 2)
 ``law``      ``CTL_LAW`` set (``Vehicle.set_law``) and, when the vehicle streams ``CTL``, confirmed by the
              law index CTL[Ctl.LAW]; with ``--connect`` skipped when the vehicle has no ``CTL_LAW``
 ``arm``      the objective is recorded (``Vehicle.set_objective``), HOME_POSITION requested, then armed
@@ -43,14 +45,19 @@ from gcs.experiment.telemetry import (
     INTERRUPT,
     FlightError,
     Telemetry,
+    VehicleRefused,
 )
 from gcs.sim_process import SimVehicle, stop_all
 from link.profile import Ctl, ctl_law
 
 log = logging.getLogger(__name__)
 
-#: The simulated vehicle's executable, installed next to the interpreter.
-PRESET = "default"
+#: The gains of the vehicles gcs experiment starts unless ``--preset`` says otherwise.
+DEFAULT_PRESET = "default"
+#: sim-vehicle's exit status for arguments it refuses (one line on its stderr).
+EXIT_USAGE = 2
+#: wall s between two looks at our vehicle process while connecting
+POLL_S = 0.05
 GUST_FROM_DEG = 225.0
 
 SETTLE_TIMEOUT_S = 40.0  # vehicle s after the goto was accepted
@@ -89,6 +96,7 @@ class Config:
     out: Path
     connect: str | None = None
     gust_from_deg: float = GUST_FROM_DEG
+    preset: str = DEFAULT_PRESET  # a preset name or the absolute path of a preset file (not with connect)
 
 
 @dataclass
@@ -249,10 +257,36 @@ async def fly(v: Any, cfg: Config, result: LawResult, progress: ProgressLike, te
     mark("landed")
 
 
-async def fly_law(cfg: Config, law: str, progress: ProgressLike, results: list[LawResult]) -> LawResult:
-    """One law, start to finish: vehicle process, recording, flight. Never raises for a failed flight;
-    on cancellation (Ctrl+C) stops everything, marks the result interrupted and re-raises."""
+async def _connect(url: str, rec: Any, sim: SimVehicle | None) -> Any:
+    """``Vehicle.connect`` (bounded by CONNECT_TIMEOUT_S); with our own vehicle process also watched: if it exits
+    first the wait ends at once, with :class:`VehicleRefused` for exit status 2 (its one-line error) and a
+    FlightError otherwise."""
     from gcs.client import GcsError, Vehicle
+
+    task = asyncio.ensure_future(Vehicle.connect(url, recorder=rec, timeout_s=CONNECT_TIMEOUT_S))
+    try:
+        while not task.done():
+            if sim is not None and sim.returncode is not None:
+                if sim.returncode == EXIT_USAGE:
+                    raise VehicleRefused(sim.last_log_line() or f"sim-vehicle exited with status {EXIT_USAGE}")
+                raise FlightError("start", sim.exit_reason() or "sim-vehicle exited")
+            await asyncio.wait({task}, timeout=POLL_S)
+        return task.result()
+    except GcsError as exc:
+        raise FlightError("connect", (sim.exit_reason() if sim else None) or str(exc)) from None
+    finally:
+        if not task.done():  # the vehicle exited, or Ctrl+C: the connect attempt closes its transport
+            task.cancel()
+            await asyncio.gather(task, return_exceptions=True)
+
+
+async def fly_law(cfg: Config, law: str, progress: ProgressLike, results: list[LawResult], *,
+                  first: bool = False) -> LawResult:
+    """One law, start to finish: vehicle process, recording, flight. Never raises for a failed flight;
+    on cancellation (Ctrl+C) stops everything, marks the result interrupted and re-raises. ``first`` (no law
+    flew before): a vehicle that refuses its arguments raises :class:`VehicleRefused`, with this law's
+    recording and vehicle log removed (nothing was flown); on a later law it fails that law only."""
+    from gcs.client import GcsError
     from gcs.recorder import Recorder
 
     path = cfg.out / f"{law}.mcap"
@@ -260,11 +294,12 @@ async def fly_law(cfg: Config, law: str, progress: ProgressLike, results: list[L
     results.append(result)
     sim: SimVehicle | None = None
     rec = v = tel = None
+    refused = False
     try:
         rec = Recorder(path)  # written in place from its first message
         if cfg.connect is None:
             sim = SimVehicle(speed=cfg.speed, log_path=cfg.out / f"{law}-sim-vehicle.log",
-                             extra_args=["--preset", PRESET, "--seed", str(cfg.seed)])
+                             extra_args=["--preset", cfg.preset, "--seed", str(cfg.seed)])
             result.vehicle_log = sim.log_path
             sim.start()
             progress.phase(law, "start", f"sim-vehicle pid {sim.pid} on udp 127.0.0.1:{sim.port}")
@@ -273,9 +308,12 @@ async def fly_law(cfg: Config, law: str, progress: ProgressLike, results: list[L
             url = cfg.connect
         progress.phase(law, "connect", url)
         try:
-            v = await Vehicle.connect(url, recorder=rec, timeout_s=CONNECT_TIMEOUT_S)
-        except GcsError as exc:
-            raise FlightError("connect", (sim.exit_reason() if sim else None) or str(exc)) from None
+            v = await _connect(url, rec, sim)
+        except VehicleRefused as exc:
+            if first:
+                refused = True
+                raise
+            raise FlightError("start", f"sim-vehicle refused its arguments: {exc}") from None
         tel = Telemetry(v, dead=(sim.exit_reason if sim else lambda: None))
         progress.attach(law, tel)
         await fly(v, cfg, result, progress, tel)
@@ -302,7 +340,13 @@ async def fly_law(cfg: Config, law: str, progress: ProgressLike, results: list[L
             rec.close()
         if sim is not None:
             sim.stop()
-        progress.done(result)
+        if refused:  # nothing flew: the empty recording and the log (its one line is the error) are not kept
+            result.status, result.error = "failed", "the vehicle refused its arguments"
+            for p in (path, result.vehicle_log):
+                if p is not None:
+                    p.unlink(missing_ok=True)
+        else:
+            progress.done(result)
     return result
 
 
@@ -329,8 +373,8 @@ async def run_experiment(cfg: Config, progress: ProgressLike, results: list[LawR
         loop.add_signal_handler(signal.SIGINT, on_sigint)
         handled = True
     try:
-        for law in cfg.laws:
-            await fly_law(cfg, law, progress, results)
+        for k, law in enumerate(cfg.laws):
+            await fly_law(cfg, law, progress, results, first=k == 0)
     finally:
         stop_all()
         if handled:

@@ -16,7 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from gcs.experiment.runner import GUST_MARGIN_S, PRESET, SETTLE_TIMEOUT_S, Config, LawResult
+from gcs.experiment.runner import GUST_MARGIN_S, SETTLE_TIMEOUT_S, Config, LawResult
 from gcs.experiment.settle import AVERAGE_S, HOLD_S, MIN_COVERAGE, RADIUS_M, SAMPLE_SPAN_S, SPEED_M_S
 
 GUST_WINDOW_SLACK_S = 0.5  # s: a scored window further than this from --duration gets a warning
@@ -180,7 +180,7 @@ def document(cfg: Config, results: list[LawResult]) -> dict[str, Any]:
         "duration_s": cfg.duration_s,
         "speed": None if cfg.connect else cfg.speed,
         "seed": None if cfg.connect else cfg.seed,
-        "preset": None if cfg.connect else PRESET,
+        "preset": None if cfg.connect else cfg.preset,
         "connect": cfg.connect,
         "settle": {"radius_m": RADIUS_M, "speed_m_s": SPEED_M_S, "speed_average_s": AVERAGE_S, "hold_s": HOLD_S,
                    "timeout_s": SETTLE_TIMEOUT_S, "gust_margin_s": GUST_MARGIN_S,

@@ -24,6 +24,11 @@ class FlightError(Exception):
         self.reason = reason
 
 
+class VehicleRefused(Exception):
+    """The vehicle process we started exited at once with status 2: it refused its arguments (an unknown preset
+    name, a preset file it cannot use). The message is the vehicle's own one-line error."""
+
+
 class Interrupt:
     """Ctrl+C, as seen by the waits. ``run_experiment``'s SIGINT handler sets it and cancels the flight's task;
     but Python 3.11's ``asyncio.wait_for`` loses a cancellation that lands just as its awaitable completes — at

@@ -197,6 +197,11 @@ def test_plots_are_pngs(run: Run) -> None:
     ["--connect", "bogus://x"],
     ["--connect", "udpin://127.0.0.1:9", "--speed", "3"],  # not silently ignored
     ["--connect", "udpin://127.0.0.1:9", "--seed", "1"],
+    ["--connect", "udpin://127.0.0.1:9", "--preset", "default"],  # the connected vehicle flies its own gains
+    ["--preset", "{file}"],  # an existing file that is not JSON
+    ["--preset", "{tmp}"],  # a directory
+    ["--preset", "{array}"],  # JSON, but not an object
+    ["--preset", ""],
     ["--out", "{file}/sub"],
     ["--json", "{tmp}/missing/r.json"],
 ])
@@ -206,7 +211,8 @@ def test_bad_arguments_exit_2_with_one_line(args: list[str], tmp_path: Path, mon
     """In-process through gcs.cli.main (no vehicle may start: the test may not spawn anything)."""
     blocker = tmp_path / "plainfile"
     blocker.write_text("x")
-    argv = [a.format(file=blocker, tmp=tmp_path) for a in args]
+    (tmp_path / "array.json").write_text("[]")
+    argv = [a.format(file=blocker, tmp=tmp_path, array=tmp_path / "array.json") for a in args]
     if "--out" not in args:
         argv += ["--out", str(tmp_path / "out")]
     monkeypatch.chdir(tmp_path)
@@ -217,6 +223,60 @@ def test_bad_arguments_exit_2_with_one_line(args: list[str], tmp_path: Path, mon
     assert "Traceback" not in err and out == ""
     assert "sim-vehicle pid" not in err
     assert not list(tmp_path.rglob("*.mcap"))
+
+
+def _astrl_l_in_flight(path: Path, timeline: dict[str, float]) -> np.ndarray:
+    """ASTRL's adaptive factors L(σ) (CTL[22:28]) of every CTL sample between airborne and land."""
+    ctl = [o for _, _, o in read_topics(path)["/mavlink/DEBUG_FLOAT_ARRAY"] if o["name"] == "CTL"]
+    t0, t1 = timeline["airborne"], timeline["land"]
+    rows = [o["data"][22:28] for o in ctl if t0 <= o["time_usec"] / 1e6 <= t1 and o["data"][37] == LAW_INDEX["astrl"]]
+    assert len(rows) > 100, len(rows)
+    return np.array(rows, dtype=float)
+
+
+@pytest.mark.timeout(150)
+def test_a_preset_file_reaches_every_vehicle_started(run: Run, tmp_path: Path) -> None:
+    """--preset FILE (relative here): the vehicle gets it as an absolute path and flies it. The file's ASTRL alpha
+    0.95 bounds L(σ) = α + (1 − α)·exp(−|σ|^β) from below by 0.95 in the whole flight; with default's 0.5 (the
+    module's run, same law) it goes well below."""
+    (tmp_path / "tuned.json").write_text(json.dumps({"format": "astrl-preset/1", "name": "alpha", "airframe": "mambo",
+                                                     "tuned": {}, "laws": {"astrl": {"alpha": 0.95}}}))
+    p = _gcs("--laws", "astrl", "--duration", "1", "--speed", "10", "--preset", "tuned.json", "--out", "o",
+             "--json", "r.json", cwd=tmp_path, timeout=100)
+    assert p.returncode == 0, p.stdout + p.stderr
+    doc = json.loads((tmp_path / "r.json").read_text())
+    assert doc["preset"] == str((tmp_path / "tuned.json").resolve()) and doc["laws"]["astrl"]["status"] == "ok"
+    entry = doc["laws"]["astrl"]
+    tuned = _astrl_l_in_flight(tmp_path / entry["file"], entry["timeline_s"])
+    assert tuned.min() >= 0.95 - 1e-6, tuned.min()
+    default = json.loads(run.json_path.read_text())["laws"]["astrl"]
+    assert _astrl_l_in_flight(Path(default["file"]), default["timeline_s"]).min() < 0.9
+    for pid in _started_pids(p.stderr):
+        assert not _pid_alive(pid)
+
+
+@pytest.mark.parametrize(("preset", "message"), [
+    ("nosuch", "argument --preset: unknown preset 'nosuch'; choose from"),  # not a file: a name, unknown
+    ("{bad}", "argument --preset: preset file {bad}: astrl: unknown gain field(s) k9"),  # JSON gcs cannot judge
+])
+@pytest.mark.timeout(60)
+def test_a_preset_the_vehicle_refuses_is_one_error_line_and_exit_2(preset: str, message: str,
+                                                                   tmp_path: Path) -> None:
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"laws": {"astrl": {"k9": 1.0}}}))
+    out = tmp_path / "o"
+    p = _gcs("--laws", "astrl,csmc", "--preset", preset.format(bad=bad), "--out", out, "--json", tmp_path / "r.json",
+             timeout=50)
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert "Traceback" not in p.stderr and p.stdout == ""
+    errors = [line for line in p.stderr.splitlines() if "error:" in line]
+    assert errors == [p.stderr.splitlines()[-1]], p.stderr  # one error line, the last
+    assert errors[0].startswith("gcs experiment: error: the vehicle refused its arguments: sim-vehicle: error: ")
+    assert message.format(bad=bad.resolve()) in errors[0], errors[0]
+    assert "[csmc]" not in p.stderr  # the first refusal stops the experiment
+    assert not out.exists() and not (tmp_path / "r.json").exists()  # nothing flew, nothing is left
+    (pid,) = _started_pids(p.stderr)
+    assert not _pid_alive(pid)
 
 
 @pytest.mark.timeout(90)
