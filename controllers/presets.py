@@ -138,12 +138,13 @@ def _field_value(owner: str, name: str, value: object, default: object) -> objec
     where = f"{owner}{name}"
     if isinstance(default, tuple):
         names = isinstance(default[0], str)
-        ok = isinstance(value, list | tuple) and len(value) == len(default) and all(
-            isinstance(x, str) if names else _is_number(x) for x in value)
+        items: list[Any] = list(value) if isinstance(value, list | tuple) else []
+        ok = isinstance(value, list | tuple) and len(items) == len(default) and all(
+            isinstance(x, str) if names else _is_number(x) for x in items)
         if not ok:
             what = "names" if names else "numbers"
             raise ControllerParamError(f"{where} must be a list of {len(default)} {what}, got {value!r}")
-        return tuple(value) if names else tuple(float(x) for x in value)  # type: ignore[union-attr]
+        return tuple(items) if names else tuple(float(x) for x in items)
     if isinstance(default, bool) or isinstance(default, str):
         if not isinstance(value, type(default)):
             raise ControllerParamError(f"{where} must be a {'true/false' if isinstance(default, bool) else 'name'}, "
