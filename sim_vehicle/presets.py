@@ -29,7 +29,7 @@ from controllers.presets import PRESET_AIRFRAME, PRESET_FORMAT, PRESET_NAMES, pa
 from sim_vehicle.errors import SimVehicleError
 
 __all__ = ["PRESET_FORMAT", "PRESET_NAMES", "PresetError", "load_preset", "load_tunings", "params_from_dict",
-           "preset_arg", "write_preset"]
+           "preset_arg", "read_preset_meta", "write_preset"]
 
 
 class PresetError(SimVehicleError):
@@ -71,6 +71,17 @@ def load_tunings(name_or_file: str) -> dict[str, ControlParams]:
         return tunings_from_doc(doc)
     except ControllerError as exc:
         raise PresetError(f"preset file {name_or_file}: {exc}") from None
+
+
+def read_preset_meta(name_or_file: str) -> dict[str, Any]:
+    """A preset file's ``tuned`` metadata (what ``sim-vehicle tune`` wrote there); ``{}`` for a named preset or a
+    file without it. Raises :class:`PresetError` for a file that is not a valid preset."""
+    if name_or_file in PRESET_NAMES:
+        return {}
+    load_tunings(name_or_file)  # the file must be a valid preset
+    doc = _read_doc(name_or_file)
+    tuned = doc.get("tuned") if isinstance(doc, dict) else None
+    return dict(tuned) if isinstance(tuned, dict) else {}
 
 
 def load_preset(name_or_file: str, law: str) -> ControlParams:

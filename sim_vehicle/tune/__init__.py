@@ -6,9 +6,9 @@ held-out seeds.
 writes ``preset.json`` and ``report.json``.
 """
 
-from sim_vehicle.tune.report import build_preset, build_report, format_table, write_outputs
+from sim_vehicle.tune.report import build_report, format_table, preset_contents, write_outputs
 from sim_vehicle.tune.space import GROUPS, MULTIPLIER_RANGE, Group, TuneError, search_groups
 from sim_vehicle.tune.tuner import TrialRecord, TuneConfig, TuneResult, run_tune
 
 __all__ = ["GROUPS", "MULTIPLIER_RANGE", "Group", "TrialRecord", "TuneConfig", "TuneError", "TuneResult",
-           "build_preset", "build_report", "format_table", "run_tune", "search_groups", "write_outputs"]
+           "build_report", "format_table", "preset_contents", "run_tune", "search_groups", "write_outputs"]

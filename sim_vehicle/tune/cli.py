@@ -30,6 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     from sim_vehicle.campaign.cli import _seed_range, _workers
     from sim_vehicle.campaign.spec import AIRFRAME_NAMES
     from sim_vehicle.cli import _duration, _one_law, _seed
+    from sim_vehicle.presets import preset_arg
 
     p = sub.add_parser("tune", help="tune one law's gains with Optuna on training seeds, score on held-out seeds",
                        description="Optuna's TPE sampler proposes gain multipliers for LAW (trial 0 = --start); "
@@ -45,7 +46,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--test-seeds", type=_seed_range, default=(1000, 1032), metavar="C:D",
                    help="held-out test seeds, not overlapping the training ones (default 1000:1032)")
     p.add_argument("--trials", type=_trials, default=40, metavar="N", help="trials, the start included (default 40)")
-    p.add_argument("--start", default="default", metavar="PRESET",
+    p.add_argument("--start", type=preset_arg, default="default", metavar="NAME|FILE",
                    help="start gains: a preset name or a preset file (default: default); trial 0 flies them")
     p.add_argument("--same-c", action="store_true",
                    help="csmc only: fix its attitude slopes c[3..5] to the start's astrl ones (one c for all laws)")

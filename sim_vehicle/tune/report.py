@@ -6,18 +6,16 @@ Both files are deterministic: no wall-clock field, the bootstrap CIs seeded (``c
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
-from controllers.params import LAW_NAMES
+from controllers.params import ControlParams
 from controllers.presets import PRESET_NAMES
 from sim_vehicle.paper.scenarios import SCENARIOS
+from sim_vehicle.presets import PresetError, read_preset_meta, write_preset
 from sim_vehicle.tune.objective import ON_LIMIT_MAX, ON_LIMIT_METRIC, summary
 from sim_vehicle.tune.space import C_ATT, MULTIPLIER_RANGE
 from sim_vehicle.tune.tuner import TuneResult
-
-PRESET_FORMAT = "astrl-preset/1"
 
 
 def _duration_s(result: TuneResult) -> float:
@@ -53,29 +51,32 @@ def build_report(result: TuneResult) -> dict[str, Any]:
 
 
 def _chain(start: str) -> list[dict[str, Any]]:
-    """The ``tuned`` entries of the start file and of the files it was tuned from (``--start`` chains)."""
+    """The ``tuned`` entries of the start file and of the files it was tuned from (``--start`` chains), without
+    their own ``before`` lists: oldest first."""
     if start in PRESET_NAMES:
         return []
     try:
-        doc = json.loads(Path(start).read_text())
-    except (OSError, ValueError):
+        tuned = read_preset_meta(start)
+    except PresetError:
         return []
-    if not isinstance(doc, dict) or not isinstance(doc.get("tuned"), dict):
+    if not tuned:
         return []
-    before = doc.get("tuned_before")
-    return [*(before if isinstance(before, list) else []), doc["tuned"]]
+    before = tuned.get("before")
+    own = {k: v for k, v in tuned.items() if k != "before"}
+    return [*(before if isinstance(before, list) else []), own]
 
 
-def build_preset(result: TuneResult) -> dict[str, Any]:
-    """The ``preset.json`` document: every law's Mambo-frame gains, the tuned law's replaced."""
+def preset_contents(result: TuneResult) -> tuple[dict[str, ControlParams], str, dict[str, Any]]:
+    """What ``preset.json`` holds: every law's Mambo-frame gains (the tuned law's replaced), its name and its
+    ``tuned`` metadata (``before``: the ``tuned`` entries of the ``--start`` file chain, oldest first)."""
     c = result.config
     gains = dict(result.start) | {c.law: result.tuned}
     tuned = {"law": c.law, "scenario": c.scenario, "train_seeds": list(c.train_seeds), "trials": len(result.trials),
              "start_preset": c.start, "same_c": c.same_c,
              "best_trial": None if result.best is None else result.best.number,
-             "multipliers": None if result.best is None else dict(result.best.multipliers)}
-    return {"format": PRESET_FORMAT, "name": f"tuned-{c.law}", "airframe": "mambo", "tuned": tuned,
-            "tuned_before": _chain(c.start), "laws": {law: gains[law].to_dict() for law in LAW_NAMES}}
+             "multipliers": None if result.best is None else dict(result.best.multipliers),
+             "before": _chain(c.start)}
+    return gains, f"tuned-{c.law}", tuned
 
 
 def _f(v: Any) -> str:
@@ -118,6 +119,7 @@ def write_outputs(result: TuneResult, out: Path) -> tuple[Path, Path]:
 
     out.mkdir(parents=True, exist_ok=True)
     preset_path, report_path = out / "preset.json", out / "report.json"
-    preset_path.write_text(to_json_text(build_preset(result)))
+    gains, name, meta = preset_contents(result)
+    write_preset(preset_path, gains, name=name, meta=meta)
     report_path.write_text(to_json_text(build_report(result)))
     return preset_path, report_path

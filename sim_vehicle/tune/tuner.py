@@ -18,7 +18,8 @@ from typing import Any
 from controllers.errors import ControllerError
 from controllers.params import LAW_NAMES, ControlParams
 from sim_vehicle.campaign.runner import Row
-from sim_vehicle.campaign.spec import AIRFRAME_NAMES, CampaignError, load_preset
+from sim_vehicle.campaign.spec import AIRFRAME_NAMES, CampaignError
+from sim_vehicle.presets import load_tunings
 from sim_vehicle.tune.objective import INVALID, Flyer, Score, score
 from sim_vehicle.tune.space import MULTIPLIER_RANGE, Group, TuneError, apply_multipliers, search_groups, with_same_c
 
@@ -56,7 +57,7 @@ class TuneConfig:
     seed: int = 0
 
     def validate(self) -> TuneConfig:
-        """Check everything before anything flies; raises ``TuneError`` (or ``CampaignError``) with one line."""
+        """Check everything before anything flies; raises ``TuneError`` (or ``PresetError``) with one line."""
         if self.law not in LAW_NAMES:
             raise TuneError(f"unknown law {self.law!r}; choose from {', '.join(LAW_NAMES)}")
         if self.scenario not in TUNE_SCENARIOS:
@@ -82,7 +83,7 @@ class TuneConfig:
 
     def start_gains(self) -> dict[str, ControlParams]:
         """The start preset's Mambo-frame gains of every law."""
-        return {law: load_preset(self.start, law) for law in LAW_NAMES}
+        return load_tunings(self.start)
 
 
 @dataclass(frozen=True)

@@ -190,7 +190,8 @@ def test_start_chains_presets_into_one_complete_file(tuned: Path, tmp_path: Path
     assert b["laws"]["astrl"] == a["laws"]["astrl"]  # the first law's tuned gains are kept
     assert b["laws"]["csmc"] == a["laws"]["csmc"] == preset("default", "csmc").to_dict()
     assert b["tuned"]["law"] == "pid" and b["tuned"]["start_preset"] == str(first)
-    assert b["tuned_before"] == [a["tuned"]]
+    assert b["tuned"]["before"] == [{k: v for k, v in a["tuned"].items() if k != "before"}]
+    assert a["tuned"]["before"] == []  # the first was tuned from a named preset
 
 
 def test_iris_trial_zero_is_the_rescaled_start() -> None:
