@@ -50,25 +50,44 @@ def bare_batch_rate(n: int) -> float:
 
     p, sc = preset("default", "astrl"), exp1()
     simulate_batch(sc, p, [0, 1], duration_s=1.0)  # warm-up: loads the cached kernels
-    t0 = time.perf_counter()
-    res = simulate_batch(sc, p, list(range(n)))
-    wall = time.perf_counter() - t0
-    assert np.all(np.isfinite(res.pos_enu_m))
-    return n * RUN_S / wall
+    best = 0.0
+    for _ in range(3):  # the best of three, as for the campaign
+        t0 = time.perf_counter()
+        res = simulate_batch(sc, p, list(range(n)))
+        wall = time.perf_counter() - t0
+        assert np.all(np.isfinite(res.pos_enu_m))
+        best = max(best, n * RUN_S / wall)
+    return best
 
 
-def campaign_rate(n: int, workers: int) -> float:
+def _load_kernels() -> None:
+    """Run on every worker before the clock starts: load the cached kernels (a worker that loads them inside
+    the timed campaign spends a second or two of it on that)."""
+    from controllers.presets import preset
+    from sim_vehicle.paper.scenarios import exp1
+    from sim_vehicle.paper.simulate import simulate_batch
+
+    simulate_batch(exp1(), preset("default", "astrl"), [0, 1], duration_s=1.0)
+
+
+def campaign_rate(n: int, workers: int, repeats: int = 3) -> float:
+    """The best of ``repeats`` campaigns of the N runs on one warm LocalCluster (as reproduce_rates takes the
+    fastest of its runs: the other sessions on the machine only ever slow a run down)."""
     from sim_vehicle.campaign import CampaignSpec, run_campaign
     from sim_vehicle.campaign.cli import dask_client
 
+    best = 0.0
     with dask_client(None, workers) as (client, threads):
+        client.run(_load_kernels)
         run_campaign(CampaignSpec("exp1", ("astrl",), (0, 2 * workers), duration_s=1.0), client,
-                     numba_threads=threads)  # warm-up: every worker loads the kernels
-        t0 = time.perf_counter()
-        result = run_campaign(CampaignSpec("exp1", ("astrl",), (0, n)), client, numba_threads=threads)
-        wall = time.perf_counter() - t0
-    assert len(result.rows) == n
-    return n * RUN_S / wall
+                     numba_threads=threads)  # warm-up: the campaign path (metrics, transfer) once
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            result = run_campaign(CampaignSpec("exp1", ("astrl",), (0, n)), client, numba_threads=threads)
+            wall = time.perf_counter() - t0
+            assert len(result.rows) == n
+            best = max(best, n * RUN_S / wall)
+    return best
 
 
 def campaign_process_rate(n: int, workers: int) -> float:

@@ -47,6 +47,12 @@ except ImportError:  # pragma: no cover
 
 HAVE_NUMBA = _numba is not None
 
+
+def num_threads() -> int:
+    """The threads the parallel kernels use now (``numba.get_num_threads()``; 1 without numba): what a caller
+    set with ``numba.set_num_threads`` or ``NUMBA_NUM_THREADS``, e.g. one per Dask worker."""
+    return int(_numba.get_num_threads()) if _numba is not None else 1
+
 # error_model="numpy": float division by zero gives inf/nan instead of raising, as numpy does; the
 # callers guard every division that matters (U1 floor, cos φ cos θ floor).
 _OPTIONS: dict[str, Any] = {"cache": True, "nogil": True, "error_model": "numpy"}

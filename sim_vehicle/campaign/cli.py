@@ -24,6 +24,9 @@ CONNECT_TIMEOUT_S = 5.0
 EXIT_INTERRUPTED = 130
 #: How long the LocalCluster may take to close gracefully before its worker processes are ended.
 CLOSE_TIMEOUT_S = 3.0
+#: Dask's per-worker statistical profiler, switched off in our workers (config key and environment variable).
+PROFILE_KEY = "distributed.worker.profile.enabled"
+PROFILE_ENV = "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED"
 
 
 def _seed_range(text: str) -> tuple[int, int]:
@@ -123,6 +126,7 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator[tuple[Any, int 
     if scheduler is None and workers == 0:
         yield None, None
         return
+    import dask
     from distributed import Client, LocalCluster
 
     logging.getLogger("distributed").setLevel(logging.ERROR)  # its INFO lines would bury the progress line
@@ -140,10 +144,13 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator[tuple[Any, int 
     # One numba thread per worker: workers x threads <= cores whenever workers <= cores, and the batch kernel's
     # prange synchronises its threads every step, so on 2 shared cores one thread stepped a chunk faster than
     # two (bench/campaign_speed.py; README "sim-vehicle campaign"). More cores: more workers.
+    # Dask's statistical profiler is off in the workers: its thread samples every task's stack every 10 ms,
+    # and a task inside the compiled kernel ran 15-30 % slower with it on (bench/campaign_speed.py).
     threads = 1
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address=None, silence_logs=logging.ERROR,
-                           env={"NUMBA_NUM_THREADS": str(threads)})
+    with dask.config.set({PROFILE_KEY: False}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None, silence_logs=logging.ERROR,
+                               env={"NUMBA_NUM_THREADS": str(threads), PROFILE_ENV: "False"})
     client = Client(cluster)
     try:
         yield client, threads

@@ -33,7 +33,7 @@ Progress = Callable[[int, int], None]  # (runs done, runs total)
 
 #: Most runs in one task: big enough that the batch kernel steps many vehicles at once, small enough that
 #: the progress bar moves and Ctrl+C loses little.
-MAX_CHUNK_RUNS = 32
+MAX_CHUNK_RUNS = 64
 #: Tasks per worker aimed at, so that the workers stay busy to the end.
 TASKS_PER_WORKER = 3
 

@@ -7,12 +7,12 @@ batch vehicle with seed s draws exactly what a single run with seed s draws.
 from __future__ import annotations
 
 import math
-import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from controllers._jit import num_threads
 from controllers.params import D_ATT, D_E, D_EDOT, D_L, D_SIGMA, ControlParams
 from sim_vehicle.errors import SimParamError
 from sim_vehicle.paper.scenarios import Scenario
@@ -150,7 +150,7 @@ def simulate_batch(scenario: Scenario, params: ControlParams | list[ControlParam
     u = np.zeros((n_veh, n, 4))
     noise = np.zeros((n_veh, min(chunk_steps, n), 12))
     sensor = scenario.noise
-    n_threads = max(1, min(os.cpu_count() or 1, n_veh))
+    n_threads = max(1, min(num_threads(), n_veh))  # the kernel's threads: one in a campaign's Dask worker
 
     def draw(buf: np.ndarray, first: int) -> None:  # the same draws as a single run's, into the buffer
         for v in range(first, n_veh, n_threads):
