@@ -1,6 +1,7 @@
-"""A campaign's outputs: ``runs.parquet`` (one row per run), ``report.json`` (per law: mean, std, median and
-the 95 % bootstrap CI of the mean of every scalar metric; per pair of laws: the paired difference of
-``rms_3d_m`` over the seeds both ran) and the same as a printed table.
+"""A campaign's outputs: ``runs.parquet`` (one row per run), ``report.json`` (per law: the runs' count, and per
+scalar metric the count of runs where it is defined, their mean, std, median and the 95 % bootstrap CI of the
+mean; per pair of laws: the paired difference of ``rms_3d_m`` over the seeds both ran) and the same as a printed
+table.
 
 The report is deterministic: the bootstrap draws from a fixed seed, so the same rows give the same bytes.
 """
@@ -65,7 +66,9 @@ def scalar_metrics(rows: list[Row], spec: CampaignSpec) -> list[str]:
 
 
 def _stats(x: np.ndarray) -> dict[str, Any]:
-    return {"mean": float(np.mean(x)), "std": float(np.std(x, ddof=1)) if x.size > 1 else None,
+    """The statistics of one metric over the runs where it is defined (``n`` of them: a run that never got
+    within 0.1 m has no ``time_to_within_0p1_s``, so that metric's ``n`` can be below the law's)."""
+    return {"n": int(x.size), "mean": float(np.mean(x)), "std": float(np.std(x, ddof=1)) if x.size > 1 else None,
             "median": float(np.median(x)), "ci95": ci95_of_mean(x)}
 
 
@@ -127,7 +130,7 @@ def format_report(doc: dict[str, Any], total: int, done: int) -> str:
             if m == "n" or s is None:
                 continue
             ci = "—" if s["ci95"] is None else f"[{_f(s['ci95'][0])}, {_f(s['ci95'][1])}]"
-            lines.append(f"  {label:24s} {m:22s} {entry['n']:5d} {_f(s['mean']):>10s} {_f(s['std']):>10s} "
+            lines.append(f"  {label:24s} {m:22s} {s['n']:5d} {_f(s['mean']):>10s} {_f(s['std']):>10s} "
                          f"{_f(s['median']):>10s}  {ci}")
     if doc["paired"]:
         lines.append(f"  paired {PRIMARY_METRIC} (a - b over common seeds; won = a lower)")

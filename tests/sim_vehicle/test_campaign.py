@@ -14,6 +14,7 @@ import pytest
 
 from controllers.presets import preset
 from sim_vehicle.campaign import CampaignError, CampaignSpec, build_report, run_campaign, run_chunk
+from sim_vehicle.campaign.report import format_report
 from sim_vehicle.cli import main
 from sim_vehicle.paper.reproduce import reproduce, to_json_text
 from sim_vehicle.presets import load_preset, params_from_dict
@@ -101,6 +102,20 @@ def test_paired_is_over_the_seeds_both_laws_ran() -> None:
     assert p["n"] == 3 and p["mean_diff"] == pytest.approx(d.mean())
     assert p["fraction_won"] == 0.0  # astrl's error is the larger on every common seed
     assert doc["laws"]["astrl"]["n"] == 4 and doc["laws"]["pid"]["n"] == 3
+
+
+def test_a_metrics_n_counts_the_runs_where_it_is_defined() -> None:
+    spec = CampaignSpec("exp1", ("csmc",), (0, 4))
+    times = [None, 3.0, None, 5.0]  # two runs never stayed within 0.1 m
+    rows = [{"law": "csmc", "seed": s, "preset": "default", "scenario": "exp1", "rms_3d_m": 0.1 + 0.01 * s,
+             "time_to_within_0p1_s": t} for s, t in enumerate(times)]
+    doc = build_report(rows, spec)
+    entry = doc["laws"]["csmc"]
+    assert entry["n"] == 4 and entry["rms_3d_m"]["n"] == 4
+    assert entry["time_to_within_0p1_s"]["n"] == 2 and entry["time_to_within_0p1_s"]["mean"] == 4.0
+    table = format_report(doc, 4, 4).splitlines()
+    (line,) = [ln for ln in table if "time_to_within_0p1_s" in ln]
+    assert line.split()[2] == "2", line  # the table's n is the metric's, not the law's
 
 
 def test_param_sweep_is_one_run_per_value_with_its_column(tmp_path: Path,
