@@ -83,7 +83,7 @@ def _values(row: Row, spec: CampaignSpec) -> tuple[float, ...]:
 
 
 def build_report(rows: list[Row], spec: CampaignSpec) -> dict[str, Any]:
-    """The ``report.json`` document."""
+    """The ``report.json`` document; ``interrupted`` when fewer rows than runs came back (Ctrl+C)."""
     metrics = scalar_metrics(rows, spec)
     laws: dict[str, Any] = {}
     by_group: dict[tuple[str, tuple[float, ...]], dict[int, Row]] = {}
@@ -108,8 +108,10 @@ def build_report(rows: list[Row], spec: CampaignSpec) -> dict[str, Any]:
             paired[key] = {"metric": PRIMARY_METRIC, "n": int(d.size),
                            "mean_diff": float(np.mean(d)) if d.size else None,
                            "ci95": ci95_of_mean(d), "fraction_won": float(np.mean(d < 0.0)) if d.size else None}
+    total = len(spec.runs())
     return {"scenario": spec.scenario, "preset": spec.preset_name, "seeds": list(spec.seeds),
-            "duration_s": spec.duration_s, "laws": laws, "paired": paired}
+            "duration_s": spec.duration_s, "runs_done": len(rows), "runs_total": total,
+            "interrupted": len(rows) < total, "laws": laws, "paired": paired}
 
 
 def _finite(v: Any) -> bool:

@@ -15,7 +15,7 @@ import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from itertools import groupby
+from itertools import groupby, zip_longest
 from typing import Any
 
 import numpy as np
@@ -116,13 +116,15 @@ def run_chunk(spec: CampaignSpec, runs: list[Run], params: ControlParams | None 
 
 
 def chunks(runs: list[Run], n_workers: int) -> list[list[Run]]:
-    """Split the run list into tasks: consecutive runs of one law and parameter combination."""
+    """Split the run list into tasks of consecutive runs of one law and parameter combination, in the order
+    they are flown: the first seeds of every law and combination, then the next (round robin), so that a
+    campaign stopped early (Ctrl+C) holds the same seeds of every law and its paired differences exist."""
     size = max(1, min(MAX_CHUNK_RUNS, math.ceil(len(runs) / max(1, TASKS_PER_WORKER * n_workers))))
-    out: list[list[Run]] = []
+    per_group: list[list[list[Run]]] = []
     for _, group in groupby(runs, key=lambda r: (r.law, r.values)):
         g = list(group)
-        out.extend(g[i : i + size] for i in range(0, len(g), size))
-    return out
+        per_group.append([g[i : i + size] for i in range(0, len(g), size)])
+    return [task for tasks in zip_longest(*per_group) for task in tasks if task is not None]
 
 
 def _order(spec: CampaignSpec, rows: list[Row]) -> list[Row]:

@@ -198,16 +198,34 @@ def test_a_task_flies_the_gains_it_is_given_not_a_file_on_the_worker(tmp_path: P
     assert run_chunk(spec, spec.runs(), tuned) == here
 
 
+def test_tasks_take_every_run_once_round_robin_over_laws_and_values() -> None:
+    from sim_vehicle.campaign.runner import chunks
+
+    spec = CampaignSpec("exp1", ("astrl", "pid"), (0, 7), params=(("k1[0]", (1.0, 2.0)),))
+    tasks = chunks(spec.runs(), 1)
+    assert sorted((r.law, r.values, r.seed) for t in tasks for r in t) == sorted(
+        (r.law, r.values, r.seed) for r in spec.runs())
+    assert all(len({(r.law, r.values) for r in t}) == 1 for t in tasks)
+    groups = [(t[0].law, t[0].values) for t in tasks]
+    assert groups[:4] == [("astrl", (1.0,)), ("astrl", (2.0,)), ("pid", (1.0,)), ("pid", (2.0,))]
+    assert [t[0].seed for t in tasks[:4]] == [0, 0, 0, 0]
+
+
 def test_an_interrupt_keeps_the_runs_that_finished() -> None:
     spec = CampaignSpec("exp1", ("astrl", "csmc"), (0, 3), duration_s=6.0)
     seen: list[int] = []
 
     def progress(done: int, total: int) -> None:
         seen.append(done)
-        if done >= 3:  # the first task (astrl's three seeds) is in: Ctrl+C
+        if done >= 3:  # the first two tasks (seeds 0 and 1 of astrl, then of csmc) are in: Ctrl+C
             raise KeyboardInterrupt
 
     result = run_campaign(spec, progress=progress)
     assert result.interrupted and result.total == 6
-    assert [(r["law"], r["seed"]) for r in result.rows] == [("astrl", 0), ("astrl", 1), ("astrl", 2)]
-    assert result.rows == run_campaign(replace(spec, laws=("astrl",))).rows
+    # tasks go round robin over the laws, so what finished holds the same seeds of both laws
+    assert [(r["law"], r["seed"]) for r in result.rows] == [("astrl", 0), ("astrl", 1), ("csmc", 0), ("csmc", 1)]
+    assert result.rows == run_campaign(replace(spec, seeds=(0, 2))).rows
+    doc = build_report(result.rows, spec)
+    assert doc["interrupted"] and (doc["runs_done"], doc["runs_total"]) == (4, 6)
+    assert doc["paired"]["astrl-csmc"]["n"] == 2
+    assert not build_report(run_campaign(replace(spec, seeds=(0, 1))).rows, replace(spec, seeds=(0, 1)))["interrupted"]
