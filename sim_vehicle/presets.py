@@ -67,10 +67,27 @@ def load_tunings(name_or_file: str) -> dict[str, ControlParams]:
     if name_or_file in PRESET_NAMES:
         return {law: preset(name_or_file, law) for law in LAW_NAMES}
     doc = _read_doc(name_or_file)
+    report = _report_kind(doc)
+    if report is not None:
+        raise PresetError(f"preset file {name_or_file}: this is a sim-vehicle {report} report.json, not a preset "
+                          "(give the preset.json that sim-vehicle tune writes beside it, or a preset name)")
     try:
         return tunings_from_doc(doc)
     except ControllerError as exc:
         raise PresetError(f"preset file {name_or_file}: {exc}") from None
+
+
+def _report_kind(doc: object) -> str | None:
+    """``campaign`` or ``tune`` when ``doc`` is one of those commands' report.json (a likely mistake: tune writes
+    it beside preset.json), else None. Without this, the older ``{"laws": ...}`` and plain ``{law: gains}``
+    formats read a report's keys as laws and gain fields and name a dozen unknown ones."""
+    if not isinstance(doc, dict) or "format" in doc:
+        return None
+    if {"paired", "seeds", "laws"} <= doc.keys():
+        return "campaign"
+    if {"sampler", "trials", "train_seeds"} <= doc.keys():
+        return "tune"
+    return None
 
 
 def read_preset_meta(name_or_file: str) -> dict[str, Any]:

@@ -191,3 +191,25 @@ def test_another_airframe_rescales_a_files_gains(tuned_file: Path) -> None:
     assert got["astrl"] == scale_to_airframe(ASTRL_TUNED, iris)
     assert got["pid"] == scale_to_airframe(preset("default", "pid"), iris)
     assert tunings_for(str(tuned_file)) == _tuned()
+
+
+def test_a_campaign_or_tune_report_given_as_a_preset_is_named_as_such(tmp_path: Path,
+                                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    from sim_vehicle.campaign import CampaignSpec, build_report, run_campaign
+    from sim_vehicle.paper.reproduce import to_json_text
+    from sim_vehicle.tune import TuneConfig, run_tune, write_outputs
+
+    spec = CampaignSpec("exp1", ("astrl", "csmc"), (0, 2), duration_s=6.0)
+    campaign = tmp_path / "campaign-report.json"
+    campaign.write_text(to_json_text(build_report(run_campaign(spec).rows, spec)))
+    tune_dir = tmp_path / "tune"
+    tune_dir.mkdir()
+    write_outputs(run_tune(TuneConfig(law="astrl", trials=1, train_seeds=(0, 1), test_seeds=(1, 2),
+                                      duration_s=6.0)), tune_dir)
+    for path, command in ((campaign, "campaign"), (tune_dir / "report.json", "tune")):
+        with pytest.raises(PresetError, match="^[^\n]+$") as exc:
+            load_tunings(str(path))
+        assert f"this is a sim-vehicle {command} report.json, not a preset" in str(exc.value)
+        code, out, err = call_main(main, ["reproduce", "exp1", "--preset", str(path)], capsys)
+        assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and "not a preset" in err, err
+    assert load_tunings(str(tune_dir / "preset.json"))["astrl"] is not None  # the file beside it is one
