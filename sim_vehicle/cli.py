@@ -151,27 +151,27 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _check_writable(args: argparse.Namespace, parser: argparse.ArgumentParser) -> None:
-    """Fail before simulating when an output cannot be written."""
+def _check_writable(args: argparse.Namespace) -> None:
+    """Fail before simulating when an output cannot be written (SimVehicleError: one line, exit 2)."""
     if args.json is not None and str(args.json) != "-":
         parent = args.json.resolve().parent
         if args.json.is_dir() or not parent.is_dir() or not os.access(parent, os.W_OK):
-            parser.error(f"cannot write JSON to {args.json}: not a writable file path")
+            raise SimVehicleError(f"cannot write JSON to {args.json}: not a writable file path")
     if args.plot is not None:
         try:
             args.plot.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            parser.error(f"cannot create plot directory {args.plot}: {exc.strerror}")
+            raise SimVehicleError(f"cannot create plot directory {args.plot}: {exc.strerror}") from None
         if not os.access(args.plot, os.W_OK):
-            parser.error(f"plot directory {args.plot} is not writable")
+            raise SimVehicleError(f"plot directory {args.plot} is not writable")
 
 
-def _reproduce(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+def _reproduce(args: argparse.Namespace) -> int:
     from sim_vehicle.paper.plots import FIGURES
     from sim_vehicle.paper.reproduce import DEFAULT_LAWS, format_table, reproduce, to_json_text
     from sim_vehicle.paper.scenarios import SCENARIOS
 
-    _check_writable(args, parser)
+    _check_writable(args)
     laws = args.law or DEFAULT_LAWS
     doc, runs = reproduce(args.scenario, laws, preset_name=args.preset, seed=args.seed, duration_s=args.duration)
     to_stdout = args.json is not None and str(args.json) == "-"
@@ -211,12 +211,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     try:
         if args.command == "reproduce":
-            return _reproduce(args, parser)
+            return _reproduce(args)
         if args.command is not None:
             return int(args.func(args))
         return _vehicle(args)
     except (ControllerError, SimVehicleError) as exc:
-        print(f"sim-vehicle: error: {exc}", file=sys.stderr)
+        # prefixed as argparse prefixes the same command's usage errors: `sim-vehicle campaign: error: ...`
+        prog = "sim-vehicle" if args.command is None else f"sim-vehicle {args.command}"
+        print(f"{prog}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
 
 

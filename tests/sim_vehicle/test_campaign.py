@@ -178,6 +178,7 @@ def test_bad_input_is_one_line_and_exit_2(argv: list[str], message: str, tmp_pat
                                   capsys)
     assert code == 2
     assert message in err and len(err.strip().splitlines()) == 1, err
+    assert err.startswith("sim-vehicle campaign: error: "), err  # argparse's and the later checks' alike
     assert not (tmp_path / "o").exists()  # nothing was written
 
 

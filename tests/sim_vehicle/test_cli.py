@@ -94,6 +94,7 @@ def test_bad_arguments_give_one_line_and_exit_2(args: list[str], needle: str,
     assert code == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], err
+    assert lines[0].startswith(f"sim-vehicle {args[0]}: error: "), err  # argparse's prefix, also after parsing
     assert out == ""
 
 
