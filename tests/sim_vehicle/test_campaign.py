@@ -14,6 +14,7 @@ import pytest
 
 from controllers.presets import preset
 from sim_vehicle.campaign import CampaignError, CampaignSpec, build_report, run_campaign, run_chunk
+from sim_vehicle.campaign.report import format_report
 from sim_vehicle.cli import main
 from sim_vehicle.paper.reproduce import reproduce, to_json_text
 from sim_vehicle.presets import load_preset, params_from_dict
@@ -103,6 +104,20 @@ def test_paired_is_over_the_seeds_both_laws_ran() -> None:
     assert doc["laws"]["astrl"]["n"] == 4 and doc["laws"]["pid"]["n"] == 3
 
 
+def test_a_metrics_n_counts_the_runs_where_it_is_defined() -> None:
+    spec = CampaignSpec("exp1", ("csmc",), (0, 4))
+    times = [None, 3.0, None, 5.0]  # two runs never stayed within 0.1 m
+    rows = [{"law": "csmc", "seed": s, "preset": "default", "scenario": "exp1", "rms_3d_m": 0.1 + 0.01 * s,
+             "time_to_within_0p1_s": t} for s, t in enumerate(times)]
+    doc = build_report(rows, spec)
+    entry = doc["laws"]["csmc"]
+    assert entry["n"] == 4 and entry["rms_3d_m"]["n"] == 4
+    assert entry["time_to_within_0p1_s"]["n"] == 2 and entry["time_to_within_0p1_s"]["mean"] == 4.0
+    table = format_report(doc, 4, 4).splitlines()
+    (line,) = [ln for ln in table if "time_to_within_0p1_s" in ln]
+    assert line.split()[2] == "2", line  # the table's n is the metric's, not the law's
+
+
 def test_param_sweep_is_one_run_per_value_with_its_column(tmp_path: Path,
                                                           capsys: pytest.CaptureFixture[str]) -> None:
     code, _, err = call_main(main, ["campaign", "exp1", "--laws", "astrl", "--seeds", "2:4", "--duration", "6",
@@ -163,6 +178,7 @@ def test_bad_input_is_one_line_and_exit_2(argv: list[str], message: str, tmp_pat
                                   capsys)
     assert code == 2
     assert message in err and len(err.strip().splitlines()) == 1, err
+    assert err.startswith("sim-vehicle campaign: error: "), err  # argparse's and the later checks' alike
     assert not (tmp_path / "o").exists()  # nothing was written
 
 
@@ -183,16 +199,34 @@ def test_a_task_flies_the_gains_it_is_given_not_a_file_on_the_worker(tmp_path: P
     assert run_chunk(spec, spec.runs(), tuned) == here
 
 
+def test_tasks_take_every_run_once_round_robin_over_laws_and_values() -> None:
+    from sim_vehicle.campaign.runner import chunks
+
+    spec = CampaignSpec("exp1", ("astrl", "pid"), (0, 7), params=(("k1[0]", (1.0, 2.0)),))
+    tasks = chunks(spec.runs(), 1)
+    assert sorted((r.law, r.values, r.seed) for t in tasks for r in t) == sorted(
+        (r.law, r.values, r.seed) for r in spec.runs())
+    assert all(len({(r.law, r.values) for r in t}) == 1 for t in tasks)
+    groups = [(t[0].law, t[0].values) for t in tasks]
+    assert groups[:4] == [("astrl", (1.0,)), ("astrl", (2.0,)), ("pid", (1.0,)), ("pid", (2.0,))]
+    assert [t[0].seed for t in tasks[:4]] == [0, 0, 0, 0]
+
+
 def test_an_interrupt_keeps_the_runs_that_finished() -> None:
     spec = CampaignSpec("exp1", ("astrl", "csmc"), (0, 3), duration_s=6.0)
     seen: list[int] = []
 
     def progress(done: int, total: int) -> None:
         seen.append(done)
-        if done >= 3:  # the first task (astrl's three seeds) is in: Ctrl+C
+        if done >= 3:  # the first two tasks (seeds 0 and 1 of astrl, then of csmc) are in: Ctrl+C
             raise KeyboardInterrupt
 
     result = run_campaign(spec, progress=progress)
     assert result.interrupted and result.total == 6
-    assert [(r["law"], r["seed"]) for r in result.rows] == [("astrl", 0), ("astrl", 1), ("astrl", 2)]
-    assert result.rows == run_campaign(replace(spec, laws=("astrl",))).rows
+    # tasks go round robin over the laws, so what finished holds the same seeds of both laws
+    assert [(r["law"], r["seed"]) for r in result.rows] == [("astrl", 0), ("astrl", 1), ("csmc", 0), ("csmc", 1)]
+    assert result.rows == run_campaign(replace(spec, seeds=(0, 2))).rows
+    doc = build_report(result.rows, spec)
+    assert doc["interrupted"] and (doc["runs_done"], doc["runs_total"]) == (4, 6)
+    assert doc["paired"]["astrl-csmc"]["n"] == 2
+    assert not build_report(run_campaign(replace(spec, seeds=(0, 1))).rows, replace(spec, seeds=(0, 1)))["interrupted"]
