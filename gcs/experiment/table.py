@@ -171,7 +171,8 @@ def document(cfg: Config, results: list[LawResult]) -> dict[str, Any]:
     for r in results:
         laws[r.law] = {"status": r.status, "error": r.error, "file": str(r.file), "law_set": r.law_set,
                        "vehicle_log": None if r.vehicle_log is None else str(r.vehicle_log),
-                       "timeline_s": dict(r.timeline), "link": r.link, "warnings": list(r.warnings),
+                       "timeline_s": {k: round(v, 3) for k, v in r.timeline.items()},  # ms, no float noise
+                       "link": r.link, "warnings": list(r.warnings),
                        "hover": r.hover}
     return {
         "objective_enu_m": list(cfg.objective_enu_m),

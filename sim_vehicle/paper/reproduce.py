@@ -150,7 +150,7 @@ def reproduce(name: str, laws: tuple[str, ...], *, preset_name: str | None = Non
         "scenario": name,
         "seed": seed,
         "preset": pname,
-        "duration_s": float(runs[0].traj.t_s[-1] + scenario.h_s) if runs else None,
+        "duration_s": round(runs[0].traj.t_s.size * scenario.h_s, 9) if runs else None,  # steps x h, no float noise
         "laws": out_laws,
         "paper": PAPER[name],
     }

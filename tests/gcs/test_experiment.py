@@ -511,3 +511,18 @@ def test_a_swallowed_cancellation_still_stops_the_telemetry_waits() -> None:
             await tel.close()
 
     asyncio.run(main())
+
+
+def test_json_timeline_is_in_vehicle_milliseconds(tmp_path: Path) -> None:
+    """The timeline's sums (gust start + duration) are written to the ms, without float noise (7.3100000000000005)."""
+    from gcs.experiment.runner import Config, LawResult
+    from gcs.experiment.table import document
+
+    cfg = Config(laws=("astrl",), objective_enu_m=(1.0, 1.0, 1.0), gust_min_m_s=3.0, gust_max_m_s=5.0,
+                 duration_s=0.1, speed=10.0, seed=0, out=tmp_path)
+    r = LawResult(law="astrl", file=tmp_path / "a.mcap", timeline={"gust_start": 7.2, "gust_end": 7.2 + 0.11,
+                                                                     "land": math.nan})
+    assert 7.2 + 0.11 != 7.31  # the noise this guards against
+    doc = document(cfg, [r])
+    timeline = doc["laws"]["astrl"]["timeline_s"]
+    assert timeline["gust_start"] == 7.2 and timeline["gust_end"] == 7.31 and math.isnan(timeline["land"])

@@ -43,7 +43,7 @@ def test_sim2_json_fields_and_window(tmp_path: Path) -> None:
     assert r.returncode == 0, r.stderr
     doc = json.loads(out.read_text())
     m = doc["laws"]["astrl"]
-    assert doc["seed"] == 4 and doc["duration_s"] == pytest.approx(30.0)
+    assert doc["seed"] == 4 and doc["duration_s"] == 30.0  # exactly: steps x h, no float noise
     assert set(m) >= {"convergence_s", "rms_m", "max_tilt_deg", "u_min", "u_max", "chatter_index"}
     assert len(m["rms_m"]) == 3 and len(m["u_min"]) == 4 and len(m["chatter_index"]) == 4
     assert m["window_s"] == [pytest.approx(18.0), pytest.approx(30.0)]  # 60-100 s does not fit: the last 40 %
