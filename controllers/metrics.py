@@ -116,6 +116,10 @@ HOVER_BAND_M = 0.1
 GUST_ON_M_S = 0.5
 STEADY_SPAN_S = 5.0
 
+#: Where a hover score's window came from (``HoverScore.window_source``): given by the caller, the gust found in
+#: the wind samples, or the whole record because there was no wind data or no wind above ``GUST_ON_M_S``.
+WINDOW_GIVEN, WINDOW_GUST, WINDOW_WHOLE_RECORD = "given", "gust", "whole-record"
+
 
 @dataclass(frozen=True)
 class HoverScore:
@@ -131,6 +135,7 @@ class HoverScore:
     fraction_within_0p1: float
     window_s: list[float]
     objective_enu_m: list[float]
+    window_source: str = WINDOW_GIVEN  # WINDOW_GIVEN | WINDOW_GUST | WINDOW_WHOLE_RECORD
 
     def to_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -140,11 +145,20 @@ def gust_window(t_s: np.ndarray, wind_t_s: np.ndarray | None, wind_h_speed_m_s: 
                 threshold_m_s: float = GUST_ON_M_S) -> tuple[float, float]:
     """Window from the first to the last position sample at which the latest wind sample's horizontal
     speed is above the threshold; the whole span when there is no wind data or no wind above it."""
+    t0, t1, _source = gust_window_source(t_s, wind_t_s, wind_h_speed_m_s, threshold_m_s)
+    return t0, t1
+
+
+def gust_window_source(t_s: np.ndarray, wind_t_s: np.ndarray | None, wind_h_speed_m_s: np.ndarray | None,
+                       threshold_m_s: float = GUST_ON_M_S) -> tuple[float, float, str]:
+    """:func:`gust_window` and where it came from: ``(t0, t1, WINDOW_GUST)`` when the wind went above the
+    threshold, else ``(first, last, WINDOW_WHOLE_RECORD)``."""
     t = _arr(t_s)
     if t.size == 0:
         raise MetricsError("no position samples")
+    whole = (float(t[0]), float(t[-1]), WINDOW_WHOLE_RECORD)
     if wind_t_s is None or wind_h_speed_m_s is None or np.size(wind_t_s) == 0:
-        return float(t[0]), float(t[-1])
+        return whole
     wt, ws = _arr(wind_t_s), _arr(wind_h_speed_m_s)
     order = np.argsort(wt, kind="stable")
     wt, ws = wt[order], ws[order]
@@ -152,8 +166,8 @@ def gust_window(t_s: np.ndarray, wind_t_s: np.ndarray | None, wind_h_speed_m_s: 
     latest = np.where(k >= 0, ws[np.clip(k, 0, None)], 0.0)
     on = np.nonzero(latest > threshold_m_s)[0]
     if on.size == 0:
-        return float(t[0]), float(t[-1])
-    return float(t[on[0]]), float(t[on[-1]])
+        return whole
+    return float(t[on[0]]), float(t[on[-1]]), WINDOW_GUST
 
 
 def hover_score(t_s: np.ndarray, pos_enu_m: np.ndarray, objective_enu_m: tuple[float, float, float] = (1.0, 1.0, 1.0),
@@ -165,7 +179,8 @@ def hover_score(t_s: np.ndarray, pos_enu_m: np.ndarray, objective_enu_m: tuple[f
         t_s: vehicle time of each position sample, s, shape (S,).
         pos_enu_m: positions, ENU m, shape (S, 3).
         objective_enu_m: the objective point, ENU m.
-        window_s: (T0, T1) to score over; else the gust window from the wind samples, else everything.
+        window_s: (T0, T1) to score over; else the gust window from the wind samples, else everything
+            (``window_source`` says which: ``"given"``, ``"gust"``, ``"whole-record"``).
         wind_t_s, wind_h_speed_m_s: wind sample times (s) and horizontal speeds (m/s), shape (W,).
     """
     t, p = _arr(t_s), _arr(pos_enu_m)
@@ -175,9 +190,9 @@ def hover_score(t_s: np.ndarray, pos_enu_m: np.ndarray, objective_enu_m: tuple[f
     if obj.shape != (3,) or not np.all(np.isfinite(obj)):
         raise MetricsError(f"objective must be 3 finite numbers, got {objective_enu_m}")
     if window_s is None:
-        t0, t1 = gust_window(t, wind_t_s, wind_h_speed_m_s)
+        t0, t1, source = gust_window_source(t, wind_t_s, wind_h_speed_m_s)
     else:
-        t0, t1 = float(window_s[0]), float(window_s[1])
+        t0, t1, source = float(window_s[0]), float(window_s[1]), WINDOW_GIVEN
         if not (math.isfinite(t0) and math.isfinite(t1) and t0 < t1):
             raise MetricsError(f"window must be T0:T1 with T0 < T1, got {window_s}")
     sel = (t >= t0) & (t <= t1) & np.all(np.isfinite(p), axis=1)
@@ -203,6 +218,7 @@ def hover_score(t_s: np.ndarray, pos_enu_m: np.ndarray, objective_enu_m: tuple[f
         fraction_within_0p1=float(np.mean(inside)),
         window_s=[t0, t1],
         objective_enu_m=[float(v) for v in obj],
+        window_source=source,
     )
 
 

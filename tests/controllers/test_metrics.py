@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from controllers import metrics
-from controllers.metrics import MetricsError, hover_score
+from controllers.metrics import MetricsError, gust_window, gust_window_source, hover_score
 
 T = np.arange(0.0, 30.0, 0.01)  # 3000 samples at 100 Hz
 OBJ = (1.0, 1.0, 1.0)
@@ -25,6 +25,7 @@ def test_hover_constant_offset() -> None:
     assert hs.time_to_within_0p1_s is None
     assert hs.fraction_within_0p1 == 0.0
     assert hs.window_s == [0.0, pytest.approx(29.99)]  # no wind: the whole file
+    assert hs.window_source == "whole-record"
     assert hs.objective_enu_m == [1.0, 1.0, 1.0]
 
 
@@ -44,7 +45,7 @@ def test_hover_step_into_band() -> None:
     p = np.tile(np.array(OBJ), (T.size, 1))
     p[T < 12.0, 2] += 0.5  # 0.5 m high until t = 12 s, then on the objective
     hs = hover_score(T, p, OBJ, window_s=(5.0, 30.0))
-    assert hs.window_s == [5.0, 30.0]
+    assert hs.window_s == [5.0, 30.0] and hs.window_source == "given"
     assert hs.time_to_within_0p1_s == pytest.approx(7.0)  # enters at 12 s and stays
     assert hs.fraction_within_0p1 == pytest.approx(18.0 / 25.0, abs=1e-3)
     assert hs.steady_state_m == 0.0
@@ -60,13 +61,16 @@ def test_hover_window_from_the_gust() -> None:
     hs = hover_score(t, p, OBJ, wind_t_s=wind_t, wind_h_speed_m_s=speed)
     assert hs.window_s[0] == pytest.approx(5.0)
     assert hs.window_s[1] == pytest.approx(19.99)  # last position sample whose latest wind (19.9 s) is on
+    assert hs.window_source == "gust" and hs.to_dict()["window_source"] == "gust"
+    assert gust_window_source(t, wind_t, speed) == (hs.window_s[0], hs.window_s[1], "gust")
+    assert gust_window(t, wind_t, speed) == (hs.window_s[0], hs.window_s[1])
     assert hs.rms_3d_m == pytest.approx(0.2 * math.sqrt(1000 / 1500), rel=1e-9)
     assert hs.steady_state_m == pytest.approx(0.2)
 
 
 def test_hover_window_calm_wind_is_whole_file() -> None:
     hs = hover_score(T, np.tile(np.array(OBJ), (T.size, 1)), OBJ, wind_t_s=T, wind_h_speed_m_s=np.full(T.size, 0.3))
-    assert hs.window_s == [0.0, pytest.approx(29.99)]
+    assert hs.window_s == [0.0, pytest.approx(29.99)] and hs.window_source == "whole-record"
     assert hs.time_to_within_0p1_s == 0.0 and hs.fraction_within_0p1 == 1.0
 
 
