@@ -5,7 +5,10 @@ file and the per-law comparison table of the hover score.
 name): it never raises for a bad file, it returns the error's one-line message instead. :func:`summary_row`
 turns its result into a row (the parquet columns, :data:`COLUMNS`), :func:`law_table` groups the rows by law
 (mean, std, median and a 95 % bootstrap CI of the mean of ``rms_3d_m``, ``scipy.stats.bootstrap``) and
-:func:`render_table` prints it. Nothing here starts a process: ``gcs.analysis.cluster`` does.
+:func:`render_table` prints it. A file whose hover window fell back to the whole record (no gust in its wind
+samples, ``window_source`` "whole-record": take-off included) keeps its row but stays out of the table
+(:func:`left_out` lists it, :func:`render_left_out` says so); a ``--window`` makes every file's window "given".
+Nothing here starts a process: ``gcs.analysis.cluster`` does.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.metrics import ci95_of_mean
+from controllers.metrics import WINDOW_WHOLE_RECORD, ci95_of_mean
 from gcs.analysis.report import FileReport
 
 log = logging.getLogger(__name__)
@@ -30,7 +34,7 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("file", "string"), ("error", "string"), ("law", "string"),
     ("rms_3d_m", "double"), ("max_abs_m", "double"), ("steady_state_m", "double"),
     ("fraction_within_0p1", "double"), ("time_to_within_0p1_s", "double"),
-    ("window_t0_s", "double"), ("window_t1_s", "double"),
+    ("window_t0_s", "double"), ("window_t1_s", "double"), ("window_source", "string"),
     ("objective_e_m", "double"), ("objective_n_m", "double"), ("objective_u_m", "double"),
     ("received", "int64"), ("lost", "int64"), ("loss_fraction", "double"), ("bursts", "int64"),
     ("longest_burst", "int64"), ("longest_silence_s", "double"), ("link_gaps", "int64"),
@@ -90,7 +94,7 @@ def summary_row(path: str, report: FileReport | None, error: str | None = None) 
     row.update({"law": None if report.controller is None else report.controller.law,
                 "rms_3d_m": h.rms_3d_m, "max_abs_m": h.max_abs_m, "steady_state_m": h.steady_state_m,
                 "fraction_within_0p1": h.fraction_within_0p1, "time_to_within_0p1_s": h.time_to_within_0p1_s,
-                "window_t0_s": h.window_s[0], "window_t1_s": h.window_s[1],
+                "window_t0_s": h.window_s[0], "window_t1_s": h.window_s[1], "window_source": h.window_source,
                 "objective_e_m": h.objective_enu_m[0], "objective_n_m": h.objective_enu_m[1],
                 "objective_u_m": h.objective_enu_m[2], "duration_s": report.summary.duration_s,
                 "messages": report.messages, "recovered": report.recovered,
@@ -101,14 +105,27 @@ def summary_row(path: str, report: FileReport | None, error: str | None = None) 
     return {k: (float(v) if isinstance(v, np.floating) else v) for k, v in row.items()}
 
 
+def _scored(r: dict[str, Any]) -> bool:
+    """An analysed file that names a law and has a finite score (whatever its window)."""
+    v = r.get("rms_3d_m")
+    return r.get("error") is None and bool(r.get("law")) and v is not None and math.isfinite(v)
+
+
+def left_out(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """``[{"file", "law", "window_source"}]``: the scored files that :func:`law_table` leaves out because their
+    window is the whole record (no gust found), in row order."""
+    return [{"file": r["file"], "law": r["law"], "window_source": r["window_source"]} for r in rows
+            if _scored(r) and r.get("window_source") == WINDOW_WHOLE_RECORD]
+
+
 def law_table(rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]] | None:
-    """``{law: {"n", "rms_3d_m": {"mean", "std", "median", "ci95"}}}`` over the analysed files that name a law
-    and have a finite score, laws sorted; None unless two or more laws are present (nothing to compare)."""
+    """``{law: {"n", "rms_3d_m": {"mean", "std", "median", "ci95"}}}`` over the analysed files that name a law,
+    have a finite score and a window that is not the whole-record fallback, laws sorted; None unless two or more
+    laws are present (nothing to compare)."""
     by_law: dict[str, list[float]] = {}
     for r in rows:
-        v = r.get("rms_3d_m")
-        if r.get("error") is None and r.get("law") and v is not None and math.isfinite(v):
-            by_law.setdefault(str(r["law"]), []).append(float(v))
+        if _scored(r) and r.get("window_source") != WINDOW_WHOLE_RECORD:
+            by_law.setdefault(str(r["law"]), []).append(float(r["rms_3d_m"]))
     if len(by_law) < 2:
         return None
     out: dict[str, dict[str, Any]] = {}
@@ -132,6 +149,15 @@ def render_table(table: dict[str, dict[str, Any]]) -> str:
         ci = "-" if s["ci95"] is None else f"[{s['ci95'][0]:.4f}, {s['ci95'][1]:.4f}]"
         lines.append(f"  {law:<8} {t['n']:>4} {f(s['mean']):>8} {f(s['std']):>8} {f(s['median']):>8}  {ci}")
     return "\n".join(lines)
+
+
+def render_left_out(out: Sequence[dict[str, Any]]) -> str:
+    """The line that says how many files the table left out and why ("" when none)."""
+    if not out:
+        return ""
+    laws = ", ".join(f"{law} {n}" for law, n in sorted(Counter(str(o["law"]) for o in out).items()))
+    return (f"  left out: {len(out)} file(s) ({laws}) with no gust in their wind samples, scored over the whole "
+            "record (take-off included); --window T0:T1 scores every file over one window")
 
 
 def write_summary(path: Path, rows: Sequence[dict[str, Any]]) -> None:

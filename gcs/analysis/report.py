@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from os import PathLike
 from typing import Any
 
-from controllers.metrics import HoverScore
+from controllers.metrics import WINDOW_GIVEN, WINDOW_GUST, WINDOW_WHOLE_RECORD, HoverScore
 from gcs.analysis.controller import CHANNELS, ControllerReport, analyse_controller
 from gcs.analysis.hover import score
 from gcs.analysis.link import LinkReport, link_report
@@ -123,9 +123,15 @@ def _text_header(r: FileReport) -> list[str]:
     return lines
 
 
+#: How the text report names each ``HoverScore.window_source``.
+WINDOW_SOURCE_TEXT = {WINDOW_GIVEN: "given", WINDOW_GUST: "the gust in WIND_COV",
+                      WINDOW_WHOLE_RECORD: "the whole record: no gust found, take-off included"}
+
+
 def _text_hover(h: HoverScore) -> list[str]:
     return [f"hover score (objective {_vec(h.objective_enu_m, '.2f')} m ENU, window "
-            f"{h.window_s[0]:.2f}:{h.window_s[1]:.2f} s):",
+            f"{h.window_s[0]:.2f}:{h.window_s[1]:.2f} s, "
+            f"{WINDOW_SOURCE_TEXT.get(h.window_source, h.window_source)}):",
             f"  rms_3d {h.rms_3d_m:.3f} m   rms [e n u] {_vec(h.rms_m)} m   mean|e| {_vec(h.mean_abs_m)} m",
             f"  max {h.max_abs_m:.3f} m   steady state {h.steady_state_m:.3f} m   "
             + ("never stays within 0.1 m" if h.time_to_within_0p1_s is None

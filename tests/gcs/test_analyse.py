@@ -47,6 +47,7 @@ def offset_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_constant_offset_scores_exactly_over_the_gust(offset_log: Path) -> None:
     h = score_hover(offset_log)
     np.testing.assert_allclose(h["window_s"], GUST_WINDOW, atol=1e-9)
+    assert h["window_source"] == "gust"
     assert h["objective_enu_m"] == list(OBJ)  # the LAST objective event, not the first (5, 5, 5)
     np.testing.assert_allclose(h["rms_3d_m"], 0.05, rtol=1e-5)
     np.testing.assert_allclose(h["rms_m"], [0.03, 0.04, 0.0], atol=1e-6)
@@ -59,6 +60,7 @@ def test_objective_and_window_overrides(offset_log: Path) -> None:
     h = score_hover(offset_log, objective=(1.03, 0.96, 1.0), window=(2.0, 4.0))
     np.testing.assert_allclose(h["rms_3d_m"], 0.0, atol=1e-6)
     assert h["window_s"] == [2.0, 4.0] and h["objective_enu_m"] == [1.03, 0.96, 1.0]
+    assert h["window_source"] == "given"
 
 
 def test_sinusoid_rms_mean_and_band(tmp_path: Path) -> None:
@@ -92,6 +94,7 @@ def test_step_settles_at_the_step(tmp_path: Path) -> None:
     np.testing.assert_allclose([h["max_abs_m"], h["steady_state_m"]], [0.5, 0.0], atol=1e-6)
     whole = score_hover(path)  # no gust in the file: the whole record, and no objective event: (1, 1, 1)
     assert whole["window_s"] == [0.0, 40.0] and whole["objective_enu_m"] == [1.0, 1.0, 1.0]
+    assert whole["window_source"] == "whole-record" and h["window_source"] == "given"
 
 
 def test_time_base_is_vehicle_boot_time_not_receive_time(offset_log: Path) -> None:
@@ -252,7 +255,7 @@ def test_json_structure_matches_the_api(offset_log: Path, tmp_path: Path) -> Non
                        "controller", "tracking", "link", "summary",
                        "skipped_messages", "bogus_timestamps"]  # issue 11: new keys after the old ones
     assert set(f["hover"]) == {"objective_enu_m", "window_s", "rms_3d_m", "rms_m", "mean_abs_m", "max_abs_m",
-                               "steady_state_m", "time_to_within_0p1_s", "fraction_within_0p1"}
+                               "steady_state_m", "time_to_within_0p1_s", "fraction_within_0p1", "window_source"}
     assert f["path"] == str(offset_log) and f["recovered"] is False and f["controller"] is None
     assert f["tracking"] is None and set(f["link"]) == {"sources", "messages", "gaps", "gap_threshold_s", "span_s",
                                                         "longest_silence_s"}

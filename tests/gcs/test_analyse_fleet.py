@@ -14,7 +14,16 @@ import pytest
 
 from gcs.analysis import cluster, fleet_cli
 from gcs.analysis.cli import _expand
-from gcs.analysis.fleet import COLUMNS, analyse_task, law_table, render_table, summary_row, write_summary
+from gcs.analysis.fleet import (
+    COLUMNS,
+    analyse_task,
+    law_table,
+    left_out,
+    render_left_out,
+    render_table,
+    summary_row,
+    write_summary,
+)
 from gcs.cli import main as gcs_main
 from link.profile import law_code
 from tests.cli_main import call_main
@@ -217,3 +226,96 @@ def test_scheduler_address(logs: Path, tmp_path: Path, capsys: pytest.CaptureFix
     expected = [summary_row(r.path, r.report, r.error) for r in map(analyse_task, map(str, files))]
     assert rows == expected and [r["law"] for r in rows] == ["csmc", "astrl", None]
     assert "hover score rms_3d_m per law" in out
+
+
+# ------------------------------------------------------------- a file with no gust: window_source "whole-record"
+
+def _takeoff_then_hover(path: Path, law: str, offset_m: float) -> Path:
+    """8 s: on the ground (u = 0, 1 m below the objective) for the first second, then hovering offset_m east of
+    it; the gust over [4, 7) s."""
+    code = float(law_code(law))
+
+    def pos(t: np.ndarray) -> np.ndarray:
+        return np.stack([np.full_like(t, 1.0 + offset_m), np.ones_like(t), np.where(t < 1.0, 0.0, 1.0)], axis=1)
+
+    return write_flight(path, SynthFlight(pos=pos, duration_s=8.0, gust_s=(4.0, 7.0),
+                                          ctl=lambda _t: [0.0] * 37 + [code]))
+
+
+@pytest.fixture(scope="module")
+def trunc_logs(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two good TSTA flights, one CSMC, and trunc.mcap: the first 40 % of a TSTA recording, cut before the gust
+    (t about 3.5 s), so its only window is the whole record with the take-off in it."""
+    d = tmp_path_factory.mktemp("trunc")
+    _takeoff_then_hover(d / "a_tsta.mcap", "tsta", 0.02)
+    _takeoff_then_hover(d / "b_tsta.mcap", "tsta", 0.04)
+    _takeoff_then_hover(d / "c_csmc.mcap", "csmc", 0.05)
+    data = _takeoff_then_hover(d / "full.mcap", "tsta", 0.03).read_bytes()
+    (d / "trunc.mcap").write_bytes(data[:len(data) * 4 // 10])
+    (d / "full.mcap").unlink()
+    return d
+
+
+def test_whole_record_window_is_flagged_and_left_out_of_the_table(trunc_logs: Path) -> None:
+    rows = _rows(trunc_logs)
+    by_name = {Path(str(r["file"])).name: r for r in rows}
+    cut = by_name["trunc.mcap"]
+    assert cut["error"] is None and cut["recovered"] is True and cut["law"] == "tsta"  # the row is kept
+    assert cut["window_source"] == "whole-record" and cut["window_t0_s"] == 0.0
+    assert cut["rms_3d_m"] > 0.3  # the take-off counted: what would have spoilt TSTA's mean
+    assert [by_name[n]["window_source"] for n in ("a_tsta.mcap", "b_tsta.mcap", "c_csmc.mcap")] == ["gust"] * 3
+
+    table = law_table(rows)
+    assert table is not None and table["tsta"]["n"] == 2 and table["csmc"]["n"] == 1
+    assert table["tsta"]["rms_3d_m"]["mean"] == pytest.approx(0.03, abs=1e-6)  # the two gust-scored files only
+    out = left_out(rows)
+    assert out == [{"file": cut["file"], "law": "tsta", "window_source": "whole-record"}]
+    note = render_left_out(out)
+    assert "left out: 1 file(s) (tsta 1)" in note and "no gust" in note and "--window" in note
+    assert render_left_out([]) == ""
+
+
+def test_given_window_counts_every_file(trunc_logs: Path) -> None:
+    rows = []
+    for p in sorted(trunc_logs.glob("*.mcap")):
+        res = analyse_task(str(p), window=(1.5, 3.0))
+        rows.append(summary_row(res.path, res.report, res.error))
+    assert [r["window_source"] for r in rows] == ["given"] * 4 and left_out(rows) == []
+    table = law_table(rows)
+    assert table is not None and table["tsta"]["n"] == 3  # trunc.mcap counts, scored over the window given
+    assert table["tsta"]["rms_3d_m"]["mean"] == pytest.approx(0.03, abs=1e-6)
+
+
+def _in_process(paths: list[str], **kw: object) -> list[object]:
+    """``cluster.run_tasks`` without Dask: the same task function, here, in order."""
+    progress = kw.get("progress")
+    out = []
+    for k, p in enumerate(paths):
+        out.append(analyse_task(p, objective=kw.get("objective"), window=kw.get("window")))  # type: ignore[arg-type]
+        if callable(progress):
+            progress(k + 1, len(paths))
+    return out
+
+
+def test_fleet_command_warns_names_the_file_and_says_what_was_left_out(
+        trunc_logs: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    import pyarrow.parquet as pq
+
+    monkeypatch.setattr(fleet_cli, "run_tasks", _in_process)
+    summary, doc_path = tmp_path / "s.parquet", tmp_path / "fleet.json"
+    code, out, err = call_main(gcs_main, ["analyse", trunc_logs, "--summary", summary, "--json", doc_path], capsys)
+    assert code == 0, err  # analysed: a flagged file is not an error
+    warnings = err.splitlines()
+    assert len(warnings) == 1 and warnings[0].startswith("gcs analyse: warning: ")
+    assert str(trunc_logs / "trunc.mcap") in warnings[0] and "whole record" in warnings[0]
+    assert "window 0.00:3.50 s, the whole record: no gust found" in out  # the file's own text report
+    table_text = out[out.index("hover score rms_3d_m per law"):]
+    assert "left out: 1 file(s) (tsta 1)" in table_text and " tsta        2 " in table_text
+    rows = pq.read_table(summary).to_pylist()
+    assert [r["window_source"] for r in rows] == ["gust", "gust", "gust", "whole-record"]
+    doc = json.loads(doc_path.read_text())
+    assert doc["laws"]["tsta"]["n"] == 2 and doc["laws_left_out"] == left_out(rows)
+    assert doc["files"][3]["hover"]["window_source"] == "whole-record"
+
+    code, out, err = call_main(gcs_main, ["analyse", trunc_logs, "--summary", summary, "--window", "1.5:3"], capsys)
+    assert code == 0 and err == "" and "left out" not in out and " tsta        3 " in out

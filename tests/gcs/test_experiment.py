@@ -41,7 +41,7 @@ from tests.interop.conftest import BIN, free_port
 
 GCS = Path(sys.executable).parent / "gcs"
 HOVER_KEYS = {"objective_enu_m", "window_s", "rms_3d_m", "rms_m", "mean_abs_m", "max_abs_m", "steady_state_m",
-              "time_to_within_0p1_s", "fraction_within_0p1"}
+              "time_to_within_0p1_s", "fraction_within_0p1", "window_source"}
 LAW_INDEX = {"csmc": 0, "tsta": 1, "astrl": 2, "pid": 3}
 OBJECTIVE = (0.8, 1.2, 1.1)
 DURATION_S = 3.0
