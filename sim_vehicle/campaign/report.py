@@ -24,7 +24,8 @@ ID_COLUMNS = ("law", "seed", "preset", "scenario")
 
 def write_parquet(rows: list[Row], spec: CampaignSpec, path: Path) -> None:
     """``runs.parquet``: ``law``, ``seed`` (int64), ``preset``, ``scenario``, one float64 column per
-    ``--param``, then the metrics (float64, or list<float64> for vectors; null where undefined)."""
+    ``--param``, then the metrics (float64, list<float64> for vectors, string for text such as
+    ``window_source``; null where undefined)."""
     import pyarrow as pa  # type: ignore[import-untyped]
     import pyarrow.parquet as pq  # type: ignore[import-untyped]
 
@@ -33,8 +34,8 @@ def write_parquet(rows: list[Row], spec: CampaignSpec, path: Path) -> None:
         names.extend(k for k in row if k not in names)
     types: list[pa.Field] = []
     for name in names:
-        if name in ("law", "preset", "scenario"):
-            t = pa.string()
+        if name in ("law", "preset", "scenario") or any(isinstance(row.get(name), str) for row in rows):
+            t = pa.string()  # the ids, and text figures such as the hover score's window_source
         elif name == "seed":
             t = pa.int64()
         elif any(isinstance(row.get(name), list) for row in rows):

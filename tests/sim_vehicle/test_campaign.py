@@ -65,8 +65,10 @@ def test_cli_writes_the_parquet_and_the_report(tmp_path: Path, capsys: pytest.Ca
     assert table.column_names[:4] == ["law", "seed", "preset", "scenario"]
     assert str(table.schema.field("seed").type) == "int64"
     assert str(table.schema.field("rms_3d_m").type) == "double"
+    assert str(table.schema.field("window_source").type) == "string"  # a text figure of the hover score
     rows = table.to_pylist()
     assert len(rows) == 10 and {r["preset"] for r in rows} == {"default"}
+    assert {r["window_source"] for r in rows} == {"given"}  # exp1 scores over the scenario's window
     doc = json.loads((out / "report.json").read_text())
     assert (tmp_path / "r.json").read_bytes() == (out / "report.json").read_bytes()
     for law in ("astrl", "csmc"):

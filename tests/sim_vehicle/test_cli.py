@@ -57,8 +57,9 @@ def test_exp1_hover_object(tmp_path: Path) -> None:
     assert doc["preset"] == "default" and list(doc["laws"]) == ["pid", "astrl"]
     hover = doc["laws"]["astrl"]["hover"]
     assert set(hover) == {"rms_3d_m", "rms_m", "mean_abs_m", "max_abs_m", "steady_state_m", "time_to_within_0p1_s",
-                          "fraction_within_0p1", "window_s", "objective_enu_m"}
+                          "fraction_within_0p1", "window_s", "objective_enu_m", "window_source"}
     assert hover["window_s"] == [5.0, pytest.approx(30.0)] and hover["rms_3d_m"] < 0.3
+    assert hover["window_source"] == "given"  # the scenario's [5, 30] s window
 
 
 def test_plots_are_pngs(tmp_path: Path) -> None:
