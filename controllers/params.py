@@ -64,6 +64,45 @@ D_SIGMA, D_E, D_EDOT, D_L, D_ATT = 0, 6, 12, 18, 24
 D_SIZE = 27
 
 
+#: Which laws read each ``ControlParams`` field (from ``smc.smc_control`` and ``pid.pid_control``, through the
+#: ``P_*`` offsets each reads; ``tests/controllers/test_law_fields.py`` checks it against the code). ``law``
+#: selects the law; ``l_min`` None means α, which only ASTRL's L(σ) reads. PID reads ``model``'s m, g, l, Ix,
+#: Iy, Iz but not its r or drag (``MODEL_FIELD_LAWS``).
+_SMC = ("csmc", "tsta", "astrl")
+FIELD_LAWS: dict[str, tuple[str, ...]] = {
+    "law": LAW_NAMES,
+    "c": _SMC,
+    "k": ("csmc",),
+    "k1": ("tsta", "astrl"),
+    "k2": ("tsta", "astrl"),
+    "alpha": ("astrl",),
+    "beta": ("astrl",),
+    "l_min": ("astrl",),
+    "frame": _SMC,
+    "u_min": LAW_NAMES,
+    "u_max": LAW_NAMES,
+    "u1_floor": LAW_NAMES,
+    "tilt_max_rad": LAW_NAMES,
+    "degrees": _SMC,
+    "model": LAW_NAMES,
+    "pid_kp": ("pid",),
+    "pid_ki": ("pid",),
+    "pid_kd": ("pid",),
+    "pid_ilim": ("pid",),
+}
+#: The same for the fields of ``PlantModel`` (``ControlParams.model``).
+MODEL_FIELD_LAWS: dict[str, tuple[str, ...]] = {
+    "m": LAW_NAMES, "g": LAW_NAMES, "l": LAW_NAMES, "Ix": LAW_NAMES, "Iy": LAW_NAMES, "Iz": LAW_NAMES,
+    "r": _SMC, "drag": _SMC,
+}
+
+
+def laws_using(field_name: str) -> tuple[str, ...]:
+    """The laws whose control reads the ``ControlParams`` field ``field_name`` (``FIELD_LAWS``); raises
+    ``KeyError`` for a name that is not a field."""
+    return FIELD_LAWS[field_name]
+
+
 def _six(value: Any, name: str) -> tuple[float, ...]:
     arr = np.broadcast_to(np.asarray(value, dtype=float), (6,))
     return tuple(float(v) for v in arr)
@@ -230,3 +269,7 @@ class ControlParams:
                 v = list(v)
             out[f.name] = v
         return out
+
+
+assert set(FIELD_LAWS) == {f.name for f in fields(ControlParams)}
+assert set(MODEL_FIELD_LAWS) == {f.name for f in fields(PlantModel)}
