@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from controllers.errors import ControllerError
-from controllers.params import LAW_NAMES, ControlParams
+from controllers.params import LAW_NAMES, ControlParams, laws_using
 from sim_vehicle.errors import SimVehicleError
 from sim_vehicle.paper.scenarios import SCENARIOS, Scenario
 from sim_vehicle.physics.wind import GustWind
@@ -79,10 +79,23 @@ class CampaignSpec:
         names = [n for n, _ in self.params]
         if len(set(names)) != len(names):
             raise CampaignError(f"a parameter is swept twice: {','.join(names)}")
+        for name in names:
+            self._check_used(name)
         for law in self.laws:
             for values in self.param_grid():
                 self.control_params(law, values)  # every combination must be a valid gain set
         return self
+
+    def _check_used(self, name: str) -> None:
+        """A swept field that a law of ``laws`` does not read would give that law identical groups: refused."""
+        m = _PARAM_NAME.match(name)
+        if m is None or m.group(1) not in _SCALAR_FIELDS + _VECTOR_FIELDS:
+            return  # with_param says what is wrong with the name
+        users = laws_using(m.group(1))
+        unused = [law for law in self.laws if law not in users]
+        if unused:
+            raise CampaignError(f"parameter {name} is not used by {','.join(unused)} (only {','.join(users)} "
+                                f"read {m.group(1)}); sweep it in a campaign of those laws only")
 
     @property
     def preset_name(self) -> str:

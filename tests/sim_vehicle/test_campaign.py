@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -12,6 +13,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from controllers.params import LAW_NAMES, laws_using
 from controllers.presets import preset
 from sim_vehicle.campaign import CampaignError, CampaignSpec, build_report, run_campaign, run_chunk
 from sim_vehicle.campaign.report import format_report
@@ -163,6 +165,12 @@ BAD = [
     (["exp1", "--laws", "astrl", "--seeds", "0:2", "--param", "k1[7]=1"], "k1 has 6 entries"),
     (["exp1", "--laws", "astrl", "--seeds", "0:2", "--param", "alpha=1.5"], "alpha must be in"),
     (["exp1", "--laws", "astrl", "--seeds", "0:2", "--param", "alpha"], "NAME=V1,V2"),
+    (["exp1", "--laws", "tsta,astrl", "--seeds", "0:2", "--param", "alpha=0.4,0.5"],
+     "parameter alpha is not used by tsta (only astrl read alpha)"),
+    (["exp1", "--laws", "all", "--seeds", "0:2", "--param", "c[3]=1,2"],
+     "parameter c[3] is not used by pid (only csmc,tsta,astrl read c)"),
+    (["exp1", "--laws", "astrl,pid", "--seeds", "0:2", "--param", "u1_floor=0.1", "--param", "k=1,2"],
+     "parameter k is not used by astrl,pid (only csmc read k)"),
     (["exp1", "--laws", "astrl", "--seeds", "0:2", "--preset", "nosuch"], "unknown preset 'nosuch'"),
     (["square", "--laws", "astrl", "--seeds", "0:2", "--gust", "1:2"], "no gust"),
     (["exp1", "--laws", "astrl", "--seeds", "0:2", "--gust", "3:1"], "gust must be"),
@@ -180,6 +188,25 @@ def test_bad_input_is_one_line_and_exit_2(argv: list[str], message: str, tmp_pat
     assert message in err and len(err.strip().splitlines()) == 1, err
     assert err.startswith("sim-vehicle campaign: error: "), err  # argparse's and the later checks' alike
     assert not (tmp_path / "o").exists()  # nothing was written
+
+
+SWEEPABLE = [("alpha", 0.4), ("beta", 0.7), ("l_min", 0.6), ("u1_floor", 0.1), ("tilt_max_rad", 0.5),
+             ("c[1]", 2.3), ("k", 2.0), ("k1[2]", 3.3), ("k2", 2.0), ("pid_kp[0]", 3.3), ("pid_ki", 1.0),
+             ("pid_kd", 2.0), ("pid_ilim", 0.4), ("u_min[0]", 0.01), ("u_max", 2.5)]
+
+
+@pytest.mark.parametrize(("name", "value"), SWEEPABLE)
+@pytest.mark.parametrize("law", LAW_NAMES)
+def test_a_sweep_is_refused_exactly_for_a_law_that_does_not_read_the_field(name: str, value: float,
+                                                                           law: str) -> None:
+    spec = CampaignSpec("exp1", (law,), (0, 1), params=((name, (value,)),))
+    field = name.split("[")[0]
+    if law in laws_using(field):
+        spec.validate()
+        assert spec.control_params(law, (value,)) != spec.base_params(law)  # the sweep changes its gains
+    else:
+        with pytest.raises(CampaignError, match=rf"^parameter {re.escape(name)} is not used by {law} \(only "):
+            spec.validate()
 
 
 def test_a_bad_preset_file_is_named(tmp_path: Path) -> None:
