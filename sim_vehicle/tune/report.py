@@ -68,11 +68,12 @@ def _chain(start: str) -> list[dict[str, Any]]:
 
 def preset_contents(result: TuneResult) -> tuple[dict[str, ControlParams], str, dict[str, Any]]:
     """What ``preset.json`` holds: every law's Mambo-frame gains (the tuned law's replaced), its name and its
-    ``tuned`` metadata (``before``: the ``tuned`` entries of the ``--start`` file chain, oldest first)."""
+    ``tuned`` metadata (``interrupted``: Ctrl+C stopped the tune, so ``trials`` is fewer than asked; ``before``:
+    the ``tuned`` entries of the ``--start`` file chain, oldest first)."""
     c = result.config
     gains = dict(result.start) | {c.law: result.tuned}
     tuned = {"law": c.law, "scenario": c.scenario, "train_seeds": list(c.train_seeds), "trials": len(result.trials),
-             "start_preset": c.start, "same_c": c.same_c,
+             "interrupted": result.interrupted, "start_preset": c.start, "same_c": c.same_c,
              "best_trial": None if result.best is None else result.best.number,
              "multipliers": None if result.best is None else dict(result.best.multipliers),
              "before": _chain(c.start)}

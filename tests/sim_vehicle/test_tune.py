@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from controllers.errors import ControllerParamError
-from controllers.params import LAW_NAMES
+from controllers.params import LAW_NAMES, laws_using
 from controllers.presets import preset
 from sim_vehicle.campaign import CampaignSpec, run_campaign
 from sim_vehicle.campaign.spec import load_preset
@@ -20,6 +20,7 @@ from sim_vehicle.cli import main
 from sim_vehicle.tune import GROUPS, MULTIPLIER_RANGE, TuneConfig, TuneError, build_report, run_tune, search_groups
 from sim_vehicle.tune import tuner as tuner_module
 from sim_vehicle.tune.objective import ON_LIMIT_MAX, Flyer, score
+from sim_vehicle.tune.report import preset_contents
 from sim_vehicle.tune.space import apply_multipliers, with_same_c
 from tests.cli_main import call_main
 
@@ -167,6 +168,7 @@ def test_preset_json_flies_in_campaign_and_keeps_the_other_laws(tuned: Path, tmp
     pre = json.loads(path.read_text())
     assert pre["format"] == "astrl-preset/1" and pre["name"] == "tuned-astrl" and pre["airframe"] == "mambo"
     assert pre["tuned"]["law"] == "astrl" and pre["tuned"]["best_trial"] == doc["best_trial"]
+    assert pre["tuned"]["interrupted"] is False and pre["tuned"]["trials"] == doc["trials_requested"]
     assert list(pre["laws"]) == list(LAW_NAMES)
     for law in ("csmc", "tsta", "pid"):  # not tuned: the start's gains, complete
         assert pre["laws"][law] == preset("default", law).to_dict() and load_preset(str(path), law) == preset(
@@ -212,6 +214,8 @@ def test_ctrl_c_keeps_the_trials_done() -> None:
     doc = build_report(result)
     assert doc["interrupted"] is True and doc["start"]["test"] is None and doc["tuned"]["test"] is None
     assert doc["start"]["train"]["mean"] == doc["trials"][0]["train_rms_3d_m"]  # flown before the interrupt
+    _, _, meta = preset_contents(result)
+    assert meta["interrupted"] is True and meta["trials"] == 2  # preset.json says so too
 
 
 BAD = [
@@ -246,3 +250,8 @@ def test_an_output_path_that_is_a_file_is_one_line_and_exit_2(tmp_path: Path,
     code, _, err = call_main(main, ["tune", "--law", "pid", *TINY_ARGV, "--out", tmp_path / "f"], capsys)
     assert code == 2 and "not a directory" in err and len(err.strip().splitlines()) == 1, err
     assert (tmp_path / "f").read_text() == "keep me"
+
+
+@pytest.mark.parametrize("law", LAW_NAMES)
+def test_every_searched_group_is_a_field_its_law_reads(law: str) -> None:
+    assert all(law in laws_using(g.field) for g in GROUPS[law])

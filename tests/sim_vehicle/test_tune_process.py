@@ -90,5 +90,6 @@ def test_ctrl_c_stops_writes_the_trials_done_and_exits_130(tmp_path: Path) -> No
     assert 3 <= n < 1000
     doc = json.loads((out / "report.json").read_text())
     assert doc["interrupted"] is True and len(doc["trials"]) == n and doc["tuned"]["test"] is None
-    assert json.loads((out / "preset.json").read_text())["tuned"]["trials"] == n
+    tuned = json.loads((out / "preset.json").read_text())["tuned"]
+    assert tuned["trials"] == n and tuned["interrupted"] is True
     assert b"wrote" in stdout
