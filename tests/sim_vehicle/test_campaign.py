@@ -16,6 +16,7 @@ import pytest
 from controllers.params import LAW_NAMES, laws_using
 from controllers.presets import preset
 from sim_vehicle.campaign import CampaignError, CampaignSpec, build_report, run_campaign, run_chunk
+from sim_vehicle.campaign.plots import write_plots
 from sim_vehicle.campaign.report import format_report
 from sim_vehicle.cli import main
 from sim_vehicle.paper.reproduce import reproduce, to_json_text
@@ -123,8 +124,10 @@ def test_a_metrics_n_counts_the_runs_where_it_is_defined() -> None:
 def test_param_sweep_is_one_run_per_value_with_its_column(tmp_path: Path,
                                                           capsys: pytest.CaptureFixture[str]) -> None:
     code, _, err = call_main(main, ["campaign", "exp1", "--laws", "astrl", "--seeds", "2:4", "--duration", "6",
-                                    "--param", "k1[2]=3.0,4.0", "--workers", "0", "--out", tmp_path], capsys)
+                                    "--param", "k1[2]=3.0,4.0", "--workers", "0", "--out", tmp_path,
+                                    "--plot", tmp_path / "plots"], capsys)
     assert code == 0, err
+    assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == ["campaign_distributions.png"]  # one law
     rows = pq.read_table(tmp_path / "runs.parquet").to_pylist()
     assert [(r["k1[2]"], r["seed"]) for r in rows] == [(3.0, 2), (3.0, 3), (4.0, 2), (4.0, 3)]
     base = preset("default", "astrl")
@@ -134,6 +137,35 @@ def test_param_sweep_is_one_run_per_value_with_its_column(tmp_path: Path,
     assert by_value[3.0] != by_value[4.0]
     doc = json.loads((tmp_path / "report.json").read_text())
     assert set(doc["laws"]) == {"astrl k1[2]=3.0", "astrl k1[2]=4.0"}
+
+
+def _synthetic_rows(spec: CampaignSpec) -> list[dict]:
+    rng = np.random.default_rng(1)
+    return [{"law": r.law, "seed": r.seed, "rms_3d_m": float(rng.uniform(0.05, 0.15)),
+             **dict(zip(spec.param_names, r.values, strict=True))} for r in spec.runs()]
+
+
+def test_sweep_plots_are_written_and_grow_with_the_groups(tmp_path: Path) -> None:
+    small = CampaignSpec("exp1", ("tsta", "astrl"), (0, 8), params=(("k1[2]", (2.0, 3.0, 4.0)),))
+    large = CampaignSpec("exp1", ("csmc", "tsta", "astrl", "pid"), (0, 8),
+                         params=(("tilt_max_rad", (0.3, 0.5, 0.8, 1.2)),))
+    sizes = {}
+    for name, spec in (("small", small), ("large", large)):
+        (tmp_path / name).mkdir()
+        paths = write_plots(_synthetic_rows(spec), spec, tmp_path / name)
+        assert [p.name for p in paths] == ["campaign_distributions.png", "campaign_paired.png"]
+        sizes[name] = [plt_image_shape(p) for p in paths]
+    (dist_s, pair_s), (dist_l, pair_l) = sizes["small"], sizes["large"]
+    assert dist_l[1] > dist_s[1]  # wider: 4 panels of 4 boxes against 2 of 3
+    assert pair_l[0] > 2 * pair_s[0]  # 6 law pairs are 6 rows of 4 values, not one row of 24 panels
+    assert pair_l[1] < 2 * pair_s[1]
+
+
+def plt_image_shape(path: Path) -> tuple[int, int]:
+    """(height, width) in pixels of a PNG."""
+    import matplotlib.image
+
+    return tuple(matplotlib.image.imread(path).shape[:2])  # type: ignore[return-value]
 
 
 def test_a_preset_file_round_trips_the_gains(tmp_path: Path) -> None:
