@@ -237,6 +237,17 @@ def _stop_child(proc: subprocess.Popen[str]) -> None:
         proc.wait(timeout=5.0)
 
 
+#: Set when this process exits (atexit): a compiling child ended then was ended by us, not a failure, and
+#: nothing more is compiled.
+_exiting = threading.Event()
+
+
+def _at_exit(proc: subprocess.Popen[str] | None = None) -> None:
+    _exiting.set()  # before the kill: the worker thread reads the child's exit code as soon as it is gone
+    if proc is not None:
+        _stop_child(proc)
+
+
 class _Worker:
     """One daemon thread that compiles queued kernels in order (numba compiles one at a time anyway)."""
 
@@ -259,13 +270,16 @@ class _Worker:
         except OSError as exc:
             log.warning("compiling in a child process failed (%s); compiling in this process", exc)
             return
-        atexit.register(_stop_child, proc)  # the child also exits by itself when its parent is gone
+        atexit.register(_at_exit, proc)  # the child also exits by itself when its parent is gone
         try:
             _, err = proc.communicate(timeout=PRECOMPILE_TIMEOUT_S)
         except subprocess.TimeoutExpired:
             _stop_child(proc)
             log.warning("compiling in a child process took over %.0f s; compiling in this process",
                         PRECOMPILE_TIMEOUT_S)
+            return
+        if _exiting.is_set():  # this process is exiting and ended the child: expected, and nothing to compile
+            log.debug("compiling child process ended at exit (exit %d)", proc.returncode)
             return
         if proc.returncode != 0:
             log.warning("compiling in a child process failed (exit %d): %s; compiling in this process",
@@ -280,6 +294,7 @@ class _Worker:
                 log.info("%s and the rest of the flight code run as plain Python until numba has compiled them "
                          "(or loaded them from its cache) in the background", kernel.__name__)
                 self._thread = threading.Thread(target=self._run, name="numba-compile", daemon=True)
+                atexit.register(_at_exit)  # no compilation starts while the interpreter shuts down
                 self._thread.start()
         self._q.put((kernel, args))
 
@@ -292,7 +307,8 @@ class _Worker:
                 if not _uncached_warned:  # no cache: the child's work could not be shared
                     self._precompile(self.precompile_argv)
             try:
-                kernel._compile_now(args)
+                if not _exiting.is_set():  # at exit: nothing runs the compiled code any more
+                    kernel._compile_now(args)
             finally:
                 with self._lock:
                     self.pending -= 1

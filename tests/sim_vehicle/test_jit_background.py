@@ -5,12 +5,17 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import signal
+import socket
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import pytest
 
 from controllers import _jit
 from link.command import CommandRequest
@@ -150,3 +155,42 @@ def test_background_runs_the_compiled_code_where_python_raises_and_numba_does_no
     assert list(out) == [1.0, 2.0]  # Python path
     k(np.array([math.nan]), out)  # Python raises; the compiled code runs on the restored arguments
     assert out[0] == 2.0  # incremented once, not twice
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_vehicle_stopped_while_its_child_compiles_exits_quietly(tmp_path: Path, sig: signal.Signals) -> None:
+    """A vehicle on a cold cache stopped (Ctrl+C, SIGTERM) while its compiling child runs ends that child itself: no
+    'compiling in a child process failed' warning, no compilation in the exiting process, no child left over."""
+    psutil = pytest.importorskip("psutil")  # a dependency of distributed
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gcs:
+        gcs.bind(("127.0.0.1", 0))
+        gcs.settimeout(60.0)
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"), "PYTHONPATH": str(ROOT)}
+        proc = subprocess.Popen([sys.executable, "-m", "sim_vehicle", "-v", "--out",
+                                 f"udpout://127.0.0.1:{gcs.getsockname()[1]}"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+        children: list[Any] = []
+        try:
+            gcs.recv(2048)  # the first frames are out: the compilation (and its child) starts now
+            deadline = time.monotonic() + 60.0
+            while not children and proc.poll() is None and time.monotonic() < deadline:
+                children = psutil.Process(proc.pid).children()
+                time.sleep(0.05)
+            assert children, "the vehicle started no compiling child"
+            while time.monotonic() < deadline and sum(children[0].cpu_times()[:2]) < 1.0:
+                time.sleep(0.05)  # the child is well into its work (numba imported, compiling), not just forked
+            proc.send_signal(sig)
+            _, err = proc.communicate(timeout=60.0)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate(timeout=10.0)
+        _, alive = psutil.wait_procs(children, timeout=10.0)
+        for c in alive:
+            c.kill()
+    assert proc.returncode == 0, err
+    assert not alive, "the compiling child outlived the vehicle"
+    assert "run as plain Python until numba has compiled them" in err, err  # it was compiling at the signal
+    assert "compiling in a child process" not in err, err
+    assert "ready (compiled" not in err, err  # nothing compiled (or loaded) in the exiting vehicle
+    assert "Traceback" not in err, err
