@@ -231,6 +231,15 @@ def _cache_warm(func: Callable[..., Any]) -> bool:
         return False
 
 
+def needs_compiling(func: Callable[..., Any]) -> bool:
+    """True when ``func`` is a cached numba function whose on-disk cache holds nothing yet (a cold cache: the
+    first call compiles, tens of seconds for a kernel); False without numba, when the cache is warm, or when
+    ``func`` is compiled uncached (nothing a first call could share with other processes)."""
+    if not _is_dispatcher(func) or type(getattr(func, "_cache", None)).__name__ == "NullCache":
+        return False
+    return not _cache_warm(func)
+
+
 def _stop_child(proc: subprocess.Popen[str]) -> None:
     if proc.poll() is None:
         proc.kill()

@@ -110,6 +110,8 @@ class ProgressLine:
         self.t0_s = time.monotonic()
 
     def __call__(self, done: int, total: int) -> None:
+        if done == 0:  # the runs start now (after the cluster's start-up and any compilation): rates from here
+            self.t0_s = time.monotonic()
         elapsed_s = time.monotonic() - self.t0_s
         rate = done / elapsed_s if elapsed_s > 0 and done else 0.0
         eta = f"{(total - done) / rate:.0f} s" if rate > 0 else "?"

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import logging
 import math
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import groupby, zip_longest
@@ -20,11 +21,13 @@ from typing import Any
 
 import numpy as np
 
+from controllers._jit import needs_compiling
 from controllers.params import ControlParams
 from sim_vehicle.campaign.spec import CampaignSpec, Run
 from sim_vehicle.paper.reproduce import exp1_metrics, sim2_metrics
 from sim_vehicle.paper.scenarios import Scenario
 from sim_vehicle.paper.simulate import BatchResult, Trajectory, simulate, simulate_batch
+from sim_vehicle.physics import kernel
 
 log = logging.getLogger(__name__)
 
@@ -83,6 +86,46 @@ FLY: dict[str, Callable[[Scenario, ControlParams, list[int], float | None], list
 }
 #: The metric the paired comparison ranks by (lower is better), per scenario.
 PRIMARY_METRIC = "rms_3d_m"
+
+
+#: Scenario -> the compiled kernel its runs spend their time in (what a cold cache compiles at the first task).
+KERNEL: dict[str, Callable[..., Any]] = {"exp1": kernel.run_batch, "sim2": kernel.run, "square": kernel.run}
+COMPILE_NOTICE = "compiling the flight kernels once (about 60 s on a cold cache; `make compile` does it ahead)"
+#: Simulated seconds of the run that compiles the kernels (its types are a campaign run's, its length is not).
+COMPILE_RUN_S = 0.05
+
+
+def kernels_cold(scenario: str) -> bool:
+    """True when numba's cache (of this process's machine and ``NUMBA_CACHE_DIR``) lacks ``scenario``'s kernel."""
+    return needs_compiling(KERNEL[scenario])
+
+
+def compile_kernels(spec: CampaignSpec, params: ControlParams) -> None:
+    """Compile ``spec``'s kernel into numba's cache (or load it), by one short run of the types a task uses."""
+    sc = spec.scenario_obj()
+    if spec.scenario == "exp1":
+        simulate_batch(sc, params, [0], duration_s=COMPILE_RUN_S)
+    else:
+        simulate(sc, params, seed=0, duration_s=COMPILE_RUN_S)
+
+
+def _compile_once(spec: CampaignSpec, params: ControlParams, client: Any) -> None:
+    """On a cold cache: say so on stderr and compile the kernel once (in this process, or in one worker of
+    ``client``), so that the tasks load it from the disk cache instead of every worker compiling it at once."""
+    if client is None:
+        if kernels_cold(spec.scenario):
+            print(COMPILE_NOTICE, file=sys.stderr, flush=True)
+            compile_kernels(spec, params)
+        return
+    fut = client.submit(kernels_cold, spec.scenario, pure=False)
+    try:
+        if fut.result():
+            print(COMPILE_NOTICE, file=sys.stderr, flush=True)
+            fut = client.submit(compile_kernels, spec, params, pure=False)
+            fut.result()
+    except KeyboardInterrupt:
+        client.cancel([fut], force=True)
+        raise
 
 
 def _set_numba_threads(n: int | None) -> None:
@@ -144,6 +187,10 @@ def run_campaign(spec: CampaignSpec, client: Any = None, *, progress: Progress |
     gains = {(law, values): spec.control_params(law, values) for law in spec.laws for values in spec.param_grid()}
     rows: list[Row] = []
     report = progress or (lambda done, total: None)
+    try:
+        _compile_once(spec, next(iter(gains.values())), client)
+    except KeyboardInterrupt:
+        return CampaignResult([], len(runs), interrupted=True)
     report(0, len(runs))
     if client is None:
         try:
