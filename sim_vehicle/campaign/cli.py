@@ -24,6 +24,8 @@ CONNECT_TIMEOUT_S = 5.0
 EXIT_INTERRUPTED = 130
 #: How long the LocalCluster may take to close gracefully before its worker processes are ended.
 CLOSE_TIMEOUT_S = 3.0
+#: From this many finished runs, an interrupted campaign says that its report's bootstrap takes a while.
+SLOW_REPORT_RUNS = 2000
 #: Dask's per-worker statistical profiler, switched off in our workers (config key and environment variable).
 PROFILE_KEY = "distributed.worker.profile.enabled"
 PROFILE_ENV = "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED"
@@ -219,8 +221,12 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:  # before any run finished (e.g. while the cluster started)
         print("\nsim-vehicle campaign: interrupted before any run finished; nothing written", file=sys.stderr)
         return EXIT_INTERRUPTED
-    doc = build_report(result.rows, spec)
+    # the runs first: they are what a second Ctrl+C or a kill during the report's bootstrap must not lose
     write_parquet(result.rows, spec, args.out / "runs.parquet")  # also with no rows: no stale file left
+    if result.interrupted and len(result.rows) >= SLOW_REPORT_RUNS:
+        print(f"\nsim-vehicle campaign: interrupted: {args.out / 'runs.parquet'} written; computing the report of "
+              f"{len(result.rows)} runs (bootstrap CIs, about {len(result.rows) / 2000:.0f} s)", file=sys.stderr)
+    doc = build_report(result.rows, spec)
     text = to_json_text(doc)
     (args.out / "report.json").write_text(text)
     if args.json is not None:

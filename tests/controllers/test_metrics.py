@@ -137,3 +137,17 @@ def test_ci95_of_mean_edges_and_a_real_interval() -> None:
     lo, hi = ci95_of_mean(x)  # type: ignore[misc]
     assert lo < float(np.mean(x)) < hi and hi - lo < 0.05
     assert ci95_of_mean(x) == [lo, hi]  # seeded: the same values give the same interval
+
+
+@pytest.mark.parametrize("n", [3, 101, 400])
+def test_ci95_of_mean_in_batches_is_scipys_interval_drawn_all_at_once(n: int) -> None:
+    """Drawing the resamples in batches (bounded memory, faster for big campaigns) gives exactly the interval of
+    one draw of all 9999: the reports' numbers did not move when batching came in."""
+    from scipy.stats import bootstrap
+
+    from controllers.metrics import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, ci95_of_mean
+
+    x = np.random.default_rng(n).gamma(2.0, 0.02, size=n)
+    whole = bootstrap((x,), np.mean, confidence_level=0.95, n_resamples=BOOTSTRAP_RESAMPLES,
+                      rng=np.random.default_rng(BOOTSTRAP_SEED)).confidence_interval
+    assert ci95_of_mean(x) == [float(whole.low), float(whole.high)]
