@@ -225,8 +225,8 @@ def hover_score(t_s: np.ndarray, pos_enu_m: np.ndarray, objective_enu_m: tuple[f
 #: Resamples and seed of ``ci95_of_mean``: seeded, so the same values give the same interval on every run.
 BOOTSTRAP_RESAMPLES = 9999
 BOOTSTRAP_SEED = 0
-#: Resamples drawn at a time: the same interval as all at once (the same draws in the same order), in bounded
-#: memory and 3-6x faster from a few thousand values up (a 10,000-seed campaign's report, a Ctrl+C'd one's exit).
+#: Resamples drawn at a time: the same interval as all at once (the same draws in the same order), in memory
+#: bounded by 250 x n instead of 9999 x n indices (a 10,000-seed campaign's report).
 BOOTSTRAP_BATCH = 250
 
 
