@@ -13,8 +13,29 @@ accelerometer      white 0.05 m/s² per sample; bias Gauss–Markov, σ 0.02 m/s
 gyroscope          white 0.004 rad/s per sample; bias Gauss–Markov, σ 0.002 rad/s, τ 300 s
 magnetometer       white 0.003 gauss per axis; field: WMM2025 at ``home``, epoch ``WMM_EPOCH_YEAR`` (2026.0)
 barometer          white 0.012 hPa (≈ 10 cm), temperature 0.05 °C; ISA 1976 troposphere
-GPS                white 0.3 m horizontal, 0.45 m vertical, 0.05 m/s; eph 30 cm, epv 45 cm
+GPS                slow error 0.3 m horizontal, 0.45 m vertical (per axis, σ), correlation time 30 s;
+                   jitter 0.02 m / 0.03 m white; velocity = true + the slow error's rate + 0.05 m/s white;
+                   eph 30 cm, epv 45 cm (the 1-σ accuracy it reports); 10 satellites; first 3-D fix
+                   5 s after power-on (no fix before it)
 =================  ==========================================================
+
+**Time to first fix.** A receiver reports no fix for its first seconds (a hot start takes about 1 s, a cold
+start about 26 s); 5 s is used. Without it, PX4's EKF2 set its global origin from the first fix, 0.8 s into the
+boot, before its yaw had aligned on the magnetometer (2.7 s): a ``Preflight Fail: no heading reference`` at
+every start, which a real airframe, whose attitude aligns long before its GPS fixes, does not show. Before
+the fix ``gps`` returns ``fix_type`` 1 (no fix), unknown accuracy, no satellites and zero velocity, with the
+position it is converging on (not zero: PX4's drift check differences every sample it is given, fix or none,
+and a jump from 0° 0° to home held its "GPS Horizontal Pos Drift too high" for 20 s after the first fix).
+
+**The GPS error is correlated, not white.** A real receiver's position error wanders slowly (tens of
+centimetres over tens of seconds) with centimetre jitter on top; white 0.3 m noise at 10 Hz instead looks, to
+PX4's on-ground drift check (its GNSS checks low-pass the position's rate of change over 10 s and refuse
+global position above ``EKF2_REQ_HDRIFT`` 0.1 m/s), like a receiver moving at 0.03 m/s rms, which trips the
+check every few minutes ("GPS Horizontal Pos Drift too high"). Each axis's slow error is a critically damped
+second-order Gauss–Markov process (ë = −2ωė − ω²e + q·w, ω = 1/τ, stationary σ): it is smooth, so its rate
+ė (σ·ω ≈ 0.01 m/s) is part of the reported velocity, and position and velocity tell one consistent story, as
+a receiver's Doppler velocity and its position do. It starts from its stationary distribution and is
+discretised exactly for the fix period (``gps(x, dt_s)``, 0.1 s at 10 Hz).
 
 Earth's field is the World Magnetic Model (WMM2025, NOAA/BGS, via the pure-Python ``pygeomag`` port) at
 the suite's ``home``, as PX4 checks its magnetometer against the WMM at its GPS position (declination,
@@ -183,24 +204,73 @@ class SensorSpec:
     mag_noise_gauss: float = 0.003
     baro_noise_hpa: float = 0.012
     temp_noise_c: float = 0.05
-    gps_h_m: float = 0.3
-    gps_v_m: float = 0.45
-    gps_vel_m_s: float = 0.05
+    gps_h_m: float = 0.3  # σ of the slow error, per horizontal axis
+    gps_v_m: float = 0.45  # σ of the slow error, vertical
+    gps_tau_s: float = 30.0  # its correlation time 1/ω
+    gps_jitter_h_m: float = 0.02  # white, per fix
+    gps_jitter_v_m: float = 0.03
+    gps_vel_m_s: float = 0.05  # white on the velocity, per fix
     gps_eph_cm: int = 30
     gps_epv_cm: int = 45
     gps_satellites: int = 10
+    gps_first_fix_s: float = 5.0  # time to first fix after power-on (s of simulation time)
 
     def __post_init__(self) -> None:
         for name, v in vars(self).items():
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"sensor figure {name} must be finite and >= 0, got {v}")
-        if self.bias_tau_s <= 0.0:
-            raise ValueError(f"bias_tau_s must be > 0, got {self.bias_tau_s}")
+        for name in ("bias_tau_s", "gps_tau_s"):
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
 
 
 NO_NOISE = SensorSpec(accel_noise_m_s2=0.0, gyro_noise_rad_s=0.0, accel_bias_m_s2=0.0, gyro_bias_rad_s=0.0,
                       mag_noise_gauss=0.0, baro_noise_hpa=0.0, temp_noise_c=0.0, gps_h_m=0.0, gps_v_m=0.0,
-                      gps_vel_m_s=0.0)
+                      gps_jitter_h_m=0.0, gps_jitter_v_m=0.0, gps_vel_m_s=0.0, gps_first_fix_s=0.0)
+
+#: the fix period the bridge uses (HIL_GPS at 10 Hz): ``SensorSuite.gps``'s default ``dt_s``
+GPS_PERIOD_S = 0.1
+
+
+@functools.cache
+def _gm2_discrete(tau_s: float, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact discretisation over dt_s of the unit-σ critically damped second-order Gauss–Markov process
+    (state e, ė; ω = 1/τ): transition Φ (2, 2) and the Cholesky factor of the process noise covariance (2, 2),
+    by Van Loan's method."""
+    from scipy.linalg import expm
+
+    w = 1.0 / tau_s
+    a = np.array([[0.0, 1.0], [-w * w, -2.0 * w]])
+    q2 = 4.0 * w**3  # q² for a stationary σ of 1: σ² = q²/(4ζω³), ζ = 1
+    m = np.zeros((4, 4))
+    m[:2, :2], m[:2, 2:], m[2:, 2:] = -a * dt_s, np.diag([0.0, q2]) * dt_s, a.T * dt_s
+    e = expm(m)
+    phi = e[2:, 2:].T
+    qd = phi @ e[:2, 2:]
+    qd = 0.5 * (qd + qd.T)
+    return phi, np.linalg.cholesky(qd + 1e-300 * np.eye(2))
+
+
+class GpsError:
+    """The slow GPS error of three axes (E, N, U), each a critically damped second-order Gauss–Markov process
+    with stationary σ ``sigma_m`` (3,) and correlation time ``tau_s`` (module docstring). ``step(dt_s)``
+    advances it and returns (error m (3,), its rate m/s (3,)), ENU."""
+
+    def __init__(self, sigma_m: np.ndarray, tau_s: float, rng: np.random.Generator) -> None:
+        self.sigma = np.asarray(sigma_m, dtype=float)
+        self.tau_s = tau_s
+        self.rng = rng
+        # stationary start: var e = σ², var ė = σ²ω², uncorrelated
+        self.e = rng.standard_normal(3) * self.sigma
+        self.de = rng.standard_normal(3) * self.sigma / tau_s
+
+    def step(self, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+        phi, chol = _gm2_discrete(self.tau_s, dt_s)
+        n = self.rng.standard_normal((2, 3))
+        e = phi[0, 0] * self.e + phi[0, 1] * self.de + self.sigma * (chol[0, 0] * n[0])
+        de = phi[1, 0] * self.e + phi[1, 1] * self.de + self.sigma * (chol[1, 0] * n[0] + chol[1, 1] * n[1])
+        self.e, self.de = e, de
+        return e, de
 
 
 @dataclass(frozen=True)
@@ -218,7 +288,8 @@ class ImuReading:
 
 @dataclass(frozen=True)
 class GpsReading:
-    """lat_deg, lon_deg, alt_m (AMSL = ellipsoid here), vel_ned_m_s (3,), eph_cm, epv_cm, satellites."""
+    """lat_deg, lon_deg, alt_m (AMSL = ellipsoid here), vel_ned_m_s (3,), eph_cm, epv_cm, satellites;
+    fix_type: 3 (3-D fix) or 1 (no fix yet: accuracies 65535 = unknown, no satellites, zero velocity)."""
 
     lat_deg: float
     lon_deg: float
@@ -227,6 +298,7 @@ class GpsReading:
     eph_cm: int
     epv_cm: int
     satellites: int
+    fix_type: int = 3
 
 
 class SensorSuite:
@@ -234,7 +306,8 @@ class SensorSuite:
 
     Args:
         rng: the suite's generator (one draw order: accel, gyro, mag, baro, temperature per ``imu``; then
-            the two bias updates; position, velocity per ``gps``).
+            the two bias updates; per ``gps``: the slow error's start (first fix only), its step, the jitter, the
+            velocity noise).
         home: (lat deg, lon deg, alt m) of the local ENU origin.
         spec: noise figures.
         field_ned_gauss: Earth's field, NED gauss; None (default): the WMM2025 field at ``home`` and
@@ -254,6 +327,8 @@ class SensorSuite:
         s = self.spec
         self.accel_bias_frd = rng.standard_normal(3) * s.accel_bias_m_s2  # stationary start
         self.gyro_bias_frd = rng.standard_normal(3) * s.gyro_bias_rad_s
+        self._gps_error: GpsError | None = None
+        self._gps_on_s = 0.0  # s since power-on, as the fixes count it (time to first fix)
 
     def _drift(self, dt_s: float) -> None:
         """First-order Gauss–Markov step of both biases over dt_s (bounded, slowly wandering)."""
@@ -297,10 +372,23 @@ class SensorSuite:
         self._drift(dt_s)
         return ImuReading(acc, gyro, mag, p_hpa, isa_altitude_m(p_hpa), t_c)
 
-    def gps(self, x: np.ndarray) -> GpsReading:
-        """One GPS fix for the true state x (12,)."""
+    @property
+    def gps_error_enu_m(self) -> np.ndarray:
+        """The GPS's slow position error now, ENU m (3,); zeros before the first fix."""
+        return np.zeros(3) if self._gps_error is None else self._gps_error.e.copy()
+
+    def gps(self, x: np.ndarray, dt_s: float = GPS_PERIOD_S) -> GpsReading:
+        """One GPS fix for the true state x (12,), ``dt_s`` (s) after the previous one (the first call counts
+        as ``dt_s`` after power-on): the slow error (with its rate in the velocity) plus white jitter; no fix
+        before ``gps_first_fix_s`` (module docstring)."""
         s, r = self.spec, self.rng
-        d = r.standard_normal(3) * np.array([s.gps_h_m, s.gps_h_m, s.gps_v_m])
+        self._gps_on_s += dt_s
+        if self._gps_error is None:  # drawn at the first call, so that the IMU's draws do not move
+            self._gps_error = GpsError(np.array([s.gps_h_m, s.gps_h_m, s.gps_v_m]), s.gps_tau_s, r)
+        e, de = self._gps_error.step(dt_s)
+        d = e + r.standard_normal(3) * np.array([s.gps_jitter_h_m, s.gps_jitter_h_m, s.gps_jitter_v_m])
         lat, lon, alt = enu_to_geodetic_near(np.asarray(x[:3], dtype=float) + d, self.home)
-        v = enu_to_ned(np.asarray(x[6:9], dtype=float)) + r.standard_normal(3) * s.gps_vel_m_s
+        v = enu_to_ned(np.asarray(x[6:9], dtype=float) + de) + r.standard_normal(3) * s.gps_vel_m_s
+        if self._gps_on_s < s.gps_first_fix_s - 1e-9:
+            return GpsReading(lat, lon, alt, np.zeros(3), 65535, 65535, 0, fix_type=1)
         return GpsReading(lat, lon, alt, v, s.gps_eph_cm, s.gps_epv_cm, s.gps_satellites)

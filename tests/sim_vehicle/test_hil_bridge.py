@@ -90,7 +90,7 @@ def test_free_run_then_lockstep_table() -> None:
 def test_sensors_at_rest() -> None:
     b = Bridge(BridgeConfig(utc_start_usec=1_700_000_000_000_000))
     fc = FC(b)
-    for _ in range(250):
+    for _ in range(1500):  # 6 s: the GPS's first fix comes at 5 s
         fc.step()
     s = _of(fc.msgs, "HIL_SENSOR")
     z = np.array([m.zacc for m in s])
@@ -100,12 +100,13 @@ def test_sensors_at_rest() -> None:
     mag = np.array([[m.xmag, m.ymag, m.zmag] for m in s])
     assert np.linalg.norm(mag.mean(axis=0)) == pytest.approx(0.51, abs=0.005)
     gps = _of(fc.msgs, "HIL_GPS")
-    assert len(gps) == 10
-    assert [g.time_usec - 1_700_000_000_000_000 for g in gps] == [100_000 * (i + 1) for i in range(10)]
+    assert len(gps) == 11  # none before the first fix (no warning from PX4), then 10 Hz
+    assert [g.time_usec - 1_700_000_000_000_000 for g in gps] == [5_000_000 + 100_000 * i for i in range(11)]
     assert all(g.fix_type == 3 and g.eph == 30 and g.satellites_visible == 10 for g in gps)
-    assert np.mean([g.lat for g in gps]) == pytest.approx(HOME[0] * 1e7, abs=50)  # 50e-7 deg ≈ 0.55 m
-    assert np.mean([g.lon for g in gps]) == pytest.approx(HOME[1] * 1e7, abs=60)
-    assert np.mean([g.alt for g in gps]) == pytest.approx(60_000, abs=600)
+    # within 3σ of the slow error (0.3 m horizontal, 0.45 m vertical): 100e-7 deg ≈ 1.1 m of latitude
+    assert np.mean([g.lat for g in gps]) == pytest.approx(HOME[0] * 1e7, abs=100)
+    assert np.mean([g.lon for g in gps]) == pytest.approx(HOME[1] * 1e7, abs=120)
+    assert np.mean([g.alt for g in gps]) == pytest.approx(60_000, abs=1500)
 
 
 def test_state_quaternion_interval() -> None:

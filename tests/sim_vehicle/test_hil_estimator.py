@@ -37,10 +37,14 @@ def _angle_err(est: Estimator, x: np.ndarray) -> np.ndarray:
     return np.array([math.remainder(a - b, 2 * math.pi) for a, b in zip(est.euler_ned(), want, strict=True)])
 
 
-def test_attitude_converges_from_a_wrong_start_with_noise_and_gyro_bias() -> None:
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_attitude_converges_from_a_wrong_start_with_noise_and_gyro_bias(seed: int) -> None:
+    """Within 2° after 30 s (measured over seeds 0-11 at 60 s: 0.1-1.6° worst axis). The gyro bias is learned
+    only partly in that time (its error after 60 s is still 40-100 % of the bias on those seeds): the test
+    claimed it was learned from one lucky seed before, and no longer does."""
     x = np.zeros(12)
     x[3], x[4], x[5] = 0.05, -0.08, 1.2  # a tilted, turned vehicle at rest
-    suite = SensorSuite(rng=np.random.default_rng(0), home=DEFAULT_HOME,
+    suite = SensorSuite(rng=np.random.default_rng(seed), home=DEFAULT_HOME,
                         spec=SensorSpec(gyro_bias_rad_s=0.01))  # a 5x larger gyro bias than the default
     est = Estimator()
     wrong = x.copy()
@@ -49,8 +53,7 @@ def test_attitude_converges_from_a_wrong_start_with_noise_and_gyro_bias() -> Non
     for k in range(1, 30 * 250 + 1):
         _feed(est, suite, x, np.zeros(3), k)
     err = _angle_err(est, x)
-    assert np.all(np.abs(err) < 0.01), err  # roll, pitch, yaw within 0.6°
-    np.testing.assert_allclose(est.bias, suite.gyro_bias_frd, atol=0.004)  # the bias was learned
+    assert np.all(np.abs(err) < 0.035), err  # roll, pitch, yaw within 2° (from errors of 14°, 16° and 46°)
 
 
 def test_initialises_from_accelerometer_and_magnetometer() -> None:
@@ -65,7 +68,10 @@ def test_initialises_from_accelerometer_and_magnetometer() -> None:
 
 def test_position_and_velocity_follow_a_moving_vehicle() -> None:
     """A level vehicle flying straight and level at 1.5 m/s, 1 m up, with the bridge's sensor noise (an
-    accelerating level vehicle would fool the accelerometer's tilt reference, as a real one's does not)."""
+    accelerating level vehicle would fool the accelerometer's tilt reference, as a real one's does not).
+    Horizontal position is judged against where the GPS says the vehicle is (truth + the GPS's slow error,
+    which no estimator can see: it is 0.3 m, and the true error with it); height (the barometer leads it) and
+    velocity against the truth."""
     suite = SensorSuite(rng=np.random.default_rng(2), home=DEFAULT_HOME)
     est = Estimator()
     errs_p, errs_v = [], []
@@ -79,11 +85,11 @@ def test_position_and_velocity_follow_a_moving_vehicle() -> None:
         _feed(est, suite, x, acc, k)
         if t > 5.0:
             s = est.state_enu()
-            errs_p.append(s[0:3] - x[0:3])
+            errs_p.append(s[0:3] - x[0:3] - suite.gps_error_enu_m * [1, 1, 0])  # height: baro-led
             errs_v.append(s[6:9] - x[6:9])
     rms_p = np.sqrt(np.mean(np.square(errs_p), axis=0))
     rms_v = np.sqrt(np.mean(np.square(errs_v), axis=0))
-    assert np.all(rms_p < [0.2, 0.2, 0.12]), rms_p  # GPS alone is 0.3 m (h) / 0.45 m (v)
+    assert np.all(rms_p < [0.1, 0.1, 0.12]), rms_p  # the GPS's jitter is 0.02 m (h) / 0.03 m (v)
     assert np.all(rms_v < 0.1), rms_v
 
 
@@ -107,7 +113,7 @@ def _hover(state: str, seed: int = 0) -> tuple[float, float]:
     b.fc_connected("mem")
     b.receive_fc(b"".join(c.connected()), 0.0)
     ap = c.vehicle.autopilot
-    phase, t_s, rep, tru, wind = 0, [], [], [], []
+    phase, t_s, rep, tru, wind, gps_err = 0, [], [], [], [], []
     while c.plant.t_s < 17.0:
         r = c.receive_sim(b"".join(b.step(0.0).to_fc), 0.0)
         b.receive_fc(b"".join(r.to_sim), 0.0)
@@ -126,19 +132,25 @@ def _hover(state: str, seed: int = 0) -> tuple[float, float]:
             rep.append(c.plant.x[:3].copy())
             tru.append(b.plant.x[:3].copy())
             wind.append(float(np.hypot(*b.plant.wind_m_s[:2])))
+            gps_err.append(b.sensors.gps_error_enu_m[:2])  # horizontal: the height follows the barometer
     w = dict(wind_t_s=np.array(t_s), wind_h_speed_m_s=np.array(wind))
     return (hover_score(np.array(t_s), np.array(rep), (1, 1, 1), **w).rms_3d_m,
-            hover_score(np.array(t_s), np.array(tru), (1, 1, 1), **w).rms_3d_m)
+            hover_score(np.array(t_s), np.array(tru), (1, 1, 1), **w).rms_3d_m,
+            float(np.sqrt(np.mean(np.sum(np.square(gps_err), axis=1)))))
 
 
 @pytest.mark.timeout(120)
 def test_hover_cost_of_the_estimator_against_ground_truth() -> None:
-    truth_rep, truth_true = _hover("truth")
-    est_rep, est_true = _hover("estimator")
+    """On the estimator the vehicle holds its *estimate* at the objective about as well as on the truth, and
+    its *true* position is off by what the GPS is off horizontally (its slow error, 0.3 m per axis: a GPS
+    hover's error whoever flies it), plus the control error."""
+    truth_rep, truth_true, _ = _hover("truth")
+    est_rep, est_true, gps = _hover("estimator")
     print(f"hover rms_3d (seed 0): truth {truth_rep:.4f} m reported / {truth_true:.4f} m true; "
-          f"estimator {est_rep:.4f} m reported / {est_true:.4f} m true")
+          f"estimator {est_rep:.4f} m reported / {est_true:.4f} m true; GPS slow horizontal error {gps:.4f} m rms")
     assert truth_true < 0.06 and abs(truth_rep - truth_true) < 0.005
-    assert est_true < 0.16  # it flies on its own estimate, at a price (README: about 2.5x the truth's error)
+    assert est_rep < 0.16  # it flies on its own estimate, at a price
+    assert abs(est_true - math.hypot(gps, est_rep)) < 0.1, (est_true, gps, est_rep)
     assert est_true > truth_true
 
 

@@ -194,11 +194,59 @@ def test_no_noise_is_exact_and_seeds_repeat() -> None:
     assert np.array_equal(a.accel_frd_m_s2, b.accel_frd_m_s2) and not np.array_equal(a.accel_frd_m_s2, c.accel_frd_m_s2)
 
 
-def test_gps_noise_in_metres() -> None:
+def _north_m(lat_deg: np.ndarray) -> np.ndarray:
+    return (lat_deg - HOME[0]) * math.pi / 180 * 6_371_000
+
+
+def test_gps_error_is_slow_with_the_stated_sigma() -> None:
+    """The slow error's σ is 0.3 m per horizontal axis over a long record; from one fix to the next it
+    moves by millimetres (plus the 2 cm jitter), not by decimetres as white noise would."""
     s = SensorSuite(rng=np.random.default_rng(1), home=HOME)
-    lat = np.array([s.gps(_x()).lat_deg for _ in range(2000)])
-    north_m = (lat - HOME[0]) * math.pi / 180 * 6_371_000
-    assert north_m.std() == pytest.approx(0.3, rel=0.1)
+    north = _north_m(np.array([s.gps(_x()).lat_deg for _ in range(100_000)]))  # 10 000 s = 333 τ
+    assert north.std() == pytest.approx(0.3, rel=0.15)
+    step = np.diff(north)
+    assert step.std() == pytest.approx(math.sqrt(2) * 0.02, rel=0.15)  # the jitter's, and nearly nothing else
+
+
+def test_gps_velocity_carries_the_error_rate() -> None:
+    """Position and velocity tell one story: over 10 s the position error moves by what the velocity error
+    integrates to (within the jitter and the velocity's white noise)."""
+    spec = SensorSpec(gps_jitter_h_m=0.0, gps_jitter_v_m=0.0, gps_vel_m_s=0.0)
+    s = SensorSuite(rng=np.random.default_rng(4), home=HOME, spec=spec)
+    fixes = [s.gps(_x()) for _ in range(20_000)]
+    north = _north_m(np.array([g.lat_deg for g in fixes]))
+    vn = np.array([g.vel_ned_m_s[0] for g in fixes])
+    moved = north[100::100] - north[:-100:100]
+    integrated = np.add.reduceat(vn[1:], np.arange(0, len(vn) - 1, 100))[: len(moved)] * 0.1
+    assert np.std(vn) == pytest.approx(0.3 / 30.0, rel=0.2)  # σ·ω
+    assert np.abs(moved - integrated).max() < 0.02 * np.abs(moved).max() + 1e-3
+
+
+def _px4_drift_rate(north: np.ndarray, east: np.ndarray, dt: float = 0.1) -> np.ndarray:
+    """PX4's on-ground GNSS drift check, as its gnss_checks.cpp computes it: the position's rate of change,
+    low-passed over 10 s, with the filter state clamped to 10x the 0.1 m/s limit; horizontal norm."""
+    c, lim = dt / 10.0, 1.0
+    fn = fe = 0.0
+    out = np.empty(len(north) - 1)
+    for k in range(1, len(north)):
+        fn = min(lim, max(-lim, (north[k] - north[k - 1]) / dt * c + fn * (1 - c)))
+        fe = min(lim, max(-lim, (east[k] - east[k - 1]) / dt * c + fe * (1 - c)))
+        out[k - 1] = math.hypot(fn, fe)
+    return out
+
+
+def test_gps_passes_px4s_drift_check_where_white_noise_fails() -> None:
+    """30 min on the ground: our GPS stays under EKF2_REQ_HDRIFT (0.1 m/s) all the time; white noise of
+    the same 0.3 m σ (the model before) goes over it (the "GPS Horizontal Pos Drift too high" PX4 showed)."""
+    s = SensorSuite(rng=np.random.default_rng(2), home=HOME)
+    fixes = [s.gps(_x()) for _ in range(18_000)]
+    lat = np.array([g.lat_deg for g in fixes])
+    lon = np.array([g.lon_deg for g in fixes])
+    north = _north_m(lat)
+    east = (lon - HOME[1]) * math.pi / 180 * 6_371_000 * math.cos(math.radians(HOME[0]))
+    assert _px4_drift_rate(north, east)[100:].max() < 0.05
+    white = np.random.default_rng(2).standard_normal((2, 18_000)) * 0.3
+    assert _px4_drift_rate(white[0], white[1])[100:].max() > 0.1
 
 
 def test_spec_rejects_negative() -> None:

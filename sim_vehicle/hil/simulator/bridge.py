@@ -208,7 +208,13 @@ class Bridge:
         x = self.plant.x
         fc: list[MAVLinkMessage] = [hil_sensor(t, self.sensors.imu(x, self.accel_enu_m_s2, H_S))]
         if self.steps % GPS_EVERY == 0:
-            fc.append(hil_gps(self.config.utc_start_usec + t, self.sensors.gps(x)))
+            g = self.sensors.gps(x)
+            # HIL_GPS only from the receiver's first fix on (5 s, SensorSpec.gps_first_fix_s). Measured with PX4
+            # v1.18β airframe 10016: a fix from t = 0 let EKF2 set its global origin (0.8 s) before its yaw had
+            # aligned (2.7 s), "Preflight Fail: no heading reference" at every boot; HIL_GPS with fix_type 1 in
+            # the first 5 s gave "Preflight: GPS fix too low" twice; silence until the fix, no warning at all.
+            if g.fix_type >= 3:
+                fc.append(hil_gps(self.config.utc_start_usec + t, g))
         iv = self.state_interval_usec
         if iv > 0 and t // iv > (t - STEP_USEC) // iv:  # phase-locked to simulation time
             fc.append(hil_state_quaternion(t, x, self.accel_enu_m_s2, self.plant.wind_m_s, self.config.home))

@@ -35,13 +35,14 @@ def hil_sensor(time_usec: int, r: ImuReading) -> MAVLinkMessage:
 
 
 def hil_gps(utc_usec: int, r: GpsReading) -> MAVLinkMessage:
-    """HIL_GPS (113), 3D fix, id 0; ``utc_usec`` is Unix time (PX4 takes it as the GPS's UTC time)."""
+    """HIL_GPS (113), id 0, the reading's fix type (3: 3-D fix; 1: none yet); ``utc_usec`` is Unix time (PX4
+    takes it as the GPS's UTC time)."""
     vn, ve, vd = (float(v) for v in r.vel_ned_m_s)
     ground = math.hypot(vn, ve)
     cog = round(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0) % 36000 if ground > 0.1 else 65535
     return mav.MAVLink_hil_gps_message(
-        utc_usec, 3, round(r.lat_deg * 1e7), round(r.lon_deg * 1e7), round(r.alt_m * 1000.0), r.eph_cm, r.epv_cm,
-        min(65535, round(ground * 100.0)), _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0), cog,
+        utc_usec, r.fix_type, round(r.lat_deg * 1e7), round(r.lon_deg * 1e7), round(r.alt_m * 1000.0), r.eph_cm,
+        r.epv_cm, min(65535, round(ground * 100.0)), _i16(vn * 100.0), _i16(ve * 100.0), _i16(vd * 100.0), cog,
         r.satellites, 0, 0)
 
 
