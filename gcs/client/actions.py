@@ -78,7 +78,9 @@ class Actions:
                                      main_mode, sub_mode)
 
     async def goto(self, e_m: float, n_m: float, u_m: float, *, yaw_deg: float | None = None) -> None:
-        """DO_REPOSITION to the local ENU point (m from home) as COMMAND_INT, GLOBAL_RELATIVE_ALT_INT.
+        """DO_REPOSITION to the local ENU point (m from home) as COMMAND_INT in MAV_FRAME_GLOBAL, altitude AMSL
+        (home's + ``u_m``), as MAVSDK's ``goto_location`` sends it: PX4 (v1.18) takes COMMAND_INT's z as AMSL
+        whatever the frame, so a relative-altitude frame sent it to 1 m *above sea level* (it landed).
 
         Raises:
             CommandFailed: no HOME_POSITION received yet (the ENU origin is unknown).
@@ -91,8 +93,8 @@ class Actions:
         lat, lon, _ = frames.enu_to_geodetic(np.array((e_m, n_m, 0.0)), home_lla)
         yaw = math.nan if yaw_deg is None else float(yaw_deg)
         await self._commands.command(mav.MAV_CMD_DO_REPOSITION, -1.0, mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE,
-                                     0.0, yaw, round(lat * 1e7), round(lon * 1e7), float(u_m), use_int=True,
-                                     frame=mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+                                     0.0, yaw, round(lat * 1e7), round(lon * 1e7), home.alt_m + float(u_m),
+                                     use_int=True, frame=mav.MAV_FRAME_GLOBAL)
 
     async def start_mission(self) -> None:
         """MISSION_START 0, 0: fly the whole mission from its first item."""

@@ -83,6 +83,9 @@ class State:
     home: Home | None = None
     attitude_deg: tuple[float, float, float] | None = None
     battery_fraction: float | None = None
+    #: the vehicle's pre-arm checks (SYS_STATUS bit MAV_SYS_STATUS_PREARM_CHECK, as MAVSDK's is_armable reads
+    #: it): True passing, False failing, None when the vehicle does not report the bit (or before SYS_STATUS)
+    prearm_ok: bool | None = None
     wind: Wind | None = None
     law: int | None = None
     ctl: tuple[float, ...] | None = None
@@ -183,6 +186,17 @@ def _battery(s: State, m: MAVLinkMessage) -> None:
         s.battery_fraction = int(m.battery_remaining) / 100.0
 
 
+_PREARM = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK
+
+
+def _sys_status(s: State, m: MAVLinkMessage) -> None:
+    _battery(s, m)
+    if int(m.onboard_control_sensors_present) & _PREARM:
+        s.prearm_ok = bool(int(m.onboard_control_sensors_health) & _PREARM)
+    else:
+        s.prearm_ok = None
+
+
 def _extended(s: State, m: MAVLinkMessage) -> None:
     s.landed_state = enum_name("MAV_LANDED_STATE", int(m.landed_state))
 
@@ -237,7 +251,7 @@ _HANDLERS = {
     "GLOBAL_POSITION_INT": _global_position,
     "HOME_POSITION": _home,
     "ATTITUDE": _attitude,
-    "SYS_STATUS": _battery,
+    "SYS_STATUS": _sys_status,
     "BATTERY_STATUS": _battery,
     "EXTENDED_SYS_STATE": _extended,
     "WIND_COV": _wind,

@@ -174,6 +174,13 @@ class Vehicle:
         return self._state.snapshot()
 
     @property
+    def autopilot(self) -> int | None:
+        """MAV_AUTOPILOT of the vehicle's autopilot (its compid-1 HEARTBEAT; None before one): 12 PX4,
+        3 ArduPilot. Our sim-vehicle says 12 too (docs/clients.md); its ``CTL_LAW`` parameter tells it apart."""
+        peer = self._peers.peers.get((self.sysid, 1))
+        return None if peer is None else peer.autopilot
+
+    @property
     def link(self) -> LinkHealth:
         """Link health of this vehicle's system, computed now."""
         peers = [p for (sysid, _), p in self._peers.peers.items() if sysid == self.sysid]

@@ -8,8 +8,12 @@ Phases of one law (each announced to the progress display and written to ``/gcs/
              process that exits first ends the wait at once: with status 2 (it refused its arguments, e.g. the
              preset) before the first law flew, the experiment stops (:class:`VehicleRefused`, exit 2)
 ``law``      ``CTL_LAW`` set (``Vehicle.set_law``) and, when the vehicle streams ``CTL``, confirmed by the
-             law index CTL[Ctl.LAW]; with ``--connect`` skipped when the vehicle has no ``CTL_LAW``
-``arm``      the objective is recorded (``Vehicle.set_objective``), HOME_POSITION requested, then armed
+             law index CTL[Ctl.LAW]. With ``--connect`` the vehicle is first probed: one without ``CTL_LAW``
+             (PX4, ArduPilot) runs its own controller, so it is flown once, named by its HEARTBEAT's autopilot
+             (``px4``, ``ardupilot``, else ``vehicle``), and this phase is left out
+``arm``      the objective is recorded (``Vehicle.set_objective``), HOME_POSITION requested, the pre-arm checks
+             awaited (SYS_STATUS, when the vehicle reports them), then armed; a TEMPORARILY_REJECTED arm is
+             asked again each second for up to ``READY_TIMEOUT_S`` (a PX4 just booted)
 ``takeoff``  NAV_TAKEOFF to the objective's height; done when the vehicle reports landed state IN_AIR
              (its "Takeoff complete")
 ``goto``     DO_REPOSITION to the objective
@@ -33,6 +37,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import logging
 import math
 import os
@@ -66,7 +71,10 @@ LAND_TIMEOUT_S = 60.0  # vehicle s
 GUST_MARGIN_S = 0.5  # vehicle s held after the gust's end (WIND_COV runs at 10 Hz)
 CONNECT_TIMEOUT_S = 30.0  # wall s (the vehicle process loads its compiled kernels first)
 LAW_CONFIRM_S = 3.0  # wall s for CTL[Ctl.LAW] to show the new law
-HOME_TIMEOUT_S = 10.0  # wall s for HOME_POSITION
+HOME_TIMEOUT_S = 30.0  # wall s for HOME_POSITION (PX4 sets home once its GPS has fixed and passed its checks)
+READY_TIMEOUT_S = 60.0  # wall s for the vehicle's pre-arm checks to pass (SYS_STATUS), after home
+ARM_RETRY_S = 1.0  # wall s between arm requests the vehicle refused for now (TEMPORARILY_REJECTED)
+MAV_RESULT_TEMPORARILY_REJECTED = 1
 RESTORE_INTERRUPTED_S = 2.0  # wall s to set a connected vehicle's streams back after Ctrl+C
 
 PHASES = ("start", "connect", "law", "arm", "takeoff", "goto", "settle", "gust", "land")
@@ -97,6 +105,8 @@ class Config:
     connect: str | None = None
     gust_from_deg: float = GUST_FROM_DEG
     preset: str = DEFAULT_PRESET  # a preset name or the absolute path of a preset file (not with connect)
+    #: the vehicle runs our laws (CTL_LAW); False for one that does not (``probe``): then ``laws`` is its label
+    own_law: bool = True
 
 
 @dataclass
@@ -191,6 +201,74 @@ async def _wait_home(v: Any) -> None:
         await asyncio.sleep(0.02)
 
 
+async def _wait_ready(v: Any) -> None:
+    """Until the vehicle's pre-arm checks pass (SYS_STATUS's PREARM_CHECK bit, what MAVSDK's ``is_armable``
+    reads; a vehicle that does not report the bit is taken as ready), bounded by READY_TIMEOUT_S. A PX4 that
+    has just booted refuses to arm ("Resolve system health failures first") until its estimator is up."""
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + READY_TIMEOUT_S
+    while v.state.prearm_ok is False:
+        if loop.time() > deadline:
+            texts = [t.text for t in v.state.statustext[-3:]]
+            raise FlightError("arm", f"pre-arm checks still failing after {READY_TIMEOUT_S:g} s"
+                              + (f" ({texts[-1]})" if texts else ""))
+        await asyncio.sleep(0.05)
+
+
+async def _arm(v: Any, progress: ProgressLike, law: str) -> None:
+    """Arm; a vehicle that refuses *for now* (TEMPORARILY_REJECTED: a PX4 whose estimator is still converging
+    says "Arming denied: Resolve system health failures first", and does not report its pre-arm state in
+    SYS_STATUS) is asked again every ``ARM_RETRY_S`` until READY_TIMEOUT_S, as a pilot presses arm again;
+    DENIED and every other refusal fail at once."""
+    from gcs.client import CommandError
+
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + READY_TIMEOUT_S
+    told = False
+    while True:
+        try:
+            await v.arm()
+            return
+        except CommandError as exc:
+            await asyncio.sleep(0.05)  # the STATUSTEXT saying why follows the ACK
+            if exc.result != MAV_RESULT_TEMPORARILY_REJECTED or loop.time() + ARM_RETRY_S > deadline:
+                raise FlightError("arm", _denied_reason(v, exc)) from None
+            if not told:
+                told = True
+                progress.phase(law, "arm", f"not ready yet ({_denied_reason(v, exc)}): asking again every "
+                               f"{ARM_RETRY_S:g} s for up to {READY_TIMEOUT_S:g} s")
+            await asyncio.sleep(ARM_RETRY_S)
+
+
+#: label of a vehicle that runs none of our laws (no CTL_LAW parameter), by its HEARTBEAT's MAV_AUTOPILOT
+AUTOPILOT_LABELS = {12: "px4", 3: "ardupilot"}
+
+
+def vehicle_label(autopilot: int | None) -> str:
+    """What ``gcs experiment --connect`` calls a vehicle without ``CTL_LAW``: ``px4``, ``ardupilot`` or
+    ``vehicle``."""
+    return AUTOPILOT_LABELS.get(autopilot if autopilot is not None else -1, "vehicle")
+
+
+async def probe(url: str) -> str | None:
+    """Connect to ``url`` once (no recording): None when the vehicle has ``CTL_LAW`` (it runs our laws), else
+    its label (:func:`vehicle_label`). Raises FlightError("connect", ...) when nothing answers."""
+    from gcs.client import GcsError, ParamError, Vehicle
+
+    try:
+        v = await Vehicle.connect(url, timeout_s=CONNECT_TIMEOUT_S)
+    except GcsError as exc:
+        raise FlightError("connect", str(exc)) from None
+    try:
+        try:
+            await v.get_param("CTL_LAW")
+        except ParamError:
+            return vehicle_label(v.autopilot)
+        return None
+    finally:
+        await v.close()
+
+
 async def fly(v: Any, cfg: Config, result: LawResult, progress: ProgressLike, tel: Telemetry) -> None:
     """The phases law .. land on a connected vehicle; fills ``result.timeline`` (vehicle boot s)."""
     law, obj = result.law, cfg.objective_enu_m
@@ -206,14 +284,16 @@ async def fly(v: Any, cfg: Config, result: LawResult, progress: ProgressLike, te
 
     await tel.first_sample("connect")
     await quiet_streams(v, off=True)
-    phase("law")
-    result.law_set = await _set_law(v, law, optional=cfg.connect is not None)
-    mark("law")
+    if cfg.own_law:
+        phase("law")
+        result.law_set = await _set_law(v, law, optional=cfg.connect is not None)
+        mark("law")
 
     phase("arm")
     v.set_objective(*obj)
     await _wait_home(v)
-    await _command("arm", v, v.arm())
+    await _wait_ready(v)
+    await _arm(v, progress, law)
     mark("armed")
 
     phase("takeoff", f"to {obj[2]:g} m")
@@ -373,6 +453,12 @@ async def run_experiment(cfg: Config, progress: ProgressLike, results: list[LawR
         loop.add_signal_handler(signal.SIGINT, on_sigint)
         handled = True
     try:
+        if cfg.connect is not None and cfg.own_law:
+            label = await probe(cfg.connect)
+            if label is not None:  # not our vehicle: it flies its own controller, once, under its own name
+                progress.phase(label, "connect", f"{cfg.connect}: no CTL_LAW parameter, so it runs its own "
+                               f"controller: flown once as {label!r} (--laws {','.join(cfg.laws)} not used)")
+                cfg = dataclasses.replace(cfg, laws=(label,), own_law=False)
         for k, law in enumerate(cfg.laws):
             await fly_law(cfg, law, progress, results, first=k == 0)
     finally:
