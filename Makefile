@@ -4,6 +4,7 @@
 # make test-fast - the same set-up, then only the pure, in-memory tests (no processes, no sockets, not slow;
 #              markers set by tests/conftest.py): < 1 min
 # make lint  - ruff check . and mypy (strict on link/ and controllers/, the rest within mypy-baseline.txt)
+# make test-px4 - the real-PX4 SITL flights (tests/px4), when PX4_BUILD points at a build; says SKIPPED otherwise
 # make bench - set up .venv with the bench extra and run the benchmarks
 # Re-running is quick: each step is a stamp file that is only rebuilt when its inputs change.
 
@@ -13,7 +14,7 @@ PY     := $(VENV)/bin/python
 PIP    := $(PY) -m pip --disable-pip-version-check -q
 SRC    := $(shell find controllers sim_vehicle -name '*.py' 2>/dev/null)
 
-.PHONY: run lint test test-fast bench compile clean
+.PHONY: run lint test test-fast test-px4 bench compile clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -53,6 +54,17 @@ test: lint $(VENV)/.compiled
 test-fast: $(VENV)/.compiled
 	@$(PY) -m pytest -q -m "not process and not slow" $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test-fast: pytest collected no tests (exit 5): failing" >&2; fi; \
+	exit $$rc
+
+# Real PX4 SITL flights (tests/px4): PX4_BUILD=<PX4>/build/px4_sitl_default (docs/px4-sitl.md); PX4 binds fixed
+# ports on 0.0.0.0, so they run in a private network namespace (unshare -rn: no root needed where user
+# namespaces are allowed). Without PX4_BUILD this says so and exits 0: nothing of CI needs PX4.
+test-px4: $(VENV)/.compiled
+	@if [ -z "$$PX4_BUILD" ]; then \
+	  echo "make test-px4: PX4_BUILD is not set: the PX4 flights are SKIPPED (build PX4 per docs/px4-sitl.md)"; \
+	  exit 0; fi; \
+	unshare -rn sh -c 'ip link set lo up && PX4_NETNS=1 $(PY) -m pytest -q -p no:cacheprovider tests/px4 $(PYTEST_ARGS)'; \
+	rc=$$?; if [ $$rc -eq 5 ]; then echo "make test-px4: pytest collected no tests (exit 5): failing" >&2; fi; \
 	exit $$rc
 
 bench: $(VENV)/.installed-bench $(VENV)/.compiled

@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+from gcs.experiment.settle import HOLD_S, RADIUS_M, STILL_M
 from gcs.experiment.telemetry import (
     INTERRUPT,
     FlightError,
@@ -123,6 +124,8 @@ class LawResult:
     hover: dict[str, Any] | None = None  # filled in by the scoring (gcs.experiment.table)
     link: dict[str, Any] | None = None  # the vehicle source's received / lost / loss_fraction (scoring)
     warnings: list[str] = field(default_factory=list)
+    settled_by: str | None = None  # "radius" | "still" (gcs.experiment.settle), None if it never settled
+    settled_off_m: float | None = None  # the 1-s mean position's distance to the objective when it settled
 
 
 class ProgressLike(Protocol):
@@ -316,7 +319,11 @@ async def fly(v: Any, cfg: Config, result: LawResult, progress: ProgressLike, te
     phase("settle")
     await tel.wait_until("settle", lambda: tel.settled, SETTLE_TIMEOUT_S, "settled")
     t_settled = mark("settled")
-    progress.phase(law, "settle", f"settled {t_settled - t_goto:.1f} s after the goto")
+    result.settled_by = tel.rule.settled_by
+    result.settled_off_m = round(tel.rule.mean_distance_m, 4)
+    how = (f"within {RADIUS_M:g} m" if result.settled_by == "radius" else
+           f"held still (within {STILL_M:g} m for {HOLD_S:g} s) {result.settled_off_m:.2f} m off")
+    progress.phase(law, "settle", f"settled {t_settled - t_goto:.1f} s after the goto, {how}")
 
     phase("gust", f"{cfg.gust_min_m_s:g}-{cfg.gust_max_m_s:g} m/s from {cfg.gust_from_deg:g}° for "
                   f"{cfg.duration_s:g} s")

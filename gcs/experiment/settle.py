@@ -14,7 +14,16 @@ within ``RADIUS_M`` (0.1 m, 3-D) of the objective and the mean velocity's magnit
 samples). *Out* restarts the hold; *unknown* neither counts for it nor restarts it.
 
 **Settled**: at least ``HOLD_S`` (2 s) of vehicle time since the first *in* verdict of the current hold, and
-the samples with an *in* verdict cover at least ``MIN_COVERAGE`` of that time. A silence longer than
+the samples with an *in* verdict cover at least ``MIN_COVERAGE`` of that time.
+
+**Or held still** (a vehicle that hovers on GPS): the same hold, on a second verdict, *still*: the window is
+valid, its mean position is within ``GPS_RADIUS_M`` (0.5 m, EKF2's GPS position noise) of the objective, its
+mean speed below ``SPEED_M_S``, and the mean position has stayed within ``STILL_M`` (0.1 m) of where it was
+when the hold began. PX4 flying our Iris on its EKF holds its *estimate* 0.05-0.3 m off the objective as the
+estimator fuses the GPS's slow error (measured), so the absolute 0.1 m never held for 2 s in 40 s; a vehicle
+that has stopped where its estimator puts the objective is as settled as it gets. A vehicle on ground truth
+(ours) meets the 0.1 m rule first, so its Experiment I is unchanged. ``settled_by`` says which rule fired:
+``"radius"`` or ``"still"`` (the experiment reports it, with the distance). A silence longer than
 ``AVERAGE_S`` (nothing is known of a whole window) or vehicle time going back (a reboot) restarts the
 windows and the hold. A sample with a non-finite time, position or velocity is ignored, as if lost.
 """
@@ -27,6 +36,8 @@ from dataclasses import dataclass
 
 RADIUS_M = 0.1
 SPEED_M_S = 0.1
+GPS_RADIUS_M = 0.5  # m: how far from the objective a still vehicle may settle (EKF2_GPS_P_NOISE, 0.5 m)
+STILL_M = 0.1  # m: how far the window's mean position may wander during a "still" hold
 HOLD_S = 2.0
 AVERAGE_S = 1.0
 SAMPLE_SPAN_S = 0.25  # vehicle s one sample may stand for (50 Hz stream: 12 lost samples in a row)
@@ -51,8 +62,13 @@ class SettleRule:
 
     def __init__(self, *, radius_m: float = RADIUS_M, speed_m_s: float = SPEED_M_S, hold_s: float = HOLD_S,
                  average_s: float = AVERAGE_S, sample_span_s: float = SAMPLE_SPAN_S,
-                 min_coverage: float = MIN_COVERAGE) -> None:
+                 min_coverage: float = MIN_COVERAGE, gps_radius_m: float = GPS_RADIUS_M,
+                 still_m: float = STILL_M) -> None:
         self.radius_m, self.speed_m_s, self.hold_s = radius_m, speed_m_s, hold_s
+        self.gps_radius_m, self.still_m = gps_radius_m, still_m
+        self.still_since: float | None = None  # vehicle s of the "still" hold's first verdict
+        self._still_from: Vec3 | None = None  # the window's mean position when that hold began
+        self._still_covered_s = 0.0
         self.average_s, self.sample_span_s, self.min_coverage = average_s, sample_span_s, min_coverage
         self._win: deque[_Sample] = deque()
         self.t_s: float | None = None  # vehicle time of the latest sample
@@ -122,9 +138,21 @@ class SettleRule:
 
     @property
     def settled(self) -> bool:
+        return self.settled_by is not None
+
+    @property
+    def settled_by(self) -> str | None:
+        """``"radius"`` (within RADIUS_M for HOLD_S), ``"still"`` (held still within GPS_RADIUS_M for HOLD_S), or
+        None (not settled)."""
         held = self.held_s
-        return (self.inside_since is not None and held >= self.hold_s
-                and self._in_covered_s >= self.min_coverage * held)
+        if (self.inside_since is not None and held >= self.hold_s
+                and self._in_covered_s >= self.min_coverage * held):
+            return "radius"
+        if self.still_since is not None and self.t_s is not None:
+            still = self.t_s - self.still_since
+            if still >= self.hold_s and self._still_covered_s >= self.min_coverage * still:
+                return "still"
+        return None
 
     # ------------------------------------------------------------------ internals
 
@@ -150,18 +178,28 @@ class SettleRule:
     def _judge(self, sample: _Sample) -> None:
         if not self.window_valid:
             return  # unknown: neither counts for the hold nor restarts it
-        if self.mean_distance_m <= self.radius_m and self.mean_speed_m_s < self.speed_m_s:
+        slow = self.mean_speed_m_s < self.speed_m_s
+        if self.mean_distance_m <= self.radius_m and slow:
             if self.inside_since is None:
                 self.inside_since = sample.t_s
                 self._in_covered_s = 0.0
             else:
                 self._in_covered_s += sample.span_s
         else:
-            self._reset_hold()
+            self.inside_since, self._in_covered_s = None, 0.0
+        assert self.mean_pos is not None  # a valid window has a mean
+        near = self.mean_distance_m <= self.gps_radius_m and slow
+        if near and self._still_from is not None and math.dist(self.mean_pos, self._still_from) <= self.still_m:
+            self._still_covered_s += sample.span_s
+        elif near:  # (re)start the still hold here
+            self.still_since, self._still_from, self._still_covered_s = sample.t_s, self.mean_pos, 0.0
+        else:
+            self.still_since, self._still_from, self._still_covered_s = None, None, 0.0
 
     def _reset_hold(self) -> None:
         self.inside_since = None
         self._in_covered_s = 0.0
+        self.still_since, self._still_from, self._still_covered_s = None, None, 0.0
 
     def _restart(self) -> None:
         self._win.clear()

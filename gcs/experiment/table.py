@@ -17,7 +17,16 @@ from pathlib import Path
 from typing import Any
 
 from gcs.experiment.runner import GUST_MARGIN_S, SETTLE_TIMEOUT_S, Config, LawResult
-from gcs.experiment.settle import AVERAGE_S, HOLD_S, MIN_COVERAGE, RADIUS_M, SAMPLE_SPAN_S, SPEED_M_S
+from gcs.experiment.settle import (
+    AVERAGE_S,
+    GPS_RADIUS_M,
+    HOLD_S,
+    MIN_COVERAGE,
+    RADIUS_M,
+    SAMPLE_SPAN_S,
+    SPEED_M_S,
+    STILL_M,
+)
 
 GUST_WINDOW_SLACK_S = 0.5  # s: a scored window further than this from --duration gets a warning
 LINK_LOSS_WARN = 0.01  # a law whose recording lost more than this fraction of the vehicle's messages gets a warning
@@ -173,6 +182,7 @@ def document(cfg: Config, results: list[LawResult]) -> dict[str, Any]:
                        "vehicle_log": None if r.vehicle_log is None else str(r.vehicle_log),
                        "timeline_s": {k: round(v, 3) for k, v in r.timeline.items()},  # ms, no float noise
                        "link": r.link, "warnings": list(r.warnings),
+                       "settled_by": r.settled_by, "settled_off_m": r.settled_off_m,
                        "hover": r.hover}
     return {
         "objective_enu_m": list(cfg.objective_enu_m),
@@ -185,7 +195,8 @@ def document(cfg: Config, results: list[LawResult]) -> dict[str, Any]:
         "connect": cfg.connect,
         "settle": {"radius_m": RADIUS_M, "speed_m_s": SPEED_M_S, "speed_average_s": AVERAGE_S, "hold_s": HOLD_S,
                    "timeout_s": SETTLE_TIMEOUT_S, "gust_margin_s": GUST_MARGIN_S,
-                   "min_coverage": MIN_COVERAGE, "sample_span_s": SAMPLE_SPAN_S},
+                   "min_coverage": MIN_COVERAGE, "sample_span_s": SAMPLE_SPAN_S,
+                   "still_radius_m": GPS_RADIUS_M, "still_m": STILL_M},
         "out": str(cfg.out),
         "laws": laws,
         "best_law": best_law(results),

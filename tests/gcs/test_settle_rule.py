@@ -126,10 +126,44 @@ def test_a_stream_too_sparse_to_judge_never_settles() -> None:
 
 
 def test_off_the_objective_or_moving_never_settles() -> None:
-    assert settle_time(stream(30.0, lambda k, t: True, offset_m=0.15)) is None
+    assert settle_time(stream(30.0, lambda k, t: True, offset_m=0.6)) is None  # beyond GPS_RADIUS_M
     assert settle_time(
         (t, (OBJ[0] + 0.12 * t / 30.0 - 0.06, OBJ[1], OBJ[2]), (0.12, 0.0, 0.0))  # steady drift 0.12 m/s
         for t in np.arange(0.0, 30.0, 0.02)) is None
+
+
+def _rule_after(samples: Iterator[tuple[float, tuple[float, ...], tuple[float, ...]]]) -> tuple[float | None, SettleRule]:
+    rule = SettleRule()
+    rule.track(OBJ)
+    for t, pos, vel in samples:
+        rule.add(t, pos, vel)  # type: ignore[arg-type]
+        if rule.settled:
+            return t, rule
+    return None, rule
+
+
+def test_a_still_hover_off_the_objective_settles_as_still() -> None:
+    """0.15 m off (a GPS hover: the estimate held off the objective) but still: settled by the "still" rule
+    after the hold, not by the 0.1 m radius; at the objective it is the radius rule."""
+    t, rule = _rule_after(stream(30.0, lambda k, t: True, offset_m=0.15))
+    assert t is not None and rule.settled_by == "still" and 0.1 < rule.mean_distance_m < 0.2
+    assert HOLD_S <= t < HOLD_S + 2.0
+    t, rule = _rule_after(stream(30.0, lambda k, t: True))
+    assert t is not None and rule.settled_by == "radius"
+
+
+def test_a_hover_that_wanders_more_than_still_m_never_settles() -> None:
+    """0.3 m off and wandering ±0.25 m with a 3-s period (the reported velocity kept under SPEED_M_S, so only
+    the stillness can fail): the 1-s mean moves by more than STILL_M within every 2-s hold, so it never settles;
+    the same wander at ±0.04 m settles, as "still"."""
+    def wander(amp_m: float) -> Iterator[tuple[float, tuple[float, ...], tuple[float, ...]]]:
+        for t in np.arange(0.0, 40.0, 0.02):
+            w = 2 * math.pi / 3.0
+            x = OBJ[0] + 0.3 + amp_m * math.sin(w * t)
+            yield float(t), (x, OBJ[1], OBJ[2]), (amp_m * w * math.cos(w * t) * 0.2, 0.0, 0.0)
+    assert _rule_after(wander(0.25))[0] is None
+    t, rule = _rule_after(wander(0.04))
+    assert t is not None and rule.settled_by == "still"
 
 
 def test_leaving_the_radius_restarts_the_hold() -> None:
