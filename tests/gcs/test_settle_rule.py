@@ -132,7 +132,10 @@ def test_off_the_objective_or_moving_never_settles() -> None:
         for t in np.arange(0.0, 30.0, 0.02)) is None
 
 
-def _rule_after(samples: Iterator[tuple[float, tuple[float, ...], tuple[float, ...]]]) -> tuple[float | None, SettleRule]:
+Sample = tuple[float, tuple[float, ...], tuple[float, ...]]
+
+
+def _rule_after(samples: Iterator[Sample]) -> tuple[float | None, SettleRule]:
     rule = SettleRule()
     rule.track(OBJ)
     for t, pos, vel in samples:
@@ -156,7 +159,7 @@ def test_a_hover_that_wanders_more_than_still_m_never_settles() -> None:
     """0.3 m off and wandering ±0.25 m with a 3-s period (the reported velocity kept under SPEED_M_S, so only
     the stillness can fail): the 1-s mean moves by more than STILL_M within every 2-s hold, so it never settles;
     the same wander at ±0.04 m settles, as "still"."""
-    def wander(amp_m: float) -> Iterator[tuple[float, tuple[float, ...], tuple[float, ...]]]:
+    def wander(amp_m: float) -> Iterator[Sample]:
         for t in np.arange(0.0, 40.0, 0.02):
             w = 2 * math.pi / 3.0
             x = OBJ[0] + 0.3 + amp_m * math.sin(w * t)
