@@ -26,9 +26,12 @@ from tests.interop.proc_util import stop_process
 PX4_BUILD = os.environ.get("PX4_BUILD", "")
 IN_NETNS = os.environ.get("PX4_NETNS") == "1"
 AIRFRAME_IRIS = 10016
-GCS_PORT = 14550  # PX4's ground-station link sends here (QGroundControl's port); the bridge's --out too
-API_PORT = 14540  # PX4's API link (MAVSDK's port)
-PX4_LOCKS = ("/tmp/px4-sock-0", "/tmp/px4_lock-0")  # left behind by a PX4 that crashed
+#: PX4's instance (-i N, env PX4_INSTANCE, default 0): it locks /tmp/px4-sock-N and /tmp/px4_lock-N (left behind
+#: by a PX4 that crashed) and connects to the simulator on TCP 4560 + N; a network namespace does not separate /tmp
+INSTANCE = int(os.environ.get("PX4_INSTANCE", "0"))
+PX4_LOCKS = (f"/tmp/px4-sock-{INSTANCE}", f"/tmp/px4_lock-{INSTANCE}")
+GCS_PORT = 14550  # PX4's ground-station link sends here (QGroundControl's port, any instance); the bridge's --out too
+API_PORT = 14540 + INSTANCE  # PX4's API link (MAVSDK's port)
 
 
 def px4_skip_reason() -> str | None:
@@ -78,7 +81,8 @@ def _start_px4(tmp: Path, *, seed: int = 0, speed: float = 0.0) -> Px4Sitl:
     repo = Path(__file__).resolve().parents[2]
     bridge = subprocess.Popen(
         [sys.executable, "-m", "sim_vehicle", "hil", "--airframe", "iris", "--seed", str(seed),
-         "--speed", str(speed), "--out", f"udpout://127.0.0.1:{GCS_PORT}"],
+         "--speed", str(speed), "--autopilot", f"tcpin://127.0.0.1:{4560 + INSTANCE}",
+         "--out", f"udpout://127.0.0.1:{GCS_PORT}"],
         cwd=repo, stdout=bridge_log.open("wb"), stderr=subprocess.STDOUT)
     deadline = time.monotonic() + 30.0
     while "sim-vehicle hil up" not in bridge_log.read_text(errors="replace"):
@@ -88,8 +92,8 @@ def _start_px4(tmp: Path, *, seed: int = 0, speed: float = 0.0) -> Px4Sitl:
         time.sleep(0.1)
     log = tmp / "px4.log"
     env = dict(os.environ, PX4_SIM_HOST_ADDR="127.0.0.1", PX4_SYS_AUTOSTART=str(AIRFRAME_IRIS))
-    px4 = subprocess.Popen([str(build / "bin" / "px4"), "-d", "-w", str(wd), str(build / "etc")], cwd=wd, env=env,
-                           stdout=log.open("wb"), stderr=subprocess.STDOUT)
+    px4 = subprocess.Popen([str(build / "bin" / "px4"), "-i", str(INSTANCE), "-d", "-w", str(wd), str(build / "etc")],
+                           cwd=wd, env=env, stdout=log.open("wb"), stderr=subprocess.STDOUT)
     return Px4Sitl(px4, bridge, wd, log, bridge_log)
 
 
