@@ -72,7 +72,8 @@ def preset_contents(result: TuneResult) -> tuple[dict[str, ControlParams], str, 
     the ``tuned`` entries of the ``--start`` file chain, oldest first)."""
     c = result.config
     gains = dict(result.start) | {c.law: result.tuned}
-    tuned = {"law": c.law, "scenario": c.scenario, "train_seeds": list(c.train_seeds), "trials": len(result.trials),
+    tuned = {"law": c.law, "scenario": c.scenario, "tuned_on_airframe": c.airframe,
+             "train_seeds": list(c.train_seeds), "trials": len(result.trials),
              "interrupted": result.interrupted, "start_preset": c.start, "same_c": c.same_c,
              "best_trial": None if result.best is None else result.best.number,
              "multipliers": None if result.best is None else dict(result.best.multipliers),

@@ -120,13 +120,13 @@ def test_sensor_streams_free_run(hil: Callable[..., Hil]) -> None:
     h = hil()
     fc = FC(h.port)
     try:
-        deadline = time.monotonic() + 20
-        while len(_of(fc.seen, "HIL_SENSOR")) < 300 and time.monotonic() < deadline:
+        deadline = time.monotonic() + 30
+        while len(_of(fc.seen, "HIL_SENSOR")) < 1800 and time.monotonic() < deadline:  # 7.2 s: past the first fix
             fc.recv()
     finally:
         fc.close()
     s = _of(fc.seen, "HIL_SENSOR")
-    assert len(s) >= 300
+    assert len(s) >= 1800
     t = np.array([m.time_usec for m in s])
     assert (np.diff(t) == 4000).all()
     assert {(m.fields_updated, m.id) for m in s} == {(0x1BFF, 0)}
@@ -137,7 +137,8 @@ def test_sensor_streams_free_run(hil: Callable[..., Hil]) -> None:
     assert [(a.command, a.result) for a in ack] == [(511, 0)]
     gps = _of(fc.seen, "HIL_GPS")
     sim_span_s = (t[-1] - t[0]) * 1e-6
-    assert len(gps) == pytest.approx(sim_span_s * 10, abs=1.5)
+    assert t[0] == 4000  # the first HIL_SENSOR: GPS time counts from it
+    assert len(gps) == pytest.approx((t[-1] * 1e-6 - 5.0) * 10 + 1, abs=1.5)  # 10 Hz from the first fix at 5 s
     assert all(abs(g.lat - 372939000) < 100 and abs(g.lon - 1269754000) < 100 for g in gps)
     assert abs(gps[0].time_usec / 1e6 - time.time()) < 60  # Unix time
     st = _of(fc.seen, "HIL_STATE_QUATERNION")

@@ -215,8 +215,9 @@ def test_gcs_heartbeat_sysid_gust_and_wind_params() -> None:
     wind = []
     for _ in range(25):
         wind += [f.msg for f in gcs.decode(b"".join(b.step(1.0).to_gcs))]
-    assert wind[-1].get_type() == "WIND_COV"
-    assert (wind[-1].wind_x, wind[-1].wind_y) == pytest.approx((4 / math.sqrt(2), 4 / math.sqrt(2)), abs=1e-5)
+    assert [m.get_type() for m in wind] == ["WIND_COV", "HIL_STATE_QUATERNION"]  # 10 Hz: wind and ground truth
+    assert (wind[0].wind_x, wind[0].wind_y) == pytest.approx((4 / math.sqrt(2), 4 / math.sqrt(2)), abs=1e-5)
+    assert wind[1].time_usec == wind[0].time_usec == b.time_usec
     bad = mav.MAVLink_command_long_message(7, BRIDGE_COMPID, mav.MAV_CMD_USER_1, 0, 5.0, 1.0, 0, 0, 0, 0, 0)
     out = [f.msg for f in gcs.decode(b"".join(b.receive_gcs(gcs.encode(bad), 2.0).to_gcs))]
     assert out[0].result == mav.MAV_RESULT_DENIED

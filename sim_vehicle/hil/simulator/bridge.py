@@ -3,7 +3,8 @@
 Two links: the **flight controller** (``receive_fc``; PX4 SITL over TCP, a board over serial, our own
 autopilot) and the **ground stations** (``receive_gcs``). Every method takes bytes and a wall time and
 returns a ``BridgeOutput`` (encoded frames for each side); ``step`` advances the plant one 4 ms period and
-emits HIL_SENSOR (+ HIL_GPS, HIL_STATE_QUATERNION, WIND_COV when due); ``poll`` runs the wall-clock
+emits HIL_SENSOR (+ HIL_GPS, HIL_STATE_QUATERNION, WIND_COV when due; the ground stations get WIND_COV and
+the ground truth as HIL_STATE_QUATERNION at 10 Hz); ``poll`` runs the wall-clock
 timers (the bridge's HEARTBEAT, parameter lists, the silent-controller watchdog). ``hil.simulator.runner`` does the I/O.
 
 Lockstep (docs/hil.md), one table::
@@ -218,8 +219,10 @@ class Bridge:
         iv = self.state_interval_usec
         if iv > 0 and t // iv > (t - STEP_USEC) // iv:  # phase-locked to simulation time
             fc.append(hil_state_quaternion(t, x, self.accel_enu_m_s2, self.plant.wind_m_s, self.config.home))
-        gcs = ([wind_cov(t, self.plant.wind_m_s, float(self.config.home[2]) + float(x[2]))]
-               if self.steps % WIND_EVERY == 0 else [])
+        gcs: list[MAVLinkMessage] = []
+        if self.steps % WIND_EVERY == 0:  # the wind, and the ground truth for scoring true positions
+            gcs.append(wind_cov(t, self.plant.wind_m_s, float(self.config.home[2]) + float(x[2])))
+            gcs.append(hil_state_quaternion(t, x, self.accel_enu_m_s2, self.plant.wind_m_s, self.config.home))
         if v0[2] < -HARD_TOUCHDOWN_M_S and x[2] <= 0.0 and x[8] == 0.0:  # the ground stopped a fast descent
             self.stats.hard_touchdowns += 1
             log.warning("hit the ground at %.1f m/s (time_usec=%d): a crash for a real vehicle", -v0[2], t)
