@@ -1,12 +1,13 @@
 """``gcs convert IN OUT``: tlog (MAVProxy / QGroundControl / Mission Planner telemetry log) <-> MCAP in our
-layout (``gcs.recorder``).
+layout (``gcs.recorder``), and PX4 ULog -> MCAP (:mod:`gcs.convert.ulog`).
 
-The direction comes from the extensions (``.tlog``, ``.mcap``), or from ``--from`` / ``--to``. A frame of the
-tlog whose source system is ``--gcs-sysid`` (default 255) is taken as sent by the ground station. Bad input
-prints one ``gcs convert: error: ...`` line on stderr and exits with 2; a damaged tlog or a truncated MCAP
-converts what is readable and says on stderr how much was not. Modules: :mod:`gcs.convert.tlog` (tlog
-records, resync), :mod:`gcs.convert.mcap_raw` (``/mavlink/raw`` of finished and truncated files),
-:mod:`gcs.convert.core` (the two conversions).
+The direction comes from the extensions (``.tlog``, ``.mcap``, ``.ulg``), or from ``--from`` / ``--to``. A
+frame of the tlog whose source system is ``--gcs-sysid`` (default 255) is taken as sent by the ground
+station. Bad input prints one ``gcs convert: error: ...`` line on stderr and exits with 2; a damaged tlog, a
+truncated MCAP or a truncated or damaged ULog converts what is readable and says on stderr how much was not.
+Modules: :mod:`gcs.convert.tlog` (tlog records, resync), :mod:`gcs.convert.mcap_raw` (``/mavlink/raw`` of
+finished and truncated files), :mod:`gcs.convert.core` (the two tlog conversions), :mod:`gcs.convert.ulog` and
+:mod:`gcs.convert.ulog_read` (ULog).
 """
 
 from __future__ import annotations
@@ -18,14 +19,15 @@ from typing import Any
 
 from gcs.convert import DEFAULT_GCS_SYSID
 
-FORMATS = ("tlog", "mcap")
+FORMATS = ("tlog", "mcap", "ulg")
 
 
 def register(sub: Any) -> None:
     """Add the ``convert`` subparser to the argparse subparsers ``sub`` (``func=run``)."""
-    p = sub.add_parser("convert", help="tlog <-> MCAP",
-                       description="Convert a tlog to an MCAP recording in our layout, or back.")
-    p.add_argument("input", metavar="IN", type=Path, help="IN.tlog or IN.mcap")
+    p = sub.add_parser("convert", help="tlog <-> MCAP, PX4 ULog -> MCAP",
+                       description="Convert a tlog or a PX4 ULog to an MCAP recording in our layout, or an MCAP "
+                                   "to a tlog.")
+    p.add_argument("input", metavar="IN", type=Path, help="IN.tlog, IN.ulg or IN.mcap")
     p.add_argument("output", metavar="OUT", type=Path, help="OUT.mcap or OUT.tlog")
     p.add_argument("--from", dest="src_format", choices=FORMATS, default=None,
                    help="format of IN (default: from its extension)")
@@ -60,13 +62,17 @@ def _format(path: Path, given: str | None, which: str) -> str:
         opt = "--from" if which == "IN" else "--to"
         ext_txt = repr(path.suffix) if path.suffix else "(none)"
         raise _Refused(f"{which} {path}: cannot tell the format from the extension {ext_txt} "
-                       f"(expected .tlog or .mcap, or give {opt})")
+                       f"(expected .tlog, .ulg or .mcap, or give {opt})")
     return ext
 
 
 def _check_paths(args: argparse.Namespace) -> tuple[str, str]:
     src, dst = args.input, args.output
     fmt_in, fmt_out = _format(src, args.src_format, "IN"), _format(dst, args.dst_format, "OUT")
+    if fmt_out == "ulg":
+        raise _Refused(f"OUT {dst}: cannot write a ULog (a .ulg converts to .mcap only)")
+    if fmt_in == "ulg" and fmt_out != "mcap":
+        raise _Refused(f"a ULog converts to mcap only, not to {fmt_out}")
     if fmt_in == fmt_out:
         raise _Refused(f"IN and OUT are both {fmt_in}: converting needs one tlog and one mcap")
     if not src.exists():
@@ -112,15 +118,51 @@ def _report_mcap(args: argparse.Namespace, r: Any) -> None:
               f"frames (the first: {r.skipped_why})", file=sys.stderr)
 
 
+def _report_ulog(args: argparse.Namespace, r: Any) -> None:
+    names = ", ".join(f"{n} {k:,}" for n, k in sorted(r.counts.items()))
+    print(f"{args.input} -> {args.output}: {r.messages:,} MAVLink messages ({names}) from "
+          f"{(r.last_us - r.first_us) / 1e6:.3f} s of PX4 boot time ({r.first_us / 1e6:.3f}-{r.last_us / 1e6:.3f} s); "
+          f"log time = {r.clock.describe()} + the sample's timestamp")
+    if r.t0_boot_s is None:
+        print(f"gcs convert: warning: {args.input} has no vehicle_local_position: gcs analyse cannot score "
+              f"{args.output}", file=sys.stderr)
+    else:
+        print(f"gcs analyse {args.output}: vehicle time 0 = PX4 boot {r.t0_boot_s:.3f} s (the first "
+              f"vehicle_local_position); a ULog has no /gcs/events"
+              f"{'' if r.counts.get('WIND_COV') else ' or WIND_COV'}: give --objective E,N,U and --window T0:T1, "
+              f"else it scores against 1,1,1 over the whole record")
+    _warn_ulog_loss(args.input, r)
+
+
+def _warn_ulog_loss(src: Path, r: Any) -> None:
+    loss, sc = r.loss, r.loss.scan
+    if loss.truncated:
+        print(f"gcs convert: warning: {src} is truncated: its last message is cut off at byte {sc.cut_at:,} of "
+              f"{sc.file_bytes:,}; converted what was logged before it (up to PX4 boot {r.last_us / 1e6:.3f} s), "
+              f"what PX4 logged after that is not in the file", file=sys.stderr)
+    if loss.damaged:
+        where = (f": {sc.skipped_bytes:,} bytes in {sc.skipped_runs} stretch(es) skipped to the next sync marker, "
+                 f"the first at byte {sc.first_skip:,}" if sc.skipped_runs else "")
+        print(f"gcs convert: warning: {src} is damaged{where}; pyulog skipped the messages it could not read "
+              f"and converted the rest", file=sys.stderr)
+    if loss.dropouts:
+        print(f"gcs convert: warning: {src}: PX4's logger dropped data {loss.dropouts} time(s), "
+              f"{loss.dropout_ms:,} ms in all (its buffer overflowed): those samples were never logged",
+              file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> int:
     """``gcs convert``: returns the exit status (0 done, 2 bad input or output)."""
     from gcs.convert.core import mcap_to_tlog, tlog_to_mcap
     from gcs.convert.errors import ConvertError
+    from gcs.convert.ulog import ulog_to_mcap
     from gcs.recorder.writer import RecorderError
 
     try:
         fmt_in, _ = _check_paths(args)
-        if fmt_in == "tlog":
+        if fmt_in == "ulg":
+            _report_ulog(args, ulog_to_mcap(args.input, args.output, overwrite=args.force))
+        elif fmt_in == "tlog":
             _report_tlog(args, tlog_to_mcap(args.input, args.output, gcs_sysid=args.gcs_sysid,
                                             overwrite=args.force))
         else:

@@ -21,3 +21,11 @@ class NoRawFramesError(ConvertError):
 
 class BadRawFrameError(ConvertError):
     """A ``/mavlink/raw`` message that is not our raw-frame JSON (``dir``, ``b64``)."""
+
+
+class NotAUlogError(ConvertError):
+    """The input is not a PX4 ULog (no ULog magic, too short, or pyulog cannot parse it)."""
+
+
+class NoUlogDataError(ConvertError):
+    """The ULog holds no sample of any topic the converter maps (nothing to write)."""
