@@ -145,6 +145,8 @@ def _warn_ulog_loss(src: Path, r: Any) -> None:
                  f"the first at byte {sc.first_skip:,}" if sc.skipped_runs else "")
         print(f"gcs convert: warning: {src} is damaged{where}; pyulog skipped the messages it could not read "
               f"and converted the rest", file=sys.stderr)
+    for note in loss.notes:
+        print(f"gcs convert: warning: {src}: {note}", file=sys.stderr)
     if loss.dropouts:
         print(f"gcs convert: warning: {src}: PX4's logger dropped data {loss.dropouts} time(s), "
               f"{loss.dropout_ms:,} ms in all (its buffer overflowed): those samples were never logged",

@@ -42,7 +42,7 @@ import numpy as np
 
 from gcs.convert.core import _output
 from gcs.convert.errors import NoUlogDataError
-from gcs.convert.ulog_read import Clock, Loss, boot_utc_us, check_header, dataset, load, scan
+from gcs.convert.ulog_read import Clock, Loss, MissingFieldError, boot_utc_us, check_header, dataset, load, scan
 from gcs.recorder.writer import Recorder
 from link.codec import Codec, Frame
 from link.dialect import MAVLinkMessage, mav
@@ -275,31 +275,37 @@ def _statustext(ulog: Any) -> Iterator[Item]:
                                                                    chunked if len(chunks) > 1 else 0, seq)
 
 
-def _items(ulog: Any) -> tuple[list[Item], Data | None]:
-    """Every converted message, sorted by ULog timestamp (stable), and the vehicle_local_position data."""
+def _items(ulog: Any, notes: list[str]) -> tuple[list[Item], Data | None]:
+    """Every converted message, sorted by ULog timestamp (stable), and the vehicle_local_position data. A topic
+    that lacks a field it needs is left out and said in ``notes``."""
     get: Callable[[str], Data | None] = lambda name: dataset(ulog, name)  # noqa: E731
     lpos, home, mode, armed = get(LPOS), get("home_position"), get("vehicle_control_mode"), get("actuator_armed")
-    parts: list[Iterator[Item]] = []
+    parts: list[tuple[str, Callable[[], Iterator[Item]]]] = []
     if lpos is not None:
-        parts.append(_lpos(lpos))
+        parts.append((LPOS, lambda: _lpos(lpos)))
     if (att := get("vehicle_attitude")) is not None:
-        parts.append(_attitude(att, get("vehicle_angular_velocity")))
+        parts.append(("vehicle_attitude", lambda: _attitude(att, get("vehicle_angular_velocity"))))
     if (gpos := get("vehicle_global_position")) is not None:
-        parts.append(_gpos(gpos, lpos, home))
+        parts.append(("vehicle_global_position", lambda: _gpos(gpos, lpos, home)))
     if home is not None:
-        parts.append(_home(home))
+        parts.append(("home_position", lambda: _home(home)))
     if (sp := get("vehicle_local_position_setpoint")) is not None:
-        parts.append(_setpoint(sp, LPOS_SP_FIELDS))
-    elif (sp := get("trajectory_setpoint")) is not None:
-        parts.append(_setpoint(sp, TRAJ_SP_FIELDS))
+        parts.append(("vehicle_local_position_setpoint", lambda: _setpoint(sp, LPOS_SP_FIELDS)))
+    elif (traj := get("trajectory_setpoint")) is not None:
+        parts.append(("trajectory_setpoint", lambda: _setpoint(traj, TRAJ_SP_FIELDS)))
     if (st := get("vehicle_status")) is not None:
-        parts.append(_heartbeats(st, mode, armed, int(ulog.last_timestamp)))
+        parts.append(("vehicle_status", lambda: _heartbeats(st, mode, armed, int(ulog.last_timestamp))))
     if (land := get("vehicle_land_detected")) is not None:
-        parts.append(_ext_state(land, mode, get("position_setpoint_triplet")))
+        parts.append(("vehicle_land_detected", lambda: _ext_state(land, mode, get("position_setpoint_triplet"))))
     if (wind := get("wind")) is not None:
-        parts.append(_wind(wind, lpos))
-    parts.append(_statustext(ulog))
-    items = [it for part in parts for it in part]
+        parts.append(("wind", lambda: _wind(wind, lpos)))
+    parts.append(("logged messages", lambda: _statustext(ulog)))
+    items: list[Item] = []
+    for topic, make in parts:
+        try:
+            items += list(make())
+        except MissingFieldError as exc:
+            notes.append(f"{topic} not converted: {exc.topic} has no field {exc.name!r} (another PX4 version?)")
     items.sort(key=lambda it: it[0])
     return items, lpos
 
@@ -318,7 +324,7 @@ def ulog_to_mcap(src: Path, dst: Path, *, overwrite: bool = False) -> UlogToMcap
     ulog = load(src, TOPICS)
     loss = Loss(scan=found, pyulog_corrupt=bool(ulog.file_corruption), dropouts=len(ulog.dropouts),
                 dropout_ms=int(sum(d.duration for d in ulog.dropouts)))
-    items, lpos = _items(ulog)
+    items, lpos = _items(ulog, loss.notes)
     if not items:
         where = " in its readable part" if loss.truncated or loss.damaged else ""
         raise NoUlogDataError(f"no sample of any topic it converts ({LPOS}, vehicle_attitude, ..., or a logged "

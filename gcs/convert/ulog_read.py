@@ -135,16 +135,35 @@ def boot_utc_us(ulog: Any) -> Clock:
     return Clock(0, "boot")
 
 
-def dataset(ulog: Any, name: str) -> dict[str, np.ndarray] | None:
+class MissingFieldError(KeyError):
+    """A topic lacks a field the converter needs (a PX4 version it does not know): that topic is skipped."""
+
+    def __init__(self, topic: str, name: str) -> None:
+        super().__init__(name)
+        self.topic, self.name = topic, name
+
+
+class Fields(dict[str, np.ndarray]):
+    """One topic's ``{field: array}``; a missing field raises :class:`MissingFieldError`."""
+
+    topic = ""
+
+    def __missing__(self, key: str) -> np.ndarray:
+        raise MissingFieldError(self.topic, key)
+
+
+def dataset(ulog: Any, name: str) -> Fields | None:
     """Instance 0 of a logged topic as ``{field: array}`` (sorted by timestamp), or None if not logged."""
     for d in ulog.data_list:
         if d.name == name and d.multi_id == 0 and len(d.data.get("timestamp", ())):
-            data: dict[str, np.ndarray] = d.data
+            data = d.data
             ts = data["timestamp"]
             if np.any(np.diff(ts.astype(np.int64)) < 0):
                 order = np.argsort(ts, kind="stable")
                 data = {k: v[order] for k, v in data.items()}
-            return data
+            out = Fields(data)
+            out.topic = name
+            return out
     return None
 
 
