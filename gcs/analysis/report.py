@@ -35,6 +35,7 @@ class FileReport:
     clock_restarts: int = 0
     skipped_messages: dict[str, int] | None = None
     bogus_timestamps: int = 0
+    t0_boot_s: float | None = None  # vehicle time 0 on the vehicle's boot clock (the first position sample)
 
     def to_dict(self) -> dict[str, Any]:
         """One element of the JSON ``files`` list (NaN/±inf are left to the JSON writer)."""
@@ -44,7 +45,7 @@ class FileReport:
                 "controller": None if self.controller is None else self.controller.to_dict(),
                 "tracking": tracking_dict(self.tracking), "link": self.link.to_dict(),
                 "summary": self.summary.to_dict(), "skipped_messages": dict(self.skipped_messages or {}),
-                "bogus_timestamps": self.bogus_timestamps}
+                "bogus_timestamps": self.bogus_timestamps, "t0_boot_s": self.t0_boot_s}
 
 
 def tracking_dict(flown: list[Leg]) -> dict[str, Any] | None:
@@ -65,7 +66,8 @@ def analyse_flight(flight: Flight, *, objective: Sequence[float] | None = None,
                       bytes_read=flight.bytes_read, file_bytes=flight.file_bytes, hover=hs,
                       controller=analyse_controller(flight, w), tracking=legs(flight), link=link_report(flight),
                       summary=summary(flight), clock_restarts=flight.clock_restarts,
-                      skipped_messages=dict(flight.skipped), bogus_timestamps=flight.bogus_timestamps)
+                      skipped_messages=dict(flight.skipped), bogus_timestamps=flight.bogus_timestamps,
+                      t0_boot_s=flight.t0_boot_s)
 
 
 def analyse_file(path: str | PathLike[str], *, objective: Sequence[float] | None = None,
@@ -119,7 +121,8 @@ def _text_header(r: FileReport) -> list[str]:
         lines.append(f"clock restarted: the vehicle's time went back {r.clock_restarts} time(s) (a reboot or a "
                      "restarted simulator); what follows is from after the last restart only")
     s = r.summary
-    lines.append(f"duration: {s.duration_s:.1f} s vehicle time, {s.log_duration_s:.1f} s wall time")
+    t0 = "" if r.t0_boot_s is None else f" (0 = boot {r.t0_boot_s:.3f} s)"
+    lines.append(f"duration: {s.duration_s:.1f} s vehicle time{t0}, {s.log_duration_s:.1f} s wall time")
     return lines
 
 

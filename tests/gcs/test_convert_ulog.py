@@ -23,7 +23,7 @@ from jsonschema import Draft202012Validator
 from mcap.reader import make_reader
 
 from controllers.metrics import hover_score
-from gcs.analysis.report import analyse_file
+from gcs.analysis.report import analyse_file, render_text
 from gcs.cli import main as gcs_main
 from gcs.convert.ulog import ulog_to_mcap
 from gcs.recorder.schemas import message_to_dict
@@ -262,7 +262,8 @@ def test_analyse_scores_the_converted_log_as_the_samples_say(flight: Flight, con
     dst = converted.path
     window = (11.5, 35.0)
     report = analyse_file(dst, objective=(1.0, 1.0, 1.0), window=window)
-    assert report.hover.window_source == "given"
+    assert report.hover.window_source == "given" and report.t0_boot_s == 0.5  # vehicle time 0 on the boot clock
+    assert "vehicle time (0 = boot 0.500 s)" in render_text(report)
     assert report.hover.rms_3d_m == pytest.approx(analyse_window(flight, window), rel=1e-12)
     assert 0.02 < report.hover.rms_3d_m < 0.06  # the hover's known error, not the climb
     whole = analyse_file(dst)  # no events, no WIND_COV: (1, 1, 1) over the whole record, take-off included
@@ -404,14 +405,11 @@ SAMPLES = Path(os.environ.get("PX4_SAMPLES", "/nonexistent"))
 @pytest.mark.skipif(not (SAMPLES / "exp1_px4.ulg").is_file() or not (SAMPLES / "exp1_px4.mcap").is_file(),
                     reason="set PX4_SAMPLES to a directory with exp1_px4.ulg and exp1_px4.mcap (one PX4 flight)")
 def test_real_flight_scores_agree_from_either_log(tmp_path: Path) -> None:
-    from gcs.analysis.load import load_flight
-
     r = ulog_to_mcap(SAMPLES / "exp1_px4.ulg", tmp_path / "px4.mcap")
     recorded = analyse_file(SAMPLES / "exp1_px4.mcap", objective=(1.0, 1.0, 1.0))
     assert recorded.hover.window_source == "gust"
-    t0_rec = load_flight(SAMPLES / "exp1_px4.mcap").t0_boot_s
-    assert r.t0_boot_s is not None
-    window = tuple(t + t0_rec - r.t0_boot_s for t in recorded.hover.window_s)  # the same boot-time window
+    assert r.t0_boot_s is not None and recorded.t0_boot_s is not None
+    window = tuple(t + recorded.t0_boot_s - r.t0_boot_s for t in recorded.hover.window_s)  # the same boot-time window
     converted = analyse_file(tmp_path / "px4.mcap", objective=(1.0, 1.0, 1.0), window=window)
     print(f"rms_3d_m recorded {recorded.hover.rms_3d_m:.6f}, from the ULog {converted.hover.rms_3d_m:.6f}")
     assert converted.hover.rms_3d_m == pytest.approx(recorded.hover.rms_3d_m, abs=1e-3)
