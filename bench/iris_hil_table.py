@@ -10,10 +10,19 @@ same plant, the same sensor models and the same seeds:
   --preset PRESET``, on our own estimator (IMU, magnetometer, barometer, GPS), as PX4 flies on its EKF.
 - ``astrl (ground truth)``: the same with ``--state truth`` (HIL_STATE_QUATERNION), a reference only.
 
-The score is each vehicle's own ``rms_3d_m`` over the gust window from its LOCAL_POSITION_NED, i.e. how well the
-controller holds *its estimate* at the objective: the GPS's slow error (0.3 m per axis, the same for every row
-at a seed) moves the true position of every GPS-flown row alike and is not a controller's doing. Per row: n,
-mean, the 95 % CI of the mean (Student t), and each seed's figure.
+Two scores per flight, both ``rms_3d_m`` over the gust window:
+- *reported*: `gcs experiment`'s, from the vehicle's own LOCAL_POSITION_NED: how well the controller holds *its
+  estimate* at the objective (each estimator has its own idea of where the vehicle is);
+- *true*: from the bridge's ground truth (HIL_STATE_QUATERNION, 10 Hz on the ground-station link), against the
+  vehicle's own home (its HOME_POSITION, where it believes it took off) + (1, 1) m east, north, and 1 m above the
+  ground it took off from (both fly a barometric height from their start; PX4's home *altitude* is a GPS
+  altitude, 0.38 m off on seed 0, which its height never follows), with the gust window from
+  the bridge's WIND_COV (both on the bridge's clock): where the vehicle really was against the point it was
+  asked to hold. PX4 sets home from a GPS fix; our autopilot from ``--home`` (the bridge's home) unless its first
+  fix is 1 km away, so its home carries no GPS error: the true point is taken from each vehicle's HOME_POSITION so
+  that this difference does not count. The GPS's slow error since then (0.3 m per axis, the same realisation for
+  every row at a seed) is in every GPS-flown row.
+Per row: n, mean, the 95 % CI of the mean (Student t), and each seed's figure.
 
 PX4 binds fixed ports on 0.0.0.0, so the script re-runs itself in a private network namespace (``unshare -rn``).
 
@@ -100,12 +109,49 @@ def fly(row: str, seed: int, out: Path, preset: str | None) -> dict[str, Any]:
         (d / "experiment.txt").write_text(proc.stdout + proc.stderr)
         if not doc_path.exists():
             return {"status": "failed", "error": (proc.stdout + proc.stderr)[-500:]}
-        entries = json.loads(doc_path.read_text())["laws"]
-        return next(iter(entries.values()))
+        entry = dict(next(iter(json.loads(doc_path.read_text())["laws"].values())))
+        entry["true_rms_3d_m"] = true_score(Path(entry["file"])) if entry.get("status") == "ok" else None
+        return entry
     finally:
         if fc is not None:
             _stop(fc, signal.SIGINT)
         _stop(bridge)
+
+
+def true_score(mcap_path: Path) -> float | None:
+    """rms_3d_m of the bridge's ground truth against the vehicle's home + (1, 1) m, 1 m up, over the gust window of
+    the bridge's WIND_COV (module docstring); None without ground truth or a HOME_POSITION in the file."""
+    import numpy as np
+    from mcap.reader import make_reader
+
+    from controllers.metrics import hover_score
+    from link.frames import DEFAULT_HOME, geodetic_to_enu
+    from link.profile import BRIDGE_COMPID
+
+    t, pos, wt, ws = [], [], [], []
+    home: tuple[float, float, float] | None = None
+    topics = ["/mavlink/HIL_STATE_QUATERNION", "/mavlink/WIND_COV", "/mavlink/HOME_POSITION"]
+    with mcap_path.open("rb") as f:
+        for _, ch, msg in make_reader(f).iter_messages(topics=topics):
+            d = json.loads(msg.data)
+            if ch.topic.endswith("HOME_POSITION"):
+                if d.get("_compid") == 1:  # the vehicle's home, the last one before the flight counts
+                    home = (d["latitude"] * 1e-7, d["longitude"] * 1e-7, d["altitude"] * 1e-3)
+                continue
+            if d.get("_compid") != BRIDGE_COMPID:
+                continue
+            if ch.topic.endswith("WIND_COV"):
+                wt.append(d["time_usec"] * 1e-6)
+                ws.append(math.hypot(d["wind_x"], d["wind_y"]))
+            else:
+                t.append(d["time_usec"] * 1e-6)
+                pos.append(geodetic_to_enu(d["lat"] * 1e-7, d["lon"] * 1e-7, d["alt"] * 1e-3, DEFAULT_HOME))
+    if not t or home is None:
+        return None
+    h = geodetic_to_enu(*home, DEFAULT_HOME)
+    objective = (float(h[0]) + 1.0, float(h[1]) + 1.0, 1.0)  # height: above the ground it took off from
+    return hover_score(np.array(t), np.array(pos), objective, wind_t_s=np.array(wt),
+                       wind_h_speed_m_s=np.array(ws)).rms_3d_m
 
 
 def _ci95(xs: list[float]) -> tuple[float, float] | None:
@@ -143,25 +189,35 @@ def main() -> int:
             r = fly(row, seed, args.out, args.preset)
             h = r.get("hover") or {}
             results[row].append({"seed": seed, "status": r.get("status"), "error": r.get("error"),
-                                 "rms_3d_m": h.get("rms_3d_m"), "max_abs_m": h.get("max_abs_m"),
+                                 "rms_3d_m": h.get("rms_3d_m"), "true_rms_3d_m": r.get("true_rms_3d_m"),
+                                 "max_abs_m": h.get("max_abs_m"),
                                  "settled_by": r.get("settled_by"), "settled_off_m": r.get("settled_off_m"),
                                  "loss": (r.get("link") or {}).get("loss_fraction")})
             print(f"[{time.monotonic() - t0:6.0f} s] seed {seed} {row:22s} {r.get('status')} "
-                  f"rms_3d_m={h.get('rms_3d_m')} settled_by={r.get('settled_by')}", file=sys.stderr, flush=True)
+                  f"rms_3d_m={h.get('rms_3d_m')} true={r.get('true_rms_3d_m')} settled_by={r.get('settled_by')}",
+                  file=sys.stderr, flush=True)
     table = []
     for row in rows:
-        xs = [x["rms_3d_m"] for x in results[row] if x["status"] == "ok" and x["rms_3d_m"] is not None]
-        ci = _ci95(xs)
-        table.append({"row": row, "n": len(xs), "flights": len(results[row]),
-                      "mean_rms_3d_m": sum(xs) / len(xs) if xs else None, "ci95": ci,
-                      "per_seed": results[row]})
+        ok = [x for x in results[row] if x["status"] == "ok" and x["rms_3d_m"] is not None]
+        entry: dict[str, Any] = {"row": row, "flights": len(results[row]), "per_seed": results[row]}
+        for key in ("rms_3d_m", "true_rms_3d_m"):
+            xs = [x[key] for x in ok if x[key] is not None]
+            entry[key] = {"n": len(xs), "mean": sum(xs) / len(xs) if xs else None, "ci95": _ci95(xs)}
+        table.append(entry)
     print(f"\nIris through the HIL bridge: Experiment I, seeds {a}:{b}, preset {args.preset or 'default'}")
-    print(f"{'row':24s} {'n':>3s} {'mean rms_3d_m':>14s} {'95 % CI':>20s}  per seed")
+    print(f"{'row':22s} {'n':>5s} {'reported':>9s} {'95 % CI':>18s} {'true':>9s} {'95 % CI':>18s}  "
+          "per seed (reported/true)")
+
+    def cell(v: dict[str, Any]) -> str:
+        ci = "—" if v["ci95"] is None else f"[{v['ci95'][0]:.4f}, {v['ci95'][1]:.4f}]"
+        return f"{'—' if v['mean'] is None else format(v['mean'], '.4f'):>9s} {ci:>18s}"
+
     for t in table:
-        ci = "—" if t["ci95"] is None else f"[{t['ci95'][0]:.4f}, {t['ci95'][1]:.4f}]"
-        mean = "—" if t["mean_rms_3d_m"] is None else f"{t['mean_rms_3d_m']:.4f}"
-        per = " ".join("fail" if x["rms_3d_m"] is None else f"{x['rms_3d_m']:.4f}" for x in t["per_seed"])
-        print(f"{t['row']:24s} {t['n']:3d}/{t['flights']:<2d} {mean:>11s} {ci:>20s}  {per}")
+        per = " ".join("fail" if x["rms_3d_m"] is None else
+                       f"{x['rms_3d_m']:.3f}/{'—' if x['true_rms_3d_m'] is None else format(x['true_rms_3d_m'], '.3f')}"
+                       for x in t["per_seed"])
+        print(f"{t['row']:22s} {t['rms_3d_m']['n']:2d}/{t['flights']:<2d} {cell(t['rms_3d_m'])} "
+              f"{cell(t['true_rms_3d_m'])}  {per}")
     (args.out / "iris_hil_table.json").write_text(json.dumps(
         {"seeds": [a, b], "preset": args.preset, "wall_s": round(time.monotonic() - t0, 1), "rows": table},
         indent=2) + "\n")

@@ -75,6 +75,11 @@ class Codec:
         self._resyncing = False  # after a bad frame: the bytes up to the next marker are part of it
         self._seq = 0
         self.stats = CodecStats()
+        #: the frames of message ids the dialect does not know from the latest ``decode``/``decode_datagram``
+        #: call (not returned with the others, whose consumers dispatch by name): their headers still count for
+        #: the sender's sequence (a PX4 streams messages of its own dialect between common ones) and their
+        #: bytes for a lossless log.
+        self.unknown_frames: list[Frame] = []
 
     def encode(self, msg: MAVLinkMessage) -> bytes:
         """Pack ``msg`` as MAVLink 2 from (sysid, compid) with our next sequence number."""
@@ -103,6 +108,7 @@ class Codec:
         ends inside is bad like a failed CRC, and the search resumes at the byte after its marker, so a stray
         marker byte does not swallow the frames behind it."""
         self.stats.bytes_in += len(data)
+        self.unknown_frames = []
         buf = self._buf + data if self._buf else data
         n = len(buf)
         out: list[Frame] = []
@@ -155,6 +161,9 @@ class Codec:
                 i = end
                 self.stats.unknown += 1
                 self.stats.dropped_by_id[mid] = self.stats.dropped_by_id.get(mid, 0) + 1
+                seq, sysid, compid = (raw[4], raw[5], raw[6]) if magic == _V2 else (raw[2], raw[3], raw[4])
+                self.unknown_frames.append(Frame(msg=m, src_system=sysid, src_component=compid, seq=seq,
+                                                 msg_id=mid, raw=raw))
                 continue
             self._resyncing = False
             i += size

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from gcs.recorder.reader import TopicMessages
-from gcs.recorder.writer import EVENTS_TOPIC, RX_PREFIX, TX_PREFIX
+from gcs.recorder.writer import EVENTS_TOPIC, RX_PREFIX, TX_PREFIX, UNKNOWN_ID_TOPIC
 from link.dialect import mav
 
 FLOAT_TYPES = frozenset({"float", "double"})
@@ -102,6 +102,10 @@ def _message_check(name: str) -> Check | None:
     return check
 
 
+def _unknown_ok(obj: dict[str, Any]) -> bool:
+    return all(type(obj.get(k)) is int and 0 <= obj[k] < 256 for k in HEADER) and type(obj.get("msg_id")) is int
+
+
 def _event_ok(obj: dict[str, Any]) -> bool:
     return _is_str(obj.get("kind")) and isinstance(obj.get("data", {}), dict)
 
@@ -110,6 +114,8 @@ def topic_check(topic: str) -> Check | None:
     """The check of one topic's objects (None: a topic the analysis cannot use)."""
     if topic == EVENTS_TOPIC:
         return _event_ok
+    if topic == UNKNOWN_ID_TOPIC:
+        return _unknown_ok
     for prefix in (RX_PREFIX, TX_PREFIX):
         if topic.startswith(prefix):
             return _message_check(topic[len(prefix):])

@@ -25,6 +25,7 @@ class RecorderLike(Protocol):
 
     def record_rx(self, frame: Frame, log_time_ns: int, publish_time_ns: int | None = None) -> None: ...
     def record_tx(self, msg: MAVLinkMessage, raw: bytes, log_time_ns: int) -> None: ...
+    def record_raw(self, direction: str, raw: bytes, log_time_ns: int) -> None: ...
     def event(self, kind: str, data: dict[str, Any], log_time_ns: int) -> None: ...
     def maybe_flush(self, log_time_ns: int) -> None: ...
 
@@ -49,6 +50,12 @@ class RecordHook:
         rec = self._recorder
         if rec is not None:
             self._call(rec.record_rx, frame, log_time_ns)
+
+    def rx_raw(self, raw: bytes, log_time_ns: int) -> None:
+        """A received frame of a message id the dialect does not know: ``/mavlink/raw`` only."""
+        rec = self._recorder
+        if rec is not None:
+            self._call(rec.record_raw, "rx", raw, log_time_ns)
 
     def tx(self, msg: MAVLinkMessage, raw: bytes) -> None:
         rec = self._recorder

@@ -344,6 +344,11 @@ class Vehicle:
                     changed |= self._on_frame(frame, addr, now)
                 except Exception:  # one bad message must not stop the link
                     log.exception("error handling %s", frame.name)
+            for frame in self._codec.unknown_frames:  # another dialect's (PX4's own): not lost, and logged raw
+                self._hook.rx_raw(frame.raw, log_ns)
+                self._peers.handle(frame, now, addr)
+                if frame.src_system == self.sysid:
+                    self._health.on_frame(frame, now)
             if changed:
                 for ev in self._state_events:
                     ev.set()

@@ -219,6 +219,22 @@ def vehicle_time_ns(msg: MAVLinkMessage) -> int | None:
 
 
 #: MCAP schema of ``/mavlink/raw`` (see :mod:`gcs.recorder.writer` for the encoding).
+UNKNOWN_ID_SCHEMA: dict[str, Any] = {
+    "$schema": JSON_SCHEMA_DIALECT,
+    "title": "mavlink.UnknownId",
+    "description": "The header of a received frame whose message id our dialect does not know (its bytes are in "
+                   "/mavlink/raw): a sender's sequence number it used, so that it does not count as lost.",
+    "type": "object",
+    "properties": {
+        "msg_id": {"type": "integer", "minimum": 0},
+        "_sysid": _HEADER_PROPERTIES["_sysid"],
+        "_compid": _HEADER_PROPERTIES["_compid"],
+        "_seq": _HEADER_PROPERTIES["_seq"],
+    },
+    "required": ["msg_id", "_sysid", "_compid", "_seq"],
+    "additionalProperties": False,
+}
+
 RAW_FRAME_SCHEMA: dict[str, Any] = {
     "$schema": JSON_SCHEMA_DIALECT,
     "title": "mavlink.RawFrame",

@@ -63,6 +63,7 @@ from gcs.recorder.schemas import (
     EVENT_SCHEMA,
     HOVER_SCORE_SCHEMA,
     RAW_FRAME_SCHEMA,
+    UNKNOWN_ID_SCHEMA,
     dumps,
     message_schema_bytes,
     message_to_dict,
@@ -75,6 +76,8 @@ from link.dialect import MAVLinkMessage
 log = logging.getLogger(__name__)
 
 RAW_TOPIC = "/mavlink/raw"
+#: the headers of received frames of message ids the dialect does not know (a PX4's own messages)
+UNKNOWN_ID_TOPIC = "/mavlink/UNKNOWN_ID"
 EVENTS_TOPIC = "/gcs/events"
 HOVER_SCORE_TOPIC = "/gcs/hover_score"
 LOCATION_TOPIC = "/gcs/location"
@@ -88,6 +91,7 @@ DEFAULT_FLUSH_INTERVAL_NS = 500_000_000
 PROFILE = ""  # no MCAP well-known profile covers this layout
 
 _RAW_SCHEMA_BYTES = dumps(RAW_FRAME_SCHEMA)
+_UNKNOWN_SCHEMA_BYTES = dumps(UNKNOWN_ID_SCHEMA)
 _EVENT_SCHEMA_BYTES = dumps(EVENT_SCHEMA)
 _HOVER_SCHEMA_BYTES = dumps(HOVER_SCORE_SCHEMA)
 
@@ -269,11 +273,20 @@ class Recorder:
 
     @_locked
     def record_raw(self, direction: str, raw: bytes, log_time_ns: int) -> None:
-        """Only ``/mavlink/raw``: a frame with no decoded message (a message id the dialect does not know,
-        e.g. from a converted tlog). ``direction`` is ``"rx"`` or ``"tx"``."""
+        """A frame with no decoded message (a message id the dialect does not know, e.g. a PX4's own messages
+        or a converted tlog's): ``/mavlink/raw``, and for ``"rx"`` its header in ``/mavlink/UNKNOWN_ID`` (so
+        that the sender's sequence numbers it used are not counted as lost). ``direction``: ``"rx"``/``"tx"``."""
         if direction not in ("rx", "tx"):
             raise RecorderError(f"direction must be 'rx' or 'tx', got {direction!r}")
-        self._write_raw(direction, raw, frame_header(raw), log_time_ns)
+        header = frame_header(raw)
+        self._write_raw(direction, raw, header, log_time_ns)
+        if direction == "rx":
+            ch = self._channels.get(UNKNOWN_ID_TOPIC)
+            if ch is None:
+                ch = self._channel(UNKNOWN_ID_TOPIC, "mavlink.UnknownId", _UNKNOWN_SCHEMA_BYTES)
+            data = (f'{{"msg_id":{header[3]},"_sysid":{header[0]},"_compid":{header[1]},'
+                    f'"_seq":{header[2]}}}').encode()
+            self._write(ch, log_time_ns, log_time_ns, data)
 
     @_locked
     def event(self, kind: str, data: dict[str, Any], log_time_ns: int) -> None:

@@ -142,7 +142,8 @@ def test_tlog_mcap_tlog_keeps_unknown_ids_and_v1(tmp_path: Path) -> None:
     res = tlog_to_mcap(src, tmp_path / "m.mcap")
     assert (res.rx, res.tx, res.unknown, res.stats.bytes_skipped) == (4, 1, 2, 0)
     topics = {ch.topic for _s, ch, _m in mcap_messages(tmp_path / "m.mcap")}
-    assert "/mavlink/raw" in topics and not any("UNKNOWN" in t for t in topics)
+    # no pymavlink UNKNOWN_<id> topics; the received unknown frames' headers in /mavlink/UNKNOWN_ID
+    assert "/mavlink/raw" in topics and {t for t in topics if "UNKNOWN" in t} <= {"/mavlink/UNKNOWN_ID"}
     mcap_to_tlog(tmp_path / "m.mcap", tmp_path / "out.tlog")
     assert (tmp_path / "out.tlog").read_bytes() == src.read_bytes()
 

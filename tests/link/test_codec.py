@@ -116,6 +116,10 @@ def test_mavlink1_signed_and_unknown_frames() -> None:
     assert [(f.src_system, f.name) for f in got] == [(7, "HEARTBEAT"), (9, "HEARTBEAT")]
     assert got[0].raw[0] == 0xFE and got[1].raw == signed
     assert b.stats.unknown == 1 and b.stats.dropped_by_id == {60000: 1} and b.stats.bad == 0
+    # not returned, but kept until the next decode: its header still counts for the sender's sequence
+    assert [(f.src_system, f.msg_id, f.raw) for f in b.unknown_frames] == [(3, 60000, bytes(unknown))]
+    b.decode(frame_v1)
+    assert b.unknown_frames == []
 
 
 @pytest.mark.parametrize("junk", [b"\xfd", b"\xfd\xff", b"\xfe\xf0", b"\xfd\x10\x00", b"abc\xfd", b"\xfd\xfd\xfe"])
