@@ -165,6 +165,40 @@ def _ci95(xs: list[float]) -> tuple[float, float] | None:
     return (m - h, m + h)
 
 
+def paired_against(table: list[dict[str, Any]], base: str = "px4") -> list[dict[str, Any]]:
+    """Per row, the seed-by-seed difference ``row - base`` of both scores (the seeds flown ok by both): n,
+    mean and its 95 % CI. Paired, because the seed's GPS error (the same for both) dominates the true score."""
+    rows = {t["row"]: t for t in table}
+    if base not in rows:
+        return []
+    by_seed = {x["seed"]: x for x in rows[base]["per_seed"] if x["status"] == "ok"}
+    out = []
+    for t in table:
+        if t["row"] == base:
+            continue
+        entry: dict[str, Any] = {"row": t["row"], "against": base}
+        for key in ("rms_3d_m", "true_rms_3d_m"):
+            d = [x[key] - by_seed[x["seed"]][key] for x in t["per_seed"]
+                 if x["status"] == "ok" and x["seed"] in by_seed and x[key] is not None
+                 and by_seed[x["seed"]][key] is not None]
+            entry[key] = {"n": len(d), "mean": sum(d) / len(d) if d else None, "ci95": _ci95(d)}
+        out.append(entry)
+    return out
+
+
+def print_paired(paired: list[dict[str, Any]]) -> None:
+    if not paired:
+        return
+    print(f"\npaired, seed by seed: row - {paired[0]['against']} (negative: the row holds the objective better)")
+    for e in paired:
+        cells = []
+        for key in ("rms_3d_m", "true_rms_3d_m"):
+            v = e[key]
+            ci = "—" if v["ci95"] is None else f"[{v['ci95'][0]:+.4f}, {v['ci95'][1]:+.4f}]"
+            cells.append(f"{'—' if v['mean'] is None else format(v['mean'], '+.4f'):>8s} {ci:>20s} (n {v['n']})")
+        print(f"{e['row']:22s} reported {cells[0]}   true {cells[1]}")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--preset", default=None, help="our laws' gains for the Iris (a `sim-vehicle tune` preset.json)")
@@ -218,9 +252,11 @@ def main() -> int:
                        for x in t["per_seed"])
         print(f"{t['row']:22s} {t['rms_3d_m']['n']:2d}/{t['flights']:<2d} {cell(t['rms_3d_m'])} "
               f"{cell(t['true_rms_3d_m'])}  {per}")
+    paired = paired_against(table)
+    print_paired(paired)
     (args.out / "iris_hil_table.json").write_text(json.dumps(
-        {"seeds": [a, b], "preset": args.preset, "wall_s": round(time.monotonic() - t0, 1), "rows": table},
-        indent=2) + "\n")
+        {"seeds": [a, b], "preset": args.preset, "wall_s": round(time.monotonic() - t0, 1), "rows": table,
+         "paired": paired}, indent=2) + "\n")
     print(f"wrote {args.out / 'iris_hil_table.json'} ({time.monotonic() - t0:.0f} s)")
     return 0
 
