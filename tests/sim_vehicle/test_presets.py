@@ -213,3 +213,16 @@ def test_a_campaign_or_tune_report_given_as_a_preset_is_named_as_such(tmp_path: 
         code, out, err = call_main(main, ["reproduce", "exp1", "--preset", str(path)], capsys)
         assert code == 2 and out == "" and len(err.strip().splitlines()) == 1 and "not a preset" in err, err
     assert load_tunings(str(tune_dir / "preset.json"))["astrl"] is not None  # the file beside it is one
+
+
+def test_the_shipped_iris_preset_loads_for_every_law() -> None:
+    """presets/iris-tuned.json (README "The Iris"): a complete preset as `sim-vehicle tune --airframe iris` wrote
+    it, every law's gains readable, and its tuning history names the Iris runs' laws in chain order."""
+    from sim_vehicle.presets import load_preset
+
+    path = Path(__file__).resolve().parents[2] / "presets" / "iris-tuned.json"
+    for law in LAW_NAMES:
+        assert load_preset(str(path), law).law == law
+    doc = json.loads(path.read_text())
+    assert [b["law"] for b in doc["tuned"]["before"]] + [doc["tuned"]["law"]] == ["csmc", "tsta", "astrl", "pid"]
+    assert doc["tuned"]["trials"] == 200
