@@ -28,6 +28,8 @@ def _feed(est: Estimator, suite: SensorSuite, x: np.ndarray, acc_enu: np.ndarray
         from link.frames import geodetic_to_enu
 
         g = suite.gps(x)
+        if g.fix_type < 3:  # before the receiver's first fix (5 s): nothing to fuse, as the HIL client does
+            return
         est.gps(tuple(geodetic_to_enu(g.lat_deg, g.lon_deg, g.alt_m, DEFAULT_HOME)), tuple(ned_to_enu(g.vel_ned_m_s)),
                 g.eph_cm / 100, g.epv_cm / 100)
 
@@ -114,17 +116,18 @@ def _hover(state: str, seed: int = 0) -> tuple[float, float]:
     b.receive_fc(b"".join(c.connected()), 0.0)
     ap = c.vehicle.autopilot
     phase, t_s, rep, tru, wind, gps_err = 0, [], [], [], [], []
-    while c.plant.t_s < 17.0:
+    t_arm = math.inf  # the estimator is ready at the GPS's first fix (5 s); the truth at once
+    while c.plant.t_s < t_arm + 16.5:
         r = c.receive_sim(b"".join(b.step(0.0).to_fc), 0.0)
         b.receive_fc(b"".join(r.to_sim), 0.0)
         t = c.plant.t_s
         if phase == 0 and c.plant.using != "none" and t >= 0.5:
             assert ap.arm(True, False) == 0 and ap.start_takeoff(1.0) == 0
-            phase = 1
-        elif phase == 1 and t >= 4.0:
+            phase, t_arm = 1, t
+        elif phase == 1 and t >= t_arm + 3.5:
             ap.reposition(np.array([1.0, 1.0, 1.0]), None)
             phase = 2
-        elif phase == 2 and t >= 8.0:
+        elif phase == 2 and t >= t_arm + 7.5:
             assert apply_gust_command(b.plant, (3.0, 5.0, 225.0, 8.0, 0.0)).accepted
             phase = 3
         if phase >= 2:
