@@ -17,6 +17,7 @@ from sim_vehicle.hil.fc.remote_plant import TRUTH_STALE_S, RemotePlant, state_fr
 from sim_vehicle.hil.motors import PX4_TO_ROTOR, motor_command
 from sim_vehicle.hil.simulator.bridge import Bridge, BridgeConfig
 from sim_vehicle.hil.simulator.messages import hil_state_quaternion
+from sim_vehicle.physics.sensors import isa_pressure_hpa
 from sim_vehicle.vehicle.core import Vehicle, VehicleConfig
 
 OMEGA_MAX = 2631.0
@@ -28,9 +29,17 @@ def _wire(msg):  # noqa: ANN001, ANN202 - through the codec: the wire's quantisa
     return frame.msg
 
 
-def _sensor(t_usec: int):  # noqa: ANN202
+def _sensor(t_usec: int, pressure_hpa: float = 1006.0571):  # noqa: ANN202 - ISA 60 m: DEFAULT_HOME
     return _wire(mav.MAVLink_hil_sensor_message(t_usec, 0, 0, -9.80665, 0, 0, 0, 0.3001, -0.0449, 0.41,
-                                                1006.0571, 0, 60, 15, 0x1BFF, 0))
+                                                pressure_hpa, 0, 60, 15, 0x1BFF, 0))
+
+
+def _gps(t_usec: int, lla: tuple[float, float, float], fix: int = 3):  # noqa: ANN202
+    return _wire(mav.MAVLink_hil_gps_message(t_usec, fix, round(lla[0] * 1e7), round(lla[1] * 1e7),
+                                             round(lla[2] * 1e3), 30, 40, 0, 0, 0, 0, 0, 10))
+
+
+ZURICH = (47.397742, 8.545594, 488.0)  # jMAVSim's origin
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -90,13 +99,105 @@ def test_sources_and_command_clipping() -> None:
 
 def test_a_far_first_fix_becomes_home() -> None:
     p = RemotePlant(home=DEFAULT_HOME, omega_max_rad_s=OMEGA_MAX)
-    zurich = (47.397742, 8.545594, 488.0)
+    zurich = ZURICH
     x = np.zeros(12)
-    p.on_sensor(_sensor(4000))
+    p.on_sensor(_sensor(4000, isa_pressure_hpa(zurich[2])))
     p.on_state(_wire(hil_state_quaternion(4000, x, np.zeros(3), np.zeros(3), zurich)))
     p.update()
     assert p.rehomed == pytest.approx(zurich, abs=1e-6)
     np.testing.assert_allclose(p.measure()[:3], 0.0, atol=0.02)
+
+
+def _jmavsim_truth(t_usec: int, height_m: float):  # noqa: ANN202
+    """HIL_STATE_QUATERNION as jMAVSim sends it (MAVLinkHILSystem.java): lat/lon right, alt = 1000·NED z (mm),
+    i.e. −height with no origin, instead of the altitude AMSL in mm."""
+    return _wire(mav.MAVLink_hil_state_quaternion_message(
+        t_usec, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, round(ZURICH[0] * 1e7), round(ZURICH[1] * 1e7),
+        round(-height_m * 1000), 0, 0, 0, 0, 0, 0, 0, 0))
+
+
+def test_jmavsims_truth_is_refused_by_the_barometer_before_it_sets_home() -> None:
+    """jMAVSim's truth altitude is its NED z: 488 m below its barometer at Zürich. Refused from the first one on:
+    it neither flies nor sets home; the estimator flies, homed at the first GPS fix (Zürich, 488 m)."""
+    p = RemotePlant(home=DEFAULT_HOME, omega_max_rad_s=OMEGA_MAX)
+    baro = isa_pressure_hpa(ZURICH[2])
+    p.on_sensor(_sensor(4000, baro))
+    p.on_state(_jmavsim_truth(4000, 0.0))
+    p.update()
+    assert p.truth_rejected is not None and "488.0 m from its barometer" in p.truth_rejected
+    assert p.using == "none" and p.rehomed is None and np.isnan(p.measure()).all()
+    t = 4000
+    for _ in range(5):
+        t += 4000
+        p.on_sensor(_sensor(t, baro))
+        p.on_state(_jmavsim_truth(t, 0.0))
+        p.on_gps(_gps(t, ZURICH))
+        p.update()
+    assert p.using == "estimator" and p.stats.truth_steps == 0 and p.stats.states == 6
+    assert p.rehomed == pytest.approx(ZURICH, abs=1e-6)
+    np.testing.assert_allclose(p.measure()[:3], 0.0, atol=0.05)
+
+
+def test_a_truth_consistent_with_the_barometer_but_not_the_gps_is_refused_and_home_retaken() -> None:
+    """Near sea level jMAVSim's truth passes the barometer (a few m off): the first 3D GPS fix catches it, and
+    the home the truth had set is taken again from the GPS. A 2D fix does not judge."""
+    p = RemotePlant(home=DEFAULT_HOME, omega_max_rad_s=OMEGA_MAX)
+    sea = (ZURICH[0], ZURICH[1], 30.0)  # 30 m AMSL: the truth (alt 0) is 30 m off, under TRUTH_BARO_MAX_M
+    baro = isa_pressure_hpa(sea[2])
+    t = 4000
+    p.on_sensor(_sensor(t, baro))
+    p.on_state(_jmavsim_truth(t, 0.0))
+    p.update()
+    assert p.truth_rejected is None and p.using == "truth"
+    assert p.rehomed == pytest.approx((ZURICH[0], ZURICH[1], 0.0), abs=1e-6)  # far from Suwon: home from the truth
+    t += 4000
+    p.on_sensor(_sensor(t, baro))
+    p.on_gps(_gps(t, sea, fix=2))
+    assert p.truth_rejected is None
+    p.on_gps(_gps(t, sea))
+    assert p.truth_rejected is not None and "30.0 m from its GPS fix" in p.truth_rejected
+    assert p.rehomed == pytest.approx(sea, abs=1e-6)
+    for _ in range(3):
+        t += 4000
+        p.on_sensor(_sensor(t, baro))
+        p.on_state(_jmavsim_truth(t, 0.0))
+        p.on_gps(_gps(t, sea))
+        p.update()
+    assert p.using == "estimator"
+    np.testing.assert_allclose(p.measure()[:3], 0.0, atol=0.05)
+
+
+def test_a_consistent_truth_is_flown_and_state_truth_flies_a_refused_one_anyway() -> None:
+    x = np.zeros(12)
+    x[2] = 1.0
+    good = RemotePlant(home=DEFAULT_HOME, omega_max_rad_s=OMEGA_MAX)
+    good.on_sensor(_sensor(4000, isa_pressure_hpa(DEFAULT_HOME[2] + 1.0)))
+    good.on_state(_wire(hil_state_quaternion(4000, x, np.zeros(3), np.zeros(3), DEFAULT_HOME)))
+    good.on_gps(_gps(4000, (DEFAULT_HOME[0], DEFAULT_HOME[1], DEFAULT_HOME[2] + 1.5)))
+    good.update()
+    assert good.truth_rejected is None and good.using == "truth" and good.measure()[2] == pytest.approx(1.0, abs=1e-3)
+    forced = RemotePlant(home=DEFAULT_HOME, source="truth", omega_max_rad_s=OMEGA_MAX)
+    forced.on_sensor(_sensor(4000, isa_pressure_hpa(ZURICH[2])))
+    forced.on_state(_jmavsim_truth(4000, 2.0))
+    forced.update()
+    assert forced.truth_rejected is not None and forced.using == "truth"
+    assert forced.rehomed == pytest.approx((ZURICH[0], ZURICH[1], -2.0), abs=1e-6)  # its NED z, taken as asked
+
+
+def test_the_client_says_once_why_it_does_not_fly_the_truth() -> None:
+    c = _client()
+    rx = Codec(sysid=255, compid=190)
+    tx = Codec(sysid=1, compid=51)
+    baro = isa_pressure_hpa(ZURICH[2])
+    texts = []
+    for k in range(1, 4):
+        chunk = tx.encode(mav.MAVLink_hil_sensor_message(4000 * k, 0, 0, -9.80665, 0, 0, 0, 0.2, 0.0, 0.4, baro, 0,
+                                                         488, 15, 0x1BFF, 0))
+        chunk += tx.encode(_jmavsim_truth(4000 * k, 0.0))
+        out = c.receive_sim(chunk, 0.0)
+        texts += [f.msg.text for f in rx.decode(b"".join(out.to_gcs)) if f.name == "STATUSTEXT"]
+    said = [t.text for t in c.vehicle.autopilot.statustexts] + texts
+    assert said.count("Sim truth disagrees with sensors: estimator") == 1
 
 
 def _client(state: str = "auto"):  # noqa: ANN202

@@ -69,6 +69,7 @@ class HilClient:
         self.stats = ClientStats()
         self._controls = [0.0] * 16
         self._report_wall_s: float | None = None  # a step whose telemetry is still to be reported
+        self._truth_reported = False
 
     @property
     def garbage(self) -> int:
@@ -176,9 +177,15 @@ class HilClient:
         plant.update()
         c = self._controls
         armed = False
+        if plant.truth_rejected is not None and not self._truth_reported:
+            self._truth_reported = True
+            flying = "flying on our estimator" if plant.source == "auto" else "flying on it anyway (--state truth)"
+            log.warning("%s: %s", plant.truth_rejected, flying)
+            v.autopilot.say("Sim truth disagrees with sensors: " + ("estimator" if plant.source == "auto" else "used"),
+                            mav.MAV_SEVERITY_NOTICE)
         if plant.using != "none":
             if plant.rehomed is not None and v.autopilot.home != plant.rehomed:
-                log.warning("first fix %.7f, %.7f, %.1f m is far from home: home moved there", *plant.rehomed)
+                log.warning("home is now %.7f, %.7f, %.1f m (from the simulator's first fix)", *plant.rehomed)
                 v.autopilot.home = plant.rehomed
             v.control(wall_s)
             self._report_wall_s = wall_s

@@ -10,6 +10,12 @@ in-memory ``PlantSim``. Instead of integrating physics it
   PX4 asks for it every 5 ms, the sensors come every 4 ms);
 * otherwise (no truth for ``TRUTH_STALE_S``, or ``source="estimator"``) runs ``sim_vehicle.autopilot.estimator``
   on HIL_SENSOR and HIL_GPS;
+* refuses a ground truth that is not where the vehicle's own sensors are: its altitude more than
+  ``TRUTH_BARO_MAX_M`` from the barometer's ISA altitude (checked on every truth, from the first one on, before
+  it is used or sets home), or its position more than ``TRUTH_GPS_MAX_M`` from a 3D GPS fix. jMAVSim fills
+  HIL_STATE_QUATERNION.alt with its NED z (mm: −height, no origin) instead of the altitude AMSL. Then
+  ``truth_rejected`` says why, source "auto" flies the estimator from then on (home from the first GPS fix),
+  and a home already taken from that truth is taken again from the next GPS fix;
 * records the squared rotor speeds the autopilot commands (``command``), which the HIL client turns into
   HIL_ACTUATOR_CONTROLS.
 
@@ -34,6 +40,8 @@ MAX_H_S = 0.02  # s: a longer gap between two HIL_SENSOR (a pause, a reconnect) 
 TRUTH_STALE_S = 0.1  # s of simulation time: older ground truth is not used (source "auto" falls back)
 SOURCES = ("auto", "truth", "estimator")
 REHOME_M = 1000.0  # a first fix this far from the configured home (another simulator's world) becomes home
+TRUTH_GPS_MAX_M = 20.0  # m: a ground truth this far from a 3D GPS fix is not the vehicle's (GPS errors are ~1 m)
+TRUTH_BARO_MAX_M = 50.0  # m: ... nor one this far in altitude from the barometer's ISA altitude (~0.1 m noise)
 
 
 def euler_from_quaternion(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
@@ -105,6 +113,11 @@ class RemotePlant:
         self._truth: np.ndarray | None = None
         self._truth_t_s = -math.inf
         self._homed = False
+        self._home_from_truth = False
+        self._configured_home = tuple(home)
+        self._truth_lla: tuple[float, float, float] | None = None
+        self._baro_amsl_m: float | None = None  # ISA altitude of the last HIL_SENSOR's abs_pressure
+        self.truth_rejected: str | None = None  # why the simulator's ground truth is not flown on (see above)
         self.rehomed: tuple[float, float, float] | None = None  # set when a first fix moved home
         self.stats = RemoteStats()
         self.using = "none"  # what the last step flew on: "truth" | "estimator" | "none"
@@ -112,18 +125,54 @@ class RemotePlant:
     # ------------------------------------------------------------------ messages in
     def _first_fix(self, lat: float, lon: float, alt: float) -> None:
         self._homed = True
-        e, n, u = self.frame.to_enu(lat, lon, alt)
+        e, n, u = LocalFrame(self._configured_home).to_enu(lat, lon, alt)
         if math.sqrt(e * e + n * n + u * u) > REHOME_M:
-            self.rehomed = (lat, lon, alt)
-            self.frame = LocalFrame(self.rehomed)
-            if self._own_estimator_config:
-                self.est.c = dataclasses.replace(self.est.c, declination_rad=declination_rad(self.rehomed))
+            self._set_home((lat, lon, alt))
+        elif self.rehomed is not None:  # taken again (from the GPS): back to the configured home
+            self._set_home(self._configured_home)
+
+    def _set_home(self, home: tuple[float, float, float]) -> None:
+        self.rehomed = home
+        self.frame = LocalFrame(home)
+        if self._own_estimator_config:
+            self.est.c = dataclasses.replace(self.est.c, declination_rad=declination_rad(home))
+
+    def _check_truth_gps(self, lat: float, lon: float, alt: float) -> None:
+        """A 3D GPS fix against the latest fresh ground truth (module docstring)."""
+        if self.truth_rejected is not None or self._truth_lla is None or not self._truth_fresh():
+            return
+        ge, gn, gu = self.frame.to_enu(lat, lon, alt)
+        te, tn, tu = self.frame.to_enu(*self._truth_lla)
+        off = math.sqrt((ge - te) ** 2 + (gn - tn) ** 2 + (gu - tu) ** 2)
+        if off > TRUTH_GPS_MAX_M:
+            self._reject_truth(f"the simulator's ground truth (HIL_STATE_QUATERNION alt {self._truth_lla[2]:.1f} m) "
+                               f"is {off:.1f} m from its GPS fix (alt {alt:.1f} m)")
+            if self._home_from_truth:
+                self._home_from_truth = False
+                self._first_fix(lat, lon, alt)
+
+    def _reject_truth(self, why: str) -> None:
+        self.truth_rejected = why
+        if self.source == "auto":
+            self._truth = None
+            self.x = np.full(12, np.nan)  # unknown until the estimator is ready (arming is refused)
+            self.using = "none"
 
     def on_state(self, msg: MAVLinkMessage) -> None:
         """HIL_STATE_QUATERNION (ground truth)."""
+        self.stats.states += 1
+        alt = msg.alt * 1e-3
+        if self.truth_rejected is None and self._baro_amsl_m is not None \
+                and abs(alt - self._baro_amsl_m) > TRUTH_BARO_MAX_M:
+            self._reject_truth(f"the simulator's ground truth (HIL_STATE_QUATERNION alt {alt:.1f} m) is "
+                               f"{abs(alt - self._baro_amsl_m):.1f} m from its barometer's ISA altitude "
+                               f"({self._baro_amsl_m:.1f} m)")
+        if self.truth_rejected is not None and self.source == "auto":
+            return
         if not self._homed:
             self._first_fix(msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
-        self.stats.states += 1
+            self._home_from_truth = True
+        self._truth_lla = (msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
         self._truth = state_from_hil_state(msg, self.frame)
         self._truth_t_s = int(msg.time_usec) * 1e-6
 
@@ -131,12 +180,14 @@ class RemotePlant:
         """HIL_GPS (its time_usec is UTC: the fix is taken as of the current sensor time)."""
         if int(msg.fix_type) < 3:
             return
+        lat, lon, alt = msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3
         if not self._homed:
-            self._first_fix(msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
+            self._first_fix(lat, lon, alt)
         self.stats.gps += 1
+        self._check_truth_gps(lat, lon, alt)
         if not self._estimating():
             return
-        e, n, u = self.frame.to_enu(msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
+        e, n, u = self.frame.to_enu(lat, lon, alt)
         self.est.gps((e, n, u), (msg.ve * 0.01, msg.vn * 0.01, -msg.vd * 0.01), msg.eph * 0.01, msg.epv * 0.01)
 
     def on_sensor(self, msg: MAVLinkMessage) -> None:
@@ -147,10 +198,12 @@ class RemotePlant:
         self.time_usec = t
         self.t_s = t * 1e-6
         self.stats.sensors += 1
+        fu = int(msg.fields_updated)
+        if fu & 0x200:
+            self._baro_amsl_m = isa_altitude_m(float(msg.abs_pressure))
         if not self._estimating():
             return
-        fu = int(msg.fields_updated)
-        baro = (isa_altitude_m(float(msg.abs_pressure)) - self.frame.origin[2]) if fu & 0x200 else None
+        baro = (self._baro_amsl_m - self.frame.origin[2]) if fu & 0x200 and self._baro_amsl_m is not None else None
         self.est.imu(self.h_s, (msg.xgyro, msg.ygyro, msg.zgyro), (msg.xacc, msg.yacc, msg.zacc),
                      (msg.xmag, msg.ymag, msg.zmag) if fu & 0x1C0 == 0x1C0 else None, baro)
 
