@@ -340,6 +340,36 @@ def test_a_simulator_restart_in_flight_disarms_and_says_so() -> None:
     assert second.plant.x[2] < 0.05  # the new world's vehicle stays on the ground
 
 
+def test_a_repeated_sensor_time_gets_the_last_command_again_and_is_no_restart() -> None:
+    """jMAVSim free-running stamps HIL_SENSOR in whole ms and now and then sends two of the same time: each is
+    answered (the last command, its own time_usec), no control step runs for the repeat, nothing disarms."""
+    b = Bridge(BridgeConfig(seed=4))
+    c = _client()
+    ap = c.vehicle.autopilot
+    rx = Codec(sysid=255, compid=1)
+    b.fc_connected("mem")
+    b.receive_fc(b"".join(c.connected()), 0.0)
+    for k in range(1, 501):
+        out = b.step(0.0)
+        chunk = b"".join(out.to_fc)
+        r = c.receive_sim(chunk, 0.0)
+        b.receive_fc(b"".join(r.to_sim), 0.0)
+        if k == 100:
+            assert ap.arm(True, False) == 0 and ap.start_takeoff(1.0) == 0
+    steps, sensors = c.plant.stats.truth_steps, c.plant.stats.sensors
+    last = [f.msg for f in rx.decode(b"".join(r.to_sim)) if f.name == "HIL_ACTUATOR_CONTROLS"][-1]
+    again = c.receive_sim(chunk, 0.0)  # the same HIL_SENSOR (and its GPS/state) once more
+    (reply,) = [f.msg for f in rx.decode(b"".join(again.to_sim)) if f.name == "HIL_ACTUATOR_CONTROLS"]
+    assert c.stats.repeats == 1 and c.stats.time_jumps == 0 and ap.armed
+    assert (c.plant.stats.truth_steps, c.plant.stats.sensors) == (steps, sensors)
+    assert reply.time_usec == last.time_usec and list(reply.controls) == list(last.controls)
+    assert reply.mode == 129 and max(reply.controls) > 0.0
+    b.receive_fc(b"".join(again.to_sim), 0.0)
+    for _ in range(5):
+        b.receive_fc(b"".join(c.receive_sim(b"".join(b.step(0.0).to_fc), 0.0).to_sim), 0.0)
+    assert c.plant.stats.truth_steps == steps + 5 and ap.armed and c.stats.time_jumps == 0
+
+
 def test_one_process_wind_cov_altitude_is_amsl() -> None:
     v = Vehicle(VehicleConfig())
     rx = Codec(sysid=255, compid=190)

@@ -8,7 +8,9 @@
   HIL_STATE_QUATERNION feed the plant. Every HIL_SENSOR is answered by one control step (the control law
   at every HIL_SENSOR, period = the sensor's time step, 4 ms at PX4's 250 Hz) and one
   HIL_ACTUATOR_CONTROLS: ``time_usec`` echoed, ``mode`` 1 (+128 armed), ``flags`` 1 (lockstep),
-  ``controls`` ω²/ω_max² per PX4 motor (1 FR, 2 RL, 3 FL, 4 RR; 0 when disarmed). The step for a sensor runs
+  ``controls`` ω²/ω_max² per PX4 motor (1 FR, 2 RL, 3 FL, 4 RR; 0 when disarmed). A HIL_SENSOR with the
+  same ``time_usec`` as the one before (jMAVSim free-running stamps whole milliseconds) gets the last command
+  again, with no control step; only time going back is a restart. The step for a sensor runs
   once the rest of its chunk (the HIL_GPS / HIL_STATE_QUATERNION of the same simulator step) has been read,
   or when the next HIL_SENSOR arrives. With ``route`` (a board-style serial link, where the simulator routes
   ground-station traffic), every other message is served by the vehicle and the replies and telemetry also go
@@ -49,6 +51,7 @@ class ClientStats:
     replies: int = 0
     ignored: int = 0  # non-HIL messages from the simulator on a link that does not route
     time_jumps: int = 0
+    repeats: int = 0  # HIL_SENSOR with the time of the one before (jMAVSim free-running, ms clock): last command again
     connects: int = 0
 
 
@@ -68,6 +71,7 @@ class HilClient:
         self.state_ack: int | None = None  # MAV_RESULT of the simulator's answer to SET_MESSAGE_INTERVAL
         self.stats = ClientStats()
         self._controls = [0.0] * 16
+        self._mode = MODE_CUSTOM
         self._report_wall_s: float | None = None  # a step whose telemetry is still to be reported
         self._truth_reported = False
 
@@ -103,6 +107,10 @@ class HilClient:
                 msg = frame.msg
                 if int(getattr(msg, "id", 0)) != 0:
                     continue  # only IMU 0 drives the clock (as PX4)
+                if int(msg.time_usec) == self._last_usec:  # no time has passed: no step, the same command
+                    self.stats.repeats += 1
+                    out.to_sim.append(self._controls_frame(int(msg.time_usec)))
+                    continue
                 self._check_time(int(msg.time_usec))
                 self.plant.on_sensor(msg)
                 self._pending = msg
@@ -196,7 +204,11 @@ class HilClient:
                 c[i] = float(w[PX4_TO_ROTOR[i]]) * s
         else:
             c[0] = c[1] = c[2] = c[3] = 0.0
-        mode = MODE_CUSTOM | (MODE_FLAG_ARMED if armed else 0)
-        out.to_sim.append(self._tx.encode(mav.MAVLink_hil_actuator_controls_message(
-            int(sensor.time_usec), c, mode, FLAG_LOCKSTEP)))
+        self._mode = MODE_CUSTOM | (MODE_FLAG_ARMED if armed else 0)
+        out.to_sim.append(self._controls_frame(int(sensor.time_usec)))
+
+    def _controls_frame(self, time_usec: int) -> bytes:
+        """HIL_ACTUATOR_CONTROLS of the last step, answering the sensor of ``time_usec``."""
         self.stats.replies += 1
+        return self._tx.encode(mav.MAVLink_hil_actuator_controls_message(time_usec, self._controls, self._mode,
+                                                                         FLAG_LOCKSTEP))

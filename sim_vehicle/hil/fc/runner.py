@@ -240,10 +240,10 @@ class AutopilotRunner:
             t.cancel()
         await asyncio.gather(*tasks, return_exceptions=True)
         c, p = self.client, self.client.plant
-        log.warning("sim-vehicle autopilot stopping at time_usec=%s: %d HIL_SENSOR answered, %d HIL_GPS, %d "
-                    "HIL_STATE_QUATERNION, %d steps on truth, %d on the estimator, %d garbage frames, %d connections",
-                    p.time_usec, c.stats.replies, p.stats.gps, p.stats.states, p.stats.truth_steps,
-                    p.stats.estimator_steps, c.garbage, c.stats.connects)
+        log.warning("sim-vehicle autopilot stopping at time_usec=%s: %d HIL_SENSOR answered (%d of them repeated "
+                    "times), %d HIL_GPS, %d HIL_STATE_QUATERNION, %d steps on truth, %d on the estimator, %d garbage "
+                    "frames, %d connections", p.time_usec, c.stats.replies, c.stats.repeats, p.stats.gps,
+                    p.stats.states, p.stats.truth_steps, p.stats.estimator_steps, c.garbage, c.stats.connects)
         await self.close()
 
     async def close(self) -> None:
