@@ -37,8 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--home", type=_home, default=None, metavar="LAT,LON,ALT",
                    help="home (default 37.2939,126.9754,60; a first fix more than 1 km away becomes home)")
     p.add_argument("--state", choices=SOURCES, default="auto",
-                   help="state source: auto (the simulator's HIL_STATE_QUATERNION when it sends it, else our "
-                   "estimator; default), truth, estimator")
+                   help="state source: auto (the simulator's HIL_STATE_QUATERNION when it sends it and the "
+                   "barometer and GPS agree with it, else our estimator; default), truth, estimator")
     p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     p.set_defaults(func=run)
 

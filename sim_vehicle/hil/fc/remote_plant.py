@@ -114,7 +114,7 @@ class RemotePlant:
         self._truth_t_s = -math.inf
         self._homed = False
         self._home_from_truth = False
-        self._configured_home = tuple(home)
+        self._configured_home: tuple[float, float, float] = (float(home[0]), float(home[1]), float(home[2]))
         self._truth_lla: tuple[float, float, float] | None = None
         self._baro_amsl_m: float | None = None  # ISA altitude of the last HIL_SENSOR's abs_pressure
         self.truth_rejected: str | None = None  # why the simulator's ground truth is not flown on (see above)
