@@ -5,6 +5,7 @@
 #              markers set by tests/conftest.py): < 1 min
 # make lint  - ruff check . and mypy (strict on link/ and controllers/, the rest within mypy-baseline.txt)
 # make test-px4 - the real-PX4 SITL flights (tests/px4), when PX4_BUILD points at a build; says SKIPPED otherwise
+# make test-jmavsim - our autopilot flies jMAVSim (tests/jmavsim), when JMAVSIM_JAR names its built jar; else SKIPPED
 # make bench - set up .venv with the bench extra and run the benchmarks
 # Re-running is quick: each step is a stamp file that is only rebuilt when its inputs change.
 
@@ -14,7 +15,7 @@ PY     := $(VENV)/bin/python
 PIP    := $(PY) -m pip --disable-pip-version-check -q
 SRC    := $(shell find controllers sim_vehicle -name '*.py' 2>/dev/null)
 
-.PHONY: run lint test test-fast test-px4 bench compile clean
+.PHONY: run lint test test-fast test-px4 test-jmavsim bench compile clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -65,6 +66,16 @@ test-px4: $(VENV)/.compiled
 	  exit 0; fi; \
 	unshare -rn sh -c 'ip link set lo up && PX4_NETNS=1 $(PY) -m pytest -q -p no:cacheprovider tests/px4 $(PYTEST_ARGS)'; \
 	rc=$$?; if [ $$rc -eq 5 ]; then echo "make test-px4: pytest collected no tests (exit 5): failing" >&2; fi; \
+	exit $$rc
+
+# Our autopilot against jMAVSim (tests/jmavsim): JMAVSIM_JAR=<build>/out/production/jmavsim_run.jar (README,
+# "Against jMAVSim"); jMAVSim's TCP port listens on every interface, so this runs in a private network namespace.
+test-jmavsim: $(VENV)/.compiled
+	@if [ -z "$$JMAVSIM_JAR" ]; then \
+	  echo "make test-jmavsim: JMAVSIM_JAR is not set: the jMAVSim flights are SKIPPED (README: Against jMAVSim)"; \
+	  exit 0; fi; \
+	unshare -rn sh -c 'ip link set lo up && JMAVSIM_NETNS=1 $(PY) -m pytest -q -p no:cacheprovider tests/jmavsim $(PYTEST_ARGS)'; \
+	rc=$$?; if [ $$rc -eq 5 ]; then echo "make test-jmavsim: pytest collected no tests (exit 5): failing" >&2; fi; \
 	exit $$rc
 
 bench: $(VENV)/.installed-bench $(VENV)/.compiled
