@@ -159,27 +159,37 @@ class GustCommand:
 
 #: PX4 main modes (px4_custom_mode.h).
 MAIN_MANUAL, MAIN_ALTCTL, MAIN_POSCTL, MAIN_AUTO, MAIN_ACRO, MAIN_OFFBOARD = 1, 2, 3, 4, 5, 6
-MAIN_STABILIZED, MAIN_RATTITUDE = 7, 8
+MAIN_STABILIZED, MAIN_RATTITUDE, MAIN_TERMINATION, MAIN_ALTITUDE_CRUISE = 7, 8, 10, 11
 #: PX4 AUTO sub modes.
 SUB_READY, SUB_TAKEOFF, SUB_LOITER, SUB_MISSION, SUB_RTL, SUB_LAND = 1, 2, 3, 4, 5, 6
-SUB_FOLLOW_TARGET, SUB_PRECLAND = 8, 9
+SUB_FOLLOW_TARGET, SUB_PRECLAND, SUB_VTOL_TAKEOFF = 8, 9, 10
+#: PX4 POSCTL sub modes (0 is plain POSCTL).
+SUB_POSCTL_ORBIT, SUB_POSCTL_SLOW = 1, 2
 
 MAIN_MODES: dict[int, str] = {MAIN_MANUAL: "MANUAL", MAIN_ALTCTL: "ALTCTL", MAIN_POSCTL: "POSCTL",
                               MAIN_AUTO: "AUTO", MAIN_ACRO: "ACRO", MAIN_OFFBOARD: "OFFBOARD",
-                              MAIN_STABILIZED: "STABILIZED", MAIN_RATTITUDE: "RATTITUDE"}
+                              MAIN_STABILIZED: "STABILIZED", MAIN_RATTITUDE: "RATTITUDE",
+                              MAIN_TERMINATION: "TERMINATION", MAIN_ALTITUDE_CRUISE: "ALTITUDE_CRUISE"}
 AUTO_SUB_MODES: dict[int, str] = {SUB_READY: "READY", SUB_TAKEOFF: "TAKEOFF", SUB_LOITER: "LOITER",
                                   SUB_MISSION: "MISSION", SUB_RTL: "RTL", SUB_LAND: "LAND",
-                                  SUB_FOLLOW_TARGET: "FOLLOW_TARGET", SUB_PRECLAND: "PRECLAND"}
+                                  SUB_FOLLOW_TARGET: "FOLLOW_TARGET", SUB_PRECLAND: "PRECLAND",
+                                  SUB_VTOL_TAKEOFF: "VTOL_TAKEOFF",
+                                  **{10 + k: f"EXTERNAL{k}" for k in range(1, 9)}}  # PX4's external modes
+POSCTL_SUB_MODES: dict[int, str] = {SUB_POSCTL_ORBIT: "ORBIT", SUB_POSCTL_SLOW: "SLOW"}
+#: main mode -> its named sub modes (the others have none).
+_SUB_MODES: dict[int, dict[int, str]] = {MAIN_AUTO: AUTO_SUB_MODES, MAIN_POSCTL: POSCTL_SUB_MODES}
 
 
 def px4_mode_name(custom_mode: int) -> str:
-    """``"AUTO.LOITER"``, ``"OFFBOARD"``, ...; unknown modes as ``"MODE(main,sub)"``."""
+    """``"AUTO.LOITER"``, ``"OFFBOARD"``, ``"POSCTL.ORBIT"``...; unknown modes as ``"MODE(main,sub)"``."""
     main, sub = px4_mode_from_custom(custom_mode)
     name = MAIN_MODES.get(main)
     if name is None:
         return f"MODE({main},{sub})"
     if main == MAIN_AUTO:
         return f"AUTO.{AUTO_SUB_MODES.get(sub, str(sub))}"
+    if main == MAIN_POSCTL and sub in POSCTL_SUB_MODES:
+        return f"POSCTL.{POSCTL_SUB_MODES[sub]}"
     return name
 
 
@@ -190,9 +200,9 @@ def px4_mode_from_name(name: str) -> tuple[int, int]:
     if main_name not in mains:
         raise ValueError(f"unknown PX4 mode {name!r}")
     main = mains[main_name]
-    if main == MAIN_AUTO:
-        subs = {v: k for k, v in AUTO_SUB_MODES.items()}
+    if main == MAIN_AUTO or (main in _SUB_MODES and sub_name):
+        subs = {v: k for k, v in _SUB_MODES[main].items()}
         if sub_name not in subs:
-            raise ValueError(f"unknown PX4 AUTO sub mode {name!r}")
+            raise ValueError(f"unknown PX4 {main_name} sub mode {name!r}")
         return main, subs[sub_name]
     return main, 0

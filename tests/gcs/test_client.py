@@ -70,6 +70,18 @@ def test_px4_mode_names_round_trip() -> None:
     assert px4_mode_name(px4_custom_mode(42, 1)) == "MODE(42,1)"
     for name in ("AUTO.TAKEOFF", "AUTO.MISSION", "AUTO.RTL", "AUTO.LAND", "POSCTL", "OFFBOARD"):
         assert px4_mode_name(px4_custom_mode(*px4_mode_from_name(name))) == name
+    # every mode of PX4 v1.18's px4_custom_mode.h, by its numbers
+    px4 = {(1, 0): "MANUAL", (2, 0): "ALTCTL", (3, 0): "POSCTL", (3, 1): "POSCTL.ORBIT", (3, 2): "POSCTL.SLOW",
+           (5, 0): "ACRO", (6, 0): "OFFBOARD", (7, 0): "STABILIZED", (8, 0): "RATTITUDE", (10, 0): "TERMINATION",
+           (11, 0): "ALTITUDE_CRUISE", (4, 1): "AUTO.READY", (4, 2): "AUTO.TAKEOFF", (4, 3): "AUTO.LOITER",
+           (4, 4): "AUTO.MISSION", (4, 5): "AUTO.RTL", (4, 6): "AUTO.LAND", (4, 8): "AUTO.FOLLOW_TARGET",
+           (4, 9): "AUTO.PRECLAND", (4, 10): "AUTO.VTOL_TAKEOFF", (4, 11): "AUTO.EXTERNAL1", (4, 18): "AUTO.EXTERNAL8"}
+    for (main, sub), name in px4.items():
+        assert px4_mode_name(px4_custom_mode(main, sub)) == name
+        assert px4_mode_from_name(name) == (main, sub)
+    assert px4_mode_name(px4_custom_mode(3, 7)) == "POSCTL"  # an unnamed POSCTL sub mode is still POSCTL
+    with pytest.raises(ValueError, match="sub mode"):
+        px4_mode_from_name("POSCTL.DANCE")
 
 
 @pytest.mark.parametrize(("x", "y", "from_deg"), [(1.0, 1.0, 225.0), (-2.0, 0.0, 0.0), (0.0, -3.0, 90.0),
