@@ -30,6 +30,9 @@ BRIDGE_COMPID = mav.MAV_COMP_ID_USER1
 
 # -- control laws ----
 
+#: The parameter that selects the law (only our vehicle has it; PX4 and ArduPilot do not).
+LAW_PARAM = "CTL_LAW"
+
 #: CTL_LAW value -> name (the index is the code).
 LAW_NAMES: tuple[str, ...] = ("csmc", "tsta", "astrl", "pid")
 #: name -> CTL_LAW value.

@@ -25,6 +25,7 @@ from gcs.client.errors import (
                                GcsError,
                                MissionError,
                                ParamError,
+                               ParamNotFound,
 )
 from gcs.client.health import LinkHealth
 from gcs.client.missions import Missions
@@ -38,4 +39,4 @@ from link.profile import GustCommand, GustError
 __all__ = ["LAWS", "Actions", "CommandDenied", "CommandError", "CommandFailed", "CommandTimeout",
            "CommandUnsupported", "Commands", "ConnectTimeout", "Geodetic", "GcsError", "GustCommand",
            "GustError", "Home", "LinkHealth", "MissionError", "MissionItem", "MissionProgress", "Missions",
-           "ParamError", "Params", "State", "StatusText", "ThreadedVehicle", "Vehicle", "Wind"]
+           "ParamError", "ParamNotFound", "Params", "State", "StatusText", "ThreadedVehicle", "Vehicle", "Wind"]

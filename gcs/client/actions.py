@@ -20,7 +20,7 @@ from gcs.client.recording import RecordEvent
 from gcs.client.state import State
 from link import frames
 from link.dialect import mav
-from link.profile import LAW_CODES, MAIN_AUTO, MAV_CMD_GUST, SUB_LOITER, GustCommand, law_code
+from link.profile import LAW_CODES, LAW_PARAM, MAIN_AUTO, MAV_CMD_GUST, SUB_LOITER, GustCommand, law_code
 
 log = logging.getLogger(__name__)
 
@@ -140,7 +140,7 @@ class Actions:
     async def set_law(self, name: str) -> None:
         """Set CTL_LAW: ``"csmc"``, ``"tsta"``, ``"astrl"`` or ``"pid"``. Raises ValueError otherwise."""
         code = law_code(name)
-        await self._params.set("CTL_LAW", code)
+        await self._params.set(LAW_PARAM, code)
         self._state.law = code
         self._record_event("law", {"law": name.lower(), "ctl_law": code})
 

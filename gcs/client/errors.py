@@ -40,5 +40,10 @@ class ParamError(GcsError):
     """A parameter does not exist, a value was refused, or the vehicle did not answer."""
 
 
+class ParamNotFound(ParamError):
+    """The vehicle said the parameter does not exist (PARAM_ERROR MAV_PARAM_ERROR_DOES_NOT_EXIST): it is not
+    this vehicle's (PX4 has no ``CTL_LAW``), as opposed to a read that went unanswered."""
+
+
 class MissionError(GcsError):
     """A mission upload, download or clear was refused or timed out."""

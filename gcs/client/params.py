@@ -12,12 +12,13 @@ from collections.abc import Callable
 from typing import Any
 
 from gcs.client.commands import GCS_COMPID, GCS_SYSID, Send
-from gcs.client.errors import GcsError, ParamError
+from gcs.client.errors import GcsError, ParamError, ParamNotFound
 from gcs.client.state import State
 from link.codec import Frame
 from link.dialect import mav
 from link.params import REAL32, ParamClient, ParamListDone, ParamSetDone, ParamTimeout, ParamValue
 from link.params import ParamError as _ParamErrorEvent
+from link.profile import LAW_PARAM
 from link.service import Output
 
 PARAM_BOUND_S = 5.0  # s, bound of one parameter read or set
@@ -78,6 +79,8 @@ class Params:
         ev = await self._wait(name, "read", out, params)
         if isinstance(ev, ParamValue):
             return ev.value
+        if isinstance(ev, _ParamErrorEvent) and ev.error == mav.MAV_PARAM_ERROR_DOES_NOT_EXIST:
+            raise ParamNotFound(f"parameter {name!r}: {_reason(ev)}")
         raise ParamError(f"parameter {name!r}: {_reason(ev)}")
 
     async def set(self, name: str, value: float, *, component: int | None = None) -> None:
@@ -111,6 +114,15 @@ class Params:
         if isinstance(ev, ParamListDone):
             return dict(ev.values)
         raise ParamError(f"parameter list: {_reason(ev)}")
+
+    def list_progress(self, *, component: int | None = None) -> tuple[int, int | None] | None:
+        """(parameters received, the vehicle's param_count or None before the first) of the list being
+        downloaded from ``component`` (as get), or None when none is. Safe to read from another thread (a
+        display's): it only reads sizes."""
+        if self._main is None:
+            return None
+        progress = self._require(component).list_progress
+        return None if progress is None else (progress[0], progress[1])
 
     def type_of(self, name: str, *, component: int | None = None) -> int | None:
         """MAV_PARAM_TYPE of a parameter we have heard of, else None."""
@@ -186,7 +198,7 @@ class Params:
 
     def _on_event(self, ev: object, component: int) -> None:
         name = getattr(ev, "name", "")
-        if isinstance(ev, ParamValue) and name == "CTL_LAW":
+        if isinstance(ev, ParamValue) and name == LAW_PARAM:
             self._state.law = int(ev.value)
         answer = _ANSWERS.get(type(ev))
         op = answer(ev) if answer is not None else None
