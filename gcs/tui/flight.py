@@ -27,7 +27,7 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import Screen
 from textual.widgets import Footer, Header, Log, Sparkline, Static
 
-from gcs.client import ConnectTimeout, GcsError, StatusText, Vehicle
+from gcs.client import CommandUnsupported, ConnectTimeout, GcsError, ParamNotFound, StatusText, Vehicle
 from gcs.client.state import enu, local_enu
 from gcs.client.threaded import ThreadedVehicle
 from gcs.tui.forms import Field, FormScreen
@@ -37,7 +37,7 @@ from gcs.tui.session import Session
 from gcs.tui.status import hover_lines, next_law, printable, status_lines
 from gcs.tui.track import TrackPlot, TrackView
 from link.errors import TransportError
-from link.profile import GustCommand, law_name
+from link.profile import LAW_PARAM, GustCommand, law_name
 
 log = logging.getLogger(__name__)
 
@@ -49,6 +49,10 @@ PLOT_HZ = 10.0
 CONNECT_TIMEOUT_S = 10.0
 #: Experiment I gust preset: min, max (m/s), from (deg), duration (s).
 GUST_PRESET = (3.0, 5.0, 225.0, 25.0)
+#: What the event log says when the vehicle lacks the law switch or the gust (PX4, ArduPilot: not ours).
+NO_LAW = f"control law: not available on this vehicle (it has no {LAW_PARAM} parameter)"
+NO_GUST = ("gust: not available on this vehicle (none of its components streams WIND_COV: only our vehicle and"
+           " our HIL bridge take gusts)")
 #: STATUSTEXT severity names (MAV_SEVERITY 0..7).
 SEVERITY = ("EMERG", "ALERT", "CRIT", "ERROR", "WARN", "NOTICE", "INFO", "DEBUG")
 
@@ -200,6 +204,7 @@ class FlightScreen(Screen[None]):
                 except ConnectTimeout as exc:
                     self.event(f"{exc}; retrying")
             self.session.vehicle = vehicle
+            self.session.law_available = None  # this vehicle's, found out when first needed
             self.session.attach_recorder()
             self.event(f"connected to system {vehicle.sysid}")
             await asyncio.gather(self._feed_positions(vehicle), self._feed_wind(vehicle))
@@ -271,7 +276,8 @@ class FlightScreen(Screen[None]):
                     break
         for st in entries[start:]:
             sev = SEVERITY[st.severity] if 0 <= st.severity < len(SEVERITY) else str(st.severity)
-            self.event(f"[{sev}] {printable(st.text)}")
+            # PX4 ends a text that it also sent as an event with a tab (QGroundControl's cue to drop one)
+            self.event(f"[{sev}] {printable(st.text.rstrip(chr(9)))}")
         if entries:
             self._last_statustext = entries[-1]
 
@@ -289,6 +295,8 @@ class FlightScreen(Screen[None]):
     async def _run_command(self, what: str, v: Vehicle, call: Callable[[Vehicle], Awaitable[object]]) -> None:
         try:
             await call(v)
+        except CommandUnsupported as exc:
+            self.event(f"{what}: not available on this vehicle ({exc})")
         except (GcsError, ValueError, OSError) as exc:
             self.event(f"{what}: {type(exc).__name__}: {exc}")
         except Exception as exc:  # never a traceback on screen
@@ -316,7 +324,12 @@ class FlightScreen(Screen[None]):
         self.run_command("hold", lambda v: v.hold())
 
     def action_gust(self) -> None:
-        """The gust form (min/max speed, direction, duration), with the Experiment I preset."""
+        """The gust form (min/max speed, direction, duration), with the Experiment I preset; on a vehicle
+        that cannot take a gust (nothing streams WIND_COV: PX4 SIH) only a line in the event log."""
+        v = self.vehicle
+        if v is not None and v.wind_component is None:
+            self.event(NO_GUST)
+            return
         form = FormScreen(
             "Wind gust (MAV_CMD_USER_1)",
             [Field("min", "min speed m/s", "3"), Field("max", "max speed m/s", "5"),
@@ -366,10 +379,33 @@ class FlightScreen(Screen[None]):
         self.app.push_screen(ParamsScreen(self.session))
 
     def action_cycle_law(self) -> None:
+        """The next law (``CTL_LAW``); a vehicle whose law is not known yet is asked for ``CTL_LAW`` first,
+        and one without it (PX4, ArduPilot) gets only a line in the event log, then and every later time."""
         v = self.vehicle
-        law = next_law(v.state.law if v is not None else None)
-        current = (law_name(v.state.law) if v is not None else None) or "?"
-        self.run_command(f"control law {current} → {law}", lambda v: v.set_law(law))
+        if v is None:
+            self.event("control law: not connected")
+        elif self.session.law_available is False:
+            self.event(NO_LAW)
+        elif v.state.law is not None:
+            law = next_law(v.state.law)
+            self.run_command(f"control law {law_name(v.state.law) or '?'} → {law}", lambda v: v.set_law(law))
+        else:
+            self.event(f"control law: asking the vehicle for {LAW_PARAM}…")
+            self.run_worker(self._probe_then_cycle_law(v), group="commands", exit_on_error=False)
+
+    async def _probe_then_cycle_law(self, v: Vehicle) -> None:
+        try:
+            code = await v.get_param(LAW_PARAM)
+        except ParamNotFound:
+            self.session.law_available = False
+            self.event(NO_LAW)
+            return
+        except GcsError as exc:
+            self.event(f"control law: {type(exc).__name__}: {exc}")
+            return
+        self.session.law_available = True
+        law = next_law(int(code))
+        self.run_command(f"control law {law_name(code) or '?'} → {law}", lambda v: v.set_law(law))
 
     def action_record(self) -> None:
         """Start or stop recording (``--record`` path first, then numbered; else flights/<UTC>.mcap)."""

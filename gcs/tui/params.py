@@ -2,12 +2,16 @@
 parameters of the component that streams WIND_COV (the bridge, compid 25: `SIM_WIND_*`) are listed too,
 with their component in the `comp` column, and set there.
 
-The list comes from PARAM_REQUEST_LIST when the screen opens (``r`` reloads). Enter on a row opens a form;
+The list comes from PARAM_REQUEST_LIST when the screen opens (``r`` reloads); while it downloads the message
+line counts ``received / total`` (PX4 SIH has about 950 parameters), and says how long the download took.
+Nothing here knows a parameter's name: any vehicle's set is listed. Enter on a row opens a form;
 the value is checked here (a finite number; an integer for integer types) and then by the vehicle, whose
 refusal (PARAM_ERROR, or the old value echoed back) is shown in the message line.
 """
 
 from __future__ import annotations
+
+import time
 
 from textual.app import ComposeResult
 from textual.binding import Binding
@@ -19,8 +23,12 @@ from gcs.tui.forms import Field, FormScreen
 from gcs.tui.models import parse_number
 from gcs.tui.session import Session
 from link.dialect import mav
+from link.profile import LAW_PARAM
 
 AUTOPILOT_COMPID = mav.MAV_COMP_ID_AUTOPILOT1  # 1
+
+#: s between two updates of the download's progress line.
+PROGRESS_PERIOD_S = 0.1
 
 #: MAV_PARAM_TYPE values that hold floats.
 FLOAT_TYPES = (mav.MAV_PARAM_TYPE_REAL32, mav.MAV_PARAM_TYPE_REAL64)
@@ -83,7 +91,7 @@ class ParamsScreen(Screen[None]):
 
     def compose(self) -> ComposeResult:
         yield Header()
-        yield Input(placeholder="search (/) — e.g. CTL, MIS, SIM_WIND", id="search")
+        yield Input(placeholder="search (/): any part of a name, any case", id="search")
         yield DataTable(id="params", cursor_type="row", zebra_stripes=True)
         yield Static("", id="message", markup=False)
         yield Footer(compact=True, show_command_palette=False)
@@ -105,6 +113,17 @@ class ParamsScreen(Screen[None]):
             self.say("not connected")
             return
         self.say("loading parameters…")
+        started_s = time.monotonic()
+        loading: list[int | None] = [None]  # the component whose list is downloading (None: the autopilot)
+
+        def show_progress() -> None:
+            progress = v.param.list_progress(component=loading[0])
+            if progress is not None:
+                got, total = progress
+                of = "" if loading[0] is None else f"component {loading[0]}'s "
+                self.say(f"loading {of}parameters… {got} / {'?' if total is None else total}")
+
+        ticker = self.set_interval(PROGRESS_PERIOD_S, show_progress)
 
         async def load() -> None:
             try:
@@ -116,6 +135,7 @@ class ParamsScreen(Screen[None]):
             note = ""
             wind = v.wind_component  # under HIL the simulator's bridge has the SIM_WIND_* parameters
             if wind is not None and wind != AUTOPILOT_COMPID:
+                loading[0] = wind
                 try:
                     more = await v.get_all_params(component=wind)
                 except GcsError as exc:
@@ -125,11 +145,19 @@ class ParamsScreen(Screen[None]):
                         if name not in values:  # the autopilot's wins a name both have
                             values[name], owner[name] = value, wind
                     note = f" ({len(more)} of component {wind})"
+            elapsed_s = time.monotonic() - started_s
+            self.session.law_available = LAW_PARAM in values and owner[LAW_PARAM] == AUTOPILOT_COMPID
             self.values, self.component_of = values, owner
             self.redraw()
-            self.say(f"{len(self.values)} parameters{note}")
+            self.say(f"{len(self.values)} parameters{note}, downloaded in {elapsed_s:.1f} s")
 
-        self.run_worker(load(), group="params", exclusive=True, exit_on_error=False)
+        async def load_then_stop() -> None:
+            try:
+                await load()
+            finally:
+                ticker.stop()
+
+        self.run_worker(load_then_stop(), group="params", exclusive=True, exit_on_error=False)
 
     def redraw(self) -> None:
         table = self.query_one("#params", DataTable)

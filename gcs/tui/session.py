@@ -33,6 +33,8 @@ class Session:
         self.hover = LiveHover()
         self.track = TrackHistory()
         self.objective_enu_m: tuple[float, float, float] = DEFAULT_OBJECTIVE
+        #: whether the vehicle has the law switch (CTL_LAW): None until asked or seen in the parameter list
+        self.law_available: bool | None = None
 
     def next_record_path(self) -> Path:
         """``--record PATH`` the first time, then ``PATH-2.mcap``, ``PATH-3.mcap``…; else a UTC name."""

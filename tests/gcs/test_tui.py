@@ -273,7 +273,8 @@ def test_params_screen_and_record_toggle(tmp_path: Path, monkeypatch: pytest.Mon
             await _until(pilot, lambda: isinstance(app.screen, ParamsScreen), 5.0, "params screen")
             params = app.screen
             message = lambda: str(params.query_one("#message", Static).render())  # noqa: E731
-            await _until(pilot, lambda: message().endswith(" parameters"), 20.0, "parameter list")
+            await _until(pilot, lambda: re.fullmatch(r"\d+ parameters, downloaded in \d+\.\d s", message()) is not None,
+                         20.0, "parameter list")
             table = params.query_one("#params", DataTable)
             total = table.row_count
             assert total == len(params.values) > 20 and "CTL_LAW" in params.values

@@ -25,6 +25,7 @@ class FakeVehicle:
     """What the screens read of ``gcs.client.Vehicle``: a fixed state and link, no messages."""
 
     sysid = 1
+    wind_component = 1  # it streams WIND_COV: the gust form opens
 
     def __init__(self) -> None:
         self.recorder = None
