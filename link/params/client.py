@@ -177,8 +177,10 @@ class ParamClient:
         read_error = error in _READ_ERRORS
         was_read = False
         if read_error:  # a set's refusal does not end a read of the same name (the value answers that)
-            if index >= 0:
-                was_read = self._index_reads.pop(index, None) is not None
+            # By index if we read that index, else by name: PX4 v1.18 leaves the other field uninitialised
+            # (a read of CTL_LAW by name came back with param_index 1448, a read by index with any param_id).
+            if index >= 0 and index in self._index_reads:
+                was_read = self._index_reads.pop(index) is not None
             else:
                 was_read = self._reads.pop(name, None) is not None
         out = Output(events=[ParamError(name, index, error, answers_read=was_read)])

@@ -186,6 +186,27 @@ def test_read_unknown_name_and_index_get_param_error() -> None:
     assert client.poll(5.0).events == []
 
 
+def test_px4_param_error_with_a_garbage_field_still_answers_the_read() -> None:
+    """PX4 v1.18 answers a read by name with PARAM_ERROR whose param_index is uninitialised (1448 seen, for
+    CTL_LAW on SIH), and a read by index with an uninitialised param_id: the field we asked by decides."""
+    client = ParamClient(sysid=255, compid=190, target_system=1, target_component=1)
+    client.read("CTL_LAW", 0.0)
+    client.read_index(7, 0.0)
+    px4 = Codec(sysid=1, compid=1)
+    rx = Codec(sysid=255, compid=190)
+
+    def error(param_id: bytes, index: int) -> list[object]:
+        msg = mav.MAVLink_param_error_message(255, 190, param_id, index, mav.MAV_PARAM_ERROR_DOES_NOT_EXIST)
+        return client.handle(rx.decode(px4.encode(msg))[0], 0.1).events
+
+    assert error(b"CTL_LAW", 1448) == [ParamError("CTL_LAW", 1448, mav.MAV_PARAM_ERROR_DOES_NOT_EXIST,
+                                                  answers_read=True)]
+    garbage = error(b"\x9a#q", 7)
+    assert len(garbage) == 1 and garbage[0].index == 7 and garbage[0].answers_read
+    assert client._reads == {} and client._index_reads == {}
+    assert client.poll(5.0).events == []  # both answered: no timeouts
+
+
 def test_a_late_set_refusal_does_not_answer_a_read_of_the_same_name() -> None:
     """A PARAM_SET refused as out of range, resent because the first answer was slow: its second PARAM_ERROR
     arrives after the caller, told FAILED, sent a read of the same name. That error must not end the read
