@@ -1,5 +1,6 @@
 """Real PX4 SITL in the loop (``make test-px4``): PX4 v1.18 airframe 10016 (``none_iris``, stock parameters)
-flying our Iris through ``sim-vehicle hil --airframe iris``.
+flying our Iris through ``sim-vehicle hil --airframe iris`` (``px4_iris``), and airframe 10040 (SIH, PX4's
+built-in simulator, no simulator of ours: ``px4_sih``).
 
 PX4 is not part of this repository and CI never builds it (docs/px4-sitl.md says how). These tests run only
 when ``PX4_BUILD`` names a build directory (``.../build/px4_sitl_default``) *and* ``PX4_NETNS=1`` says they
@@ -26,6 +27,11 @@ from tests.interop.proc_util import stop_process
 PX4_BUILD = os.environ.get("PX4_BUILD", "")
 IN_NETNS = os.environ.get("PX4_NETNS") == "1"
 AIRFRAME_IRIS = 10016
+AIRFRAME_SIH = 10040
+#: PX4 instance of ``px4_sih`` (``px4 -i N``: its own locks /tmp/px4-sock-N, /tmp/px4_lock-N, system id N + 1;
+#: its ground-station link still sends to GCS_PORT). 0 inside ``make test-px4``; PX4_INSTANCE=1 lets the SIH
+#: test run beside another session's PX4 on instance 0.
+SIH_INSTANCE = int(os.environ.get("PX4_INSTANCE", "0"))
 GCS_PORT = 14550  # PX4's ground-station link sends here (QGroundControl's port); the bridge's --out too
 API_PORT = 14540  # PX4's API link (MAVSDK's port)
 PX4_LOCKS = ("/tmp/px4-sock-0", "/tmp/px4_lock-0")  # left behind by a PX4 that crashed
@@ -93,13 +99,17 @@ def _start_px4(tmp: Path, *, seed: int = 0, speed: float = 0.0) -> Px4Sitl:
     return Px4Sitl(px4, bridge, wd, log, bridge_log)
 
 
-def _stop(sitl: Px4Sitl) -> None:
-    if sitl.px4.poll() is None:
-        sitl.px4.send_signal(signal.SIGINT)  # PX4 shuts down cleanly on SIGINT (its ULog is closed)
+def _stop_px4(px4: subprocess.Popen[bytes]) -> None:
+    if px4.poll() is None:
+        px4.send_signal(signal.SIGINT)  # PX4 shuts down cleanly on SIGINT (its ULog is closed)
         try:
-            sitl.px4.wait(timeout=15.0)
+            px4.wait(timeout=15.0)
         except subprocess.TimeoutExpired:
-            stop_process(sitl.px4)
+            stop_process(px4)
+
+
+def _stop(sitl: Px4Sitl) -> None:
+    _stop_px4(sitl.px4)
     stop_process(sitl.bridge)
     for lock in PX4_LOCKS:
         Path(lock).unlink(missing_ok=True)
@@ -113,3 +123,39 @@ def px4_iris(tmp_path: Path) -> Iterator[Px4Sitl]:
         yield sitl
     finally:
         _stop(sitl)
+
+
+@dataclass
+class Px4Sih:
+    """A running PX4 SIH (10040): ``log`` is its console log, ``wd`` its working directory, ``sysid`` its
+    MAVLink system id (instance + 1)."""
+
+    px4: subprocess.Popen[bytes]
+    wd: Path
+    log: Path
+    sysid: int
+
+    def px4_text(self) -> str:
+        return self.log.read_text(errors="replace")
+
+
+@pytest.fixture
+def px4_sih(tmp_path: Path) -> Iterator[Px4Sih]:
+    """PX4 SIH (airframe 10040, instance ``SIH_INSTANCE``), stock parameters, stopped afterwards. It sends to
+    udp 127.0.0.1:GCS_PORT from its first seconds; connecting (and waiting for its home) is the test's."""
+    build = Path(PX4_BUILD)
+    locks = (f"/tmp/px4-sock-{SIH_INSTANCE}", f"/tmp/px4_lock-{SIH_INSTANCE}")  # left behind by a crashed PX4
+    for lock in locks:
+        Path(lock).unlink(missing_ok=True)
+    wd = tmp_path / "px4-sih-wd"
+    wd.mkdir()
+    log = tmp_path / "px4-sih.log"
+    env = dict(os.environ, PX4_SYS_AUTOSTART=str(AIRFRAME_SIH))
+    px4 = subprocess.Popen([str(build / "bin" / "px4"), "-i", str(SIH_INSTANCE), "-d", "-w", str(wd),
+                            str(build / "etc")], cwd=wd, env=env, stdout=log.open("wb"), stderr=subprocess.STDOUT)
+    try:
+        yield Px4Sih(px4, wd, log, SIH_INSTANCE + 1)
+    finally:
+        _stop_px4(px4)
+        for lock in locks:
+            Path(lock).unlink(missing_ok=True)
