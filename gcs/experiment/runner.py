@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+from gcs.experiment.readiness import CONNECT_TIMEOUT_S, arm, denied_reason, probe, wait_home, wait_ready
 from gcs.experiment.settle import HOLD_S, RADIUS_M, STILL_M
 from gcs.experiment.telemetry import (
     INTERRUPT,
@@ -70,18 +71,11 @@ SETTLE_TIMEOUT_S = 40.0  # vehicle s after the goto was accepted
 TAKEOFF_TIMEOUT_S = 30.0  # vehicle s
 LAND_TIMEOUT_S = 60.0  # vehicle s
 GUST_MARGIN_S = 0.5  # vehicle s held after the gust's end (WIND_COV runs at 10 Hz)
-CONNECT_TIMEOUT_S = 30.0  # wall s (the vehicle process loads its compiled kernels first)
 LAW_CONFIRM_S = 3.0  # wall s for CTL[Ctl.LAW] to show the new law
-HOME_TIMEOUT_S = 30.0  # wall s for HOME_POSITION (PX4 sets home once its GPS has fixed and passed its checks)
-READY_TIMEOUT_S = 60.0  # wall s for the vehicle's pre-arm checks to pass (SYS_STATUS), after home
-ARM_RETRY_S = 1.0  # wall s between arm requests the vehicle refused for now (TEMPORARILY_REJECTED)
-MAV_RESULT_TEMPORARILY_REJECTED = 1
 RESTORE_INTERRUPTED_S = 2.0  # wall s to set a connected vehicle's streams back after Ctrl+C
 
 PHASES = ("start", "connect", "law", "arm", "takeoff", "goto", "settle", "gust", "land")
 
-_REQUEST_MESSAGE = 512
-_HOME_POSITION_ID = 242
 #: Streams that repeat what others carry, turned off for the flight (SET_MESSAGE_INTERVAL −1) so that the
 #: link stays within what the Python recorder takes at 10x: ATTITUDE_TARGET (the desired attitude is in
 #: CTL[34..36]), ATTITUDE_QUATERNION (= ATTITUDE), NAMED_VALUE_FLOAT U1..U4 (= CTL[0..3]), SERVO_OUTPUT_RAW,
@@ -165,11 +159,6 @@ async def _set_law(v: Any, law: str, *, optional: bool) -> bool:
     raise FlightError("law", f"CTL still reports law {shown} {LAW_CONFIRM_S:g} s after setting {law}")
 
 
-def _denied_reason(v: Any, exc: Exception) -> str:
-    texts = [s.text for s in v.state.statustext[-3:] if "denied" in s.text.lower()]
-    return f"{exc}" + (f" ({texts[-1]})" if texts else "")
-
-
 async def _command(phase: str, v: Any, coro: Any) -> None:
     from gcs.client import CommandError
 
@@ -177,7 +166,7 @@ async def _command(phase: str, v: Any, coro: Any) -> None:
         await coro
     except CommandError as exc:
         await asyncio.sleep(0.05)  # the STATUSTEXT saying why follows the ACK
-        raise FlightError(phase, _denied_reason(v, exc)) from None
+        raise FlightError(phase, denied_reason(v, exc)) from None
 
 
 async def quiet_streams(v: Any, *, off: bool) -> None:
@@ -187,89 +176,6 @@ async def quiet_streams(v: Any, *, off: bool) -> None:
     for msg_id in QUIET_STREAMS.values():
         with contextlib.suppress(GcsError):
             await v.set_message_rate(msg_id, -1.0 if off else 0.0)
-
-
-async def _wait_home(v: Any) -> None:
-    from gcs.client import GcsError
-
-    if v.state.home is not None:
-        return
-    with contextlib.suppress(GcsError):
-        await v.command(_REQUEST_MESSAGE, _HOME_POSITION_ID)
-    loop = asyncio.get_running_loop()
-    deadline = loop.time() + HOME_TIMEOUT_S
-    while v.state.home is None:
-        if loop.time() > deadline:
-            raise FlightError("arm", f"no HOME_POSITION within {HOME_TIMEOUT_S:g} s")
-        await asyncio.sleep(0.02)
-
-
-async def _wait_ready(v: Any) -> None:
-    """Until the vehicle's pre-arm checks pass (SYS_STATUS's PREARM_CHECK bit, what MAVSDK's ``is_armable``
-    reads; a vehicle that does not report the bit is taken as ready), bounded by READY_TIMEOUT_S. A PX4 that
-    has just booted refuses to arm ("Resolve system health failures first") until its estimator is up."""
-    loop = asyncio.get_running_loop()
-    deadline = loop.time() + READY_TIMEOUT_S
-    while v.state.prearm_ok is False:
-        if loop.time() > deadline:
-            texts = [t.text for t in v.state.statustext[-3:]]
-            raise FlightError("arm", f"pre-arm checks still failing after {READY_TIMEOUT_S:g} s"
-                              + (f" ({texts[-1]})" if texts else ""))
-        await asyncio.sleep(0.05)
-
-
-async def _arm(v: Any, progress: ProgressLike, law: str) -> None:
-    """Arm; a vehicle that refuses *for now* (TEMPORARILY_REJECTED: a PX4 whose estimator is still converging
-    says "Arming denied: Resolve system health failures first", and does not report its pre-arm state in
-    SYS_STATUS) is asked again every ``ARM_RETRY_S`` until READY_TIMEOUT_S, as a pilot presses arm again;
-    DENIED and every other refusal fail at once."""
-    from gcs.client import CommandError
-
-    loop = asyncio.get_running_loop()
-    deadline = loop.time() + READY_TIMEOUT_S
-    told = False
-    while True:
-        try:
-            await v.arm()
-            return
-        except CommandError as exc:
-            await asyncio.sleep(0.05)  # the STATUSTEXT saying why follows the ACK
-            if exc.result != MAV_RESULT_TEMPORARILY_REJECTED or loop.time() + ARM_RETRY_S > deadline:
-                raise FlightError("arm", _denied_reason(v, exc)) from None
-            if not told:
-                told = True
-                progress.phase(law, "arm", f"not ready yet ({_denied_reason(v, exc)}): asking again every "
-                               f"{ARM_RETRY_S:g} s for up to {READY_TIMEOUT_S:g} s")
-            await asyncio.sleep(ARM_RETRY_S)
-
-
-#: label of a vehicle that runs none of our laws (no CTL_LAW parameter), by its HEARTBEAT's MAV_AUTOPILOT
-AUTOPILOT_LABELS = {12: "px4", 3: "ardupilot"}
-
-
-def vehicle_label(autopilot: int | None) -> str:
-    """What ``gcs experiment --connect`` calls a vehicle without ``CTL_LAW``: ``px4``, ``ardupilot`` or
-    ``vehicle``."""
-    return AUTOPILOT_LABELS.get(autopilot if autopilot is not None else -1, "vehicle")
-
-
-async def probe(url: str) -> str | None:
-    """Connect to ``url`` once (no recording): None when the vehicle has ``CTL_LAW`` (it runs our laws), else
-    its label (:func:`vehicle_label`). Raises FlightError("connect", ...) when nothing answers."""
-    from gcs.client import GcsError, ParamError, Vehicle
-
-    try:
-        v = await Vehicle.connect(url, timeout_s=CONNECT_TIMEOUT_S)
-    except GcsError as exc:
-        raise FlightError("connect", str(exc)) from None
-    try:
-        try:
-            await v.get_param("CTL_LAW")
-        except ParamError:
-            return vehicle_label(v.autopilot)
-        return None
-    finally:
-        await v.close()
 
 
 async def fly(v: Any, cfg: Config, result: LawResult, progress: ProgressLike, tel: Telemetry) -> None:
@@ -294,9 +200,9 @@ async def fly(v: Any, cfg: Config, result: LawResult, progress: ProgressLike, te
 
     phase("arm")
     v.set_objective(*obj)
-    await _wait_home(v)
-    await _wait_ready(v)
-    await _arm(v, progress, law)
+    await wait_home(v)
+    await wait_ready(v)
+    await arm(v, lambda detail: progress.phase(law, "arm", detail))
     mark("armed")
 
     phase("takeoff", f"to {obj[2]:g} m")
