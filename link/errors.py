@@ -17,3 +17,7 @@ class RemoteProtocolError(LinkError):
 
 class TransportError(LinkError, OSError):
     """A transport URL is malformed or its endpoint cannot be opened."""
+
+
+class SigningError(LinkError, ValueError):
+    """A MAVLink 2 signing key or key file is unusable (wrong length, not hex, too open a file mode)."""
