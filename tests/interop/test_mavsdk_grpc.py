@@ -10,30 +10,16 @@ from __future__ import annotations
 import asyncio
 import math
 import socket
-from collections.abc import AsyncIterator, Callable
-from typing import Any, TypeVar
+from typing import Any
 
 import pytest
 
+from tests.interop.aio import first
 from tests.interop.conftest import free_port
 
 mavsdk_grpc = pytest.importorskip("mavsdk_grpc")
 from mavsdk_grpc import System  # noqa: E402
 from mavsdk_grpc.mission import MissionItem, MissionPlan  # noqa: E402
-
-T = TypeVar("T")
-
-
-async def first(stream: AsyncIterator[T], pred: Callable[[T], bool], timeout: float) -> T:
-    """The first item of an async stream that satisfies pred, within timeout seconds."""
-
-    async def scan() -> T:
-        async for item in stream:
-            if pred(item):
-                return item
-        raise AssertionError("stream ended")
-
-    return await asyncio.wait_for(scan(), timeout)
 
 
 def waypoint(lat: float, lon: float, rel_alt: float, speed: float) -> MissionItem:

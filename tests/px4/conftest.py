@@ -34,7 +34,6 @@ PX4_LOCKS = (f"/tmp/px4-sock-{INSTANCE}", f"/tmp/px4_lock-{INSTANCE}")
 GCS_PORT = 14550  # PX4's ground-station link sends here (QGroundControl's port, any instance); the bridge's --out too
 API_PORT = 14540 + INSTANCE  # PX4's API link (MAVSDK's port)
 AIRFRAME_SIH = 10040
-SIH_INSTANCE = INSTANCE  # px4_sih runs on the same instance as the others
 
 
 def px4_skip_reason() -> str | None:
@@ -75,7 +74,6 @@ class Px4Sitl:
 
 
 def _start_px4(tmp: Path, *, seed: int = 0, speed: float = 0.0) -> Px4Sitl:
-    build = Path(PX4_BUILD)
     for lock in PX4_LOCKS:
         Path(lock).unlink(missing_ok=True)
     wd = tmp / "px4-wd"
@@ -94,10 +92,16 @@ def _start_px4(tmp: Path, *, seed: int = 0, speed: float = 0.0) -> Px4Sitl:
             raise RuntimeError(f"sim-vehicle hil did not start: {bridge_log.read_text(errors='replace')}")
         time.sleep(0.1)
     log = tmp / "px4.log"
-    env = dict(os.environ, PX4_SIM_HOST_ADDR="127.0.0.1", PX4_SYS_AUTOSTART=str(AIRFRAME_IRIS))
-    px4 = subprocess.Popen([str(build / "bin" / "px4"), "-i", str(INSTANCE), "-d", "-w", str(wd), str(build / "etc")],
-                           cwd=wd, env=env, stdout=log.open("wb"), stderr=subprocess.STDOUT)
+    px4 = _launch_px4(AIRFRAME_IRIS, wd, log, PX4_SIM_HOST_ADDR="127.0.0.1")
     return Px4Sitl(px4, bridge, wd, log, bridge_log)
+
+
+def _launch_px4(airframe: int, wd: Path, log: Path, **env: str) -> subprocess.Popen[bytes]:
+    """``px4 -i INSTANCE -d -w WD ETC`` with PX4_SYS_AUTOSTART=airframe (and ``env``), its console into ``log``."""
+    build = Path(PX4_BUILD)
+    return subprocess.Popen([str(build / "bin" / "px4"), "-i", str(INSTANCE), "-d", "-w", str(wd), str(build / "etc")],
+                            cwd=wd, env=dict(os.environ, PX4_SYS_AUTOSTART=str(airframe), **env),
+                            stdout=log.open("wb"), stderr=subprocess.STDOUT)
 
 
 def _stop_px4(px4: subprocess.Popen[bytes]) -> None:
@@ -142,21 +146,17 @@ class Px4Sih:
 
 @pytest.fixture
 def px4_sih(tmp_path: Path) -> Iterator[Px4Sih]:
-    """PX4 SIH (airframe 10040, instance ``SIH_INSTANCE``), stock parameters, stopped afterwards. It sends to
+    """PX4 SIH (airframe 10040, instance ``INSTANCE``), stock parameters, stopped afterwards. It sends to
     udp 127.0.0.1:GCS_PORT from its first seconds; connecting (and waiting for its home) is the test's."""
-    build = Path(PX4_BUILD)
-    locks = (f"/tmp/px4-sock-{SIH_INSTANCE}", f"/tmp/px4_lock-{SIH_INSTANCE}")  # left behind by a crashed PX4
-    for lock in locks:
+    for lock in PX4_LOCKS:
         Path(lock).unlink(missing_ok=True)
     wd = tmp_path / "px4-sih-wd"
     wd.mkdir()
     log = tmp_path / "px4-sih.log"
-    env = dict(os.environ, PX4_SYS_AUTOSTART=str(AIRFRAME_SIH))
-    px4 = subprocess.Popen([str(build / "bin" / "px4"), "-i", str(SIH_INSTANCE), "-d", "-w", str(wd),
-                            str(build / "etc")], cwd=wd, env=env, stdout=log.open("wb"), stderr=subprocess.STDOUT)
+    px4 = _launch_px4(AIRFRAME_SIH, wd, log)
     try:
-        yield Px4Sih(px4, wd, log, SIH_INSTANCE + 1)
+        yield Px4Sih(px4, wd, log, INSTANCE + 1)
     finally:
         _stop_px4(px4)
-        for lock in locks:
+        for lock in PX4_LOCKS:
             Path(lock).unlink(missing_ok=True)

@@ -17,26 +17,15 @@ import math
 import socket
 import subprocess
 import sys
-from collections.abc import AsyncIterator, Callable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import pytest
 
+from tests.interop.aio import first
 from tests.px4.conftest import API_PORT, GCS_PORT, Px4Sitl
 
-T = TypeVar("T")
 WARNING_OR_WORSE = ("WARNING", "ERROR", "CRITICAL", "ALERT", "EMERGENCY")
-
-
-async def first(stream: AsyncIterator[T], pred: Callable[[T], bool], timeout: float) -> T:
-    async def scan() -> T:
-        async for item in stream:
-            if pred(item):
-                return item
-        raise AssertionError("stream ended")
-
-    return await asyncio.wait_for(scan(), timeout)
 
 
 async def _mission_sequence(grpc_port: int) -> dict[str, Any]:
