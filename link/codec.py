@@ -4,6 +4,10 @@
 (pymavlink only advances it inside ``send()``, which we never call). ``Codec.decode(data)`` accepts any
 bytes — partial frames are kept until the rest arrives — and returns the good frames; bad CRCs,
 garbage and unknown message ids are counted and dropped.
+
+Signing: given a ``link.signing_session.SigningSession`` with a key, ``encode`` signs every frame and ``decode``
+returns only the frames its policy accepts; the others are in ``rejected_frames`` (with the verdict) until the next
+call, counted in ``stats.rejected``. Without a key (or without a session) nothing changes.
 """
 
 from __future__ import annotations
@@ -12,6 +16,8 @@ import logging
 from dataclasses import dataclass, field
 
 from link.dialect import MAVLinkMessage, mav
+from link.signing import Verdict
+from link.signing_session import SigningSession
 
 log = logging.getLogger(__name__)
 
@@ -53,6 +59,7 @@ class CodecStats:
     bad: int = 0
     unknown: int = 0
     bytes_in: int = 0
+    rejected: int = 0  # frames the signing policy refused (``Codec.rejected_frames``)
     dropped_by_id: dict[int, int] = field(default_factory=dict)
 
 
@@ -62,9 +69,10 @@ class Codec:
     Args:
         sysid: our system id (1..255).
         compid: our component id (0..255).
+        signing: sign what we encode and check what we decode with it (while it has a key).
     """
 
-    def __init__(self, *, sysid: int, compid: int) -> None:
+    def __init__(self, *, sysid: int, compid: int, signing: SigningSession | None = None) -> None:
         if not (1 <= sysid <= 255 and 0 <= compid <= 255):
             raise ValueError(f"sysid must be 1..255 and compid 0..255, got {sysid}/{compid}")
         self.sysid = sysid
@@ -80,6 +88,9 @@ class Codec:
         #: the sender's sequence (a PX4 streams messages of its own dialect between common ones) and their
         #: bytes for a lossless log.
         self.unknown_frames: list[Frame] = []
+        self.signing = signing
+        #: the frames (known or unknown ids) the signing policy refused in the latest decode call, and why
+        self.rejected_frames: list[tuple[Frame, Verdict]] = []
 
     def encode(self, msg: MAVLinkMessage) -> bytes:
         """Pack ``msg`` as MAVLink 2 from (sysid, compid) with our next sequence number."""
@@ -87,9 +98,10 @@ class Codec:
         data: bytes = msg.pack(self._tx)
         self._seq = (self._seq + 1) % 256
         self.stats.frames_out += 1
-        return data
+        signing = self.signing
+        return data if signing is None else signing.sign(data)
 
-    def decode(self, data: bytes) -> list[Frame]:
+    def decode(self, data: bytes, link: object = None) -> list[Frame]:
         """Feed received bytes; return the complete, valid frames they finish.
 
         Frames are cut from the stream here (MAVLink 1 and 2, signed or not: the length is in the header)
@@ -99,9 +111,34 @@ class Codec:
         that fails its CRC or header check counts one ``bad`` and the search for the next frame resumes at
         the byte after its marker, so a frame that lost bytes does not swallow the good one behind it. An
         unknown message id is counted in ``unknown`` / ``dropped_by_id`` (and skipped whole) when a frame
-        marker or the end of the data follows it.
+        marker or the end of the data follows it. ``link`` labels the signing counters.
         """
-        return self._decode(data, final=False)
+        return self._checked(self._decode(data, final=False), link)
+
+    def _checked(self, frames: list[Frame], link: object) -> list[Frame]:
+        """The frames the signing policy accepts; the others into ``rejected_frames``."""
+        self.rejected_frames = []
+        signing = self.signing
+        if signing is None or not signing.active:
+            return frames
+        out: list[Frame] = []
+        for frame in frames:
+            verdict = signing.check(frame.raw, link)
+            if verdict is None or verdict.accepted:
+                out.append(frame)
+            else:
+                self.rejected_frames.append((frame, verdict))
+        if self.unknown_frames:
+            kept = []
+            for frame in self.unknown_frames:
+                verdict = signing.check(frame.raw, link)
+                if verdict is None or verdict.accepted:
+                    kept.append(frame)
+                else:
+                    self.rejected_frames.append((frame, verdict))
+            self.unknown_frames = kept
+        self.stats.rejected += len(self.rejected_frames)
+        return out
 
     def _decode(self, data: bytes, *, final: bool) -> list[Frame]:
         """``decode``; with ``final`` (the end of a datagram: nothing more will follow) a frame that the data
@@ -174,7 +211,7 @@ class Codec:
         self._buf = bytearray(buf[i:]) if i < n else bytearray()
         return out
 
-    def decode_datagram(self, data: bytes) -> list[Frame]:
+    def decode_datagram(self, data: bytes, link: object = None) -> list[Frame]:
         """Decode one UDP datagram. MAVLink frames never span datagrams: a frame the datagram ends inside is
         counted bad, and the frames behind a stray marker byte are still found (``_decode`` with ``final``)."""
         if self.pending_bytes:  # left by decode() of a stream chunk: not part of this datagram
@@ -182,7 +219,7 @@ class Codec:
             self._reset_rx()
         frames = self._decode(data, final=True)
         self._resyncing = False  # the next datagram starts afresh
-        return frames
+        return self._checked(frames, link)
 
     @property
     def pending_bytes(self) -> int:

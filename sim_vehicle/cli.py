@@ -133,6 +133,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-pack", action="store_true",
                    help="one frame per UDP datagram (default: a tick's telemetry packed into <= 1472 B datagrams)")
     p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    from sim_vehicle.signing import add_signing_args
+
+    add_signing_args(p)
+    p.add_argument("--signing-clear", action="store_true",
+                   help="delete the signing state (a key set by SETUP_SIGNING) and exit")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
     r = sub.add_parser("reproduce", help="re-run the paper's Simulation I, II or Experiment I in pure simulation")
     r.add_argument("scenario", choices=("sim1", "sim2", "exp1"))
@@ -192,15 +197,26 @@ def _vehicle(args: argparse.Namespace) -> int:
 
     from controllers._jit import hold
     from link.frames import DEFAULT_HOME
+    from link.profile import VEHICLE_SYSID
+    from link.signing_store import SigningState, default_state_path
+    from sim_vehicle.signing import TrustedLinks, keeper_from_args
     from sim_vehicle.vehicle.core import Vehicle, VehicleConfig
     from sim_vehicle.vehicle.runner import DEFAULT_OUTPUTS, VehicleRunner
 
     if args.verbose:
         logging.getLogger().setLevel(logging.INFO)
+    if args.signing_clear:
+        state = SigningState(args.signing_state or default_state_path(VEHICLE_SYSID), VEHICLE_SYSID)
+        print(f"removed {state.path}" if state.clear() else f"no signing state at {state.path}")
+        return 0
+    outputs = tuple(args.out) if args.out else DEFAULT_OUTPUTS
+    trusted = TrustedLinks(args.signing_setup_link, outputs)
+    keeper = keeper_from_args(args, VEHICLE_SYSID)
     hold()  # no compilation before the first frame is out (VehicleRunner starts them, in a child process)
-    vehicle = Vehicle(VehicleConfig(law=args.law, preset=args.preset, seed=args.seed, home=args.home or DEFAULT_HOME))
-    runner = VehicleRunner(vehicle, tuple(args.out) if args.out else DEFAULT_OUTPUTS, args.speed,
-                           pack_telemetry=not args.no_pack)
+    vehicle = Vehicle(VehicleConfig(law=args.law, preset=args.preset, seed=args.seed, home=args.home or DEFAULT_HOME),
+                      signing=keeper.session)
+    runner = VehicleRunner(vehicle, outputs, args.speed, pack_telemetry=not args.no_pack, keeper=keeper,
+                           trusted=trusted)
     asyncio.run(runner.run())
     return 0
 

@@ -31,6 +31,7 @@ from link.mission import MissionServer, MissionSetCurrent, MissionUploaded
 from link.params import ParamChanged, ParamServer
 from link.profile import LAW_CODES, MAV_CMD_GUST, VEHICLE_COMPID, VEHICLE_SYSID
 from link.service import Output, addressed_to_us
+from link.signing_session import REJECT_REASONS, SigningSession
 from link.statustext import StatusTextIds, statustext_messages
 from sim_vehicle.autopilot.autopilot import Autopilot
 from sim_vehicle.autopilot.modes import Mode, mode_from_px4
@@ -69,10 +70,11 @@ def _finite(*vals: float) -> bool:
 class Vehicle:
     """One simulated PX4-profile quadrotor (sysid 1, compid 1)."""
 
-    def __init__(self, config: VehicleConfig, plant: PlantLike | None = None, *, airframe: Airframe = MAMBO) -> None:
+    def __init__(self, config: VehicleConfig, plant: PlantLike | None = None, *, airframe: Airframe = MAMBO,
+                 signing: SigningSession | None = None) -> None:
         """``plant`` None: the in-memory Mambo plant (``PlantSim``, 10 ms periods, seeded by ``config.seed``).
         ``airframe``: the model the autopilot's controllers and mixer fly (mass, inertia, arm, b, k, rotor
-        limits)."""
+        limits). ``signing``: MAVLink 2 signing (default: none yet; a SETUP_SIGNING over a trusted link sets it)."""
         self.config = config
         self.airframe = airframe
         tunings = tunings_for(config.preset, airframe)
@@ -80,7 +82,11 @@ class Vehicle:
         specs = base_specs()
         if not self.simulates_wind:
             specs = [s for s in specs if s.name not in WIND_PARAM_NAMES]
-        self.codec = Codec(sysid=SYSID, compid=COMPID)
+        self.signing = signing if signing is not None else SigningSession()
+        self.codec = Codec(sysid=SYSID, compid=COMPID, signing=self.signing)
+        self._signing_counts_sent: tuple[int, ...] | None = None
+        self._next_signing_counts_s = -math.inf
+        self._rx_trusted = False  # the link the frame being handled came over may send SETUP_SIGNING
         self.params = ParamServer(specs + gain_specs(tunings), sysid=SYSID, compid=COMPID)
         self.params.set("CTL_LAW", float(LAW_CODES[config.law]))
         if plant is None:
@@ -107,6 +113,7 @@ class Vehicle:
             "HEARTBEAT": self._on_heartbeat, "COMMAND_LONG": self._on_command, "COMMAND_INT": self._on_command,
             "MISSION_": self._on_mission, "PARAM_": self._on_param, "FILE_TRANSFER_PROTOCOL": self._on_ftp,
             "SET_POSITION_TARGET_LOCAL_NED": self._on_offboard, "PING": self._on_ping,
+            "SETUP_SIGNING": self._on_setup_signing,
         }  # REQUEST_DATA_STREAM is ignored, as PX4 does (MAVProxy sends it every 15 s)
         self._commands: dict[int, Callable[[CommandRequest], CommandResult]] = {
             mav.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm, mav.MAV_CMD_NAV_TAKEOFF: self._cmd_takeoff,
@@ -151,7 +158,9 @@ class Vehicle:
     def report_split(self, wall_s: float) -> tuple[list[bytes], list[bytes]]:
         """``report`` as (telemetry, answers), each encoded in send order."""
         due = self.telemetry.due(self.plant.t_s)
+        self._signing_report(wall_s)
         out = self._drain()
+        out.messages.extend(self._signing_counters(wall_s))
         for s in (self.missions, self.params, self.commands):
             if hasattr(s, "poll"):
                 out.extend(s.poll(wall_s))  # protocol timers run on the link's clock, not the physics'
@@ -159,9 +168,15 @@ class Vehicle:
         return [self.codec.encode(m) for m in due], answers
 
     # ------------------------------------------------------------------ input
-    def receive(self, data: bytes, wall_s: float, *, datagram: bool = True,
-                address: object | None = None) -> list[bytes]:
-        frames = self.codec.decode_datagram(data) if datagram else self.codec.decode(data)
+    def receive(self, data: bytes, wall_s: float, *, datagram: bool = True, address: object | None = None,
+                link: object = None, trusted: bool = False) -> list[bytes]:
+        """One received datagram (or stream chunk) from ``link`` (a label for the signing counters); ``trusted``:
+        it came over a link that may send SETUP_SIGNING (``sim_vehicle.signing.TrustedLinks``). Frames the
+        signing policy refuses are dropped whole (as PX4 does), except a SETUP_SIGNING over a trusted link."""
+        frames = self.codec.decode_datagram(data, link) if datagram else self.codec.decode(data, link)
+        if trusted:
+            frames.extend(f for f, _ in self.codec.rejected_frames if f.name == "SETUP_SIGNING")
+        self._rx_trusted = trusted
         out: list[MAVLinkMessage] = []
         for frame in frames:
             try:
@@ -219,6 +234,38 @@ class Vehicle:
         msg = frame.msg
         if msg.target_system == 0:
             out.messages.append(mav.MAVLink_ping_message(msg.time_usec, msg.seq, frame.src_system, frame.src_component))
+
+    def _on_setup_signing(self, frame: Frame, wall_s: float, out: Output) -> None:
+        m = frame.msg
+        if not addressed_to_us(m.target_system, m.target_component, SYSID, COMPID):
+            return
+        res = self.signing.setup(bytes(m.secret_key), int(m.initial_timestamp), trusted=self._rx_trusted)
+        log.warning("%s (from %d/%d)", res.text, frame.src_system, frame.src_component)
+        self.autopilot.say(res.text[:50], mav.MAV_SEVERITY_NOTICE if res.accepted else mav.MAV_SEVERITY_WARNING)
+
+    def _signing_report(self, wall_s: float) -> None:
+        """The frames the signing policy refused, as one STATUSTEXT at most every 10 s."""
+        if self.signing.active:
+            text = self.signing.report_due(wall_s)
+            if text is not None:
+                log.warning("%s", text)
+                self.autopilot.say(text, mav.MAV_SEVERITY_WARNING)
+
+    def _signing_counters(self, wall_s: float) -> list[MAVLinkMessage]:
+        """The signing counters as NAMED_VALUE_INT ``SIGN_<REASON>`` (docs/security.md): when one changed (at most
+        once a second) and every 10 s while signing."""
+        if not self.signing.active:
+            return []
+        counts = tuple(self.signing.counts[r] for r in ("ok",) + REJECT_REASONS)
+        if wall_s < self._next_signing_counts_s and counts == self._signing_counts_sent:
+            return []
+        if counts != self._signing_counts_sent and wall_s < self._next_signing_counts_s - 9.0:
+            return []
+        self._signing_counts_sent = counts
+        self._next_signing_counts_s = wall_s + 10.0
+        t_ms = int(self.plant.t_s * 1000) & 0xFFFFFFFF
+        names = ("SIGN_OK", "SIGN_UNSIG", "SIGN_BAD", "SIGN_RPLAY", "SIGN_STALE", "SIGN_FUTUR")
+        return [mav.MAVLink_named_value_int_message(t_ms, n.encode(), min(c, 2**31 - 1)) for n, c in zip(names, counts)]
 
     def _drain(self) -> Output:
         out = Output()

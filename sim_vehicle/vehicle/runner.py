@@ -35,6 +35,7 @@ from link.transport import Transport, open_transport
 from sim_vehicle.autopilot import flight
 from sim_vehicle.physics import plant as plant_mod
 from sim_vehicle.physics.plant import PlantSim
+from sim_vehicle.signing import SigningKeeper, TrustedLinks
 from sim_vehicle.vehicle.core import H_S, Vehicle
 
 log = logging.getLogger(__name__)
@@ -146,8 +147,11 @@ class VehicleRunner:
     """Owns the transports and the simulation loop of one vehicle."""
 
     def __init__(self, vehicle: Vehicle, outputs: tuple[str, ...] = DEFAULT_OUTPUTS, speed: float = 1.0,
-                 *, pack_telemetry: bool = True) -> None:
+                 *, pack_telemetry: bool = True, keeper: SigningKeeper | None = None,
+                 trusted: TrustedLinks | None = None) -> None:
         self.vehicle = vehicle
+        self.keeper = keeper  # saves the signing state a SETUP_SIGNING changed (None: nothing to keep)
+        self.trusted = trusted or TrustedLinks(None, outputs)
         self.outputs = outputs
         self.speed = speed
         self.pack_telemetry = pack_telemetry
@@ -173,7 +177,11 @@ class VehicleRunner:
                 data, addr = await transport.recv()
             except Exception:  # closed
                 return
-            replies = self.vehicle.receive(data, time.monotonic(), datagram=transport.datagram, address=addr)
+            trusted = self.trusted.trusted(transport.url, transport.endpoint.scheme, addr)
+            replies = self.vehicle.receive(data, time.monotonic(), datagram=transport.datagram, address=addr,
+                                           link=transport.url, trusted=trusted)
+            if self.keeper is not None:
+                self.keeper.poll(time.monotonic())
             for f in replies:
                 transport.send(f)  # answer on the link the request came from ...
             for other in self.transports:  # ... and let the other links see it too (PX4 forwards)
@@ -192,6 +200,13 @@ class VehicleRunner:
 
     def _tick(self) -> None:
         self._send_tick(*self.vehicle.tick_split(time.monotonic()))
+
+    async def _keep(self) -> None:
+        """The signing state: written at least once a minute while signing (``SigningKeeper``)."""
+        assert self.keeper is not None
+        while not self._stop.is_set():
+            self.keeper.poll(time.monotonic())
+            await asyncio.sleep(1.0)
 
     async def _sim(self) -> None:
         self._tick()  # the first frames (HEARTBEAT) out before anything compiles
@@ -223,12 +238,16 @@ class VehicleRunner:
         log.info("sim-vehicle up: outputs %s, speed %s", ", ".join(self.outputs), self.speed)
         tasks = [asyncio.create_task(self._reader(t)) for t in self.transports]
         tasks.append(asyncio.create_task(self._sim()))
+        if self.keeper is not None:
+            tasks.append(asyncio.create_task(self._keep()))
         await self._stop.wait()
         for t in tasks:
             t.cancel()
         await asyncio.gather(*tasks, return_exceptions=True)
         for tr in self.transports:
             await tr.close()
+        if self.keeper is not None:
+            self.keeper.save()
         if self.pacer is not None and self.pacer.slip_s > 0:
             log.warning("simulation time slipped %.2f s behind %gx wall time in %d late periods",
                         self.pacer.slip_s, self.speed, self.pacer.slips)
