@@ -240,15 +240,14 @@ class Vehicle:
         if not addressed_to_us(m.target_system, m.target_component, SYSID, COMPID):
             return
         res = self.signing.setup(bytes(m.secret_key), int(m.initial_timestamp), trusted=self._rx_trusted)
-        log.warning("%s (from %d/%d)", res.text, frame.src_system, frame.src_component)
-        self.autopilot.say(res.text[:50], mav.MAV_SEVERITY_NOTICE if res.accepted else mav.MAV_SEVERITY_WARNING)
+        log.info("%s (from %d/%d)", res.text, frame.src_system, frame.src_component)
+        self.autopilot.say(res.text, mav.MAV_SEVERITY_NOTICE if res.accepted else mav.MAV_SEVERITY_WARNING)
 
     def _signing_report(self, wall_s: float) -> None:
         """The frames the signing policy refused, as one STATUSTEXT at most every 10 s."""
         if self.signing.active:
             text = self.signing.report_due(wall_s)
             if text is not None:
-                log.warning("%s", text)
                 self.autopilot.say(text, mav.MAV_SEVERITY_WARNING)
 
     def _signing_counters(self, wall_s: float) -> list[MAVLinkMessage]:
