@@ -22,11 +22,23 @@ import time
 from collections.abc import Callable, Hashable, Iterable
 from dataclasses import dataclass
 
-from link.signing import (DEFAULT_ALLOW_UNSIGNED, KEY_LEN, REASONS, Reason, Signer, SigningPolicy, Verdict,
-                          _check_key, timestamp_from_unix)
+from link.signing import (
+    DEFAULT_ALLOW_UNSIGNED,
+    KEY_LEN,
+    REASONS,
+    Reason,
+    Signer,
+    SigningPolicy,
+    Verdict,
+    _check_key,
+    timestamp_from_unix,
+)
 
 REPORT_EVERY_S = 10.0  # s between two rejection reports (STATUSTEXT) at most
 REJECT_REASONS: tuple[Reason, ...] = tuple(r for r in REASONS if r not in ("ok", "unsigned_allowed"))
+#: The vehicle's signing counters, as NAMED_VALUE_INT names (at most 10 characters), by reason.
+COUNTER_NAMES: dict[Reason, str] = {"ok": "SIGN_OK", "unsigned": "SIGN_UNSIG", "bad_signature": "SIGN_BAD",
+                                    "replay": "SIGN_RPLAY", "stale_stream": "SIGN_STALE", "future": "SIGN_FUTUR"}
 
 
 def key_id(key: bytes) -> str:
@@ -149,6 +161,13 @@ class SigningSession:
         elif not verdict.accepted:
             self.last_rejected = verdict
         return verdict
+
+    def accept_anyway(self, verdict: Verdict, link: Hashable = None) -> None:
+        """Count a refused frame the caller takes after all (an unsigned SETUP_SIGNING over a trusted link) as
+        ``unsigned_allowed``, so that no report says it was refused."""
+        for counts in (self.counts, self.counts_by_link.setdefault(link, dict.fromkeys(REASONS, 0))):
+            counts[verdict.reason] -= 1
+            counts["unsigned_allowed"] += 1
 
     @property
     def rejected(self) -> int:

@@ -31,7 +31,7 @@ from link.mission import MissionServer, MissionSetCurrent, MissionUploaded
 from link.params import ParamChanged, ParamServer
 from link.profile import LAW_CODES, MAV_CMD_GUST, VEHICLE_COMPID, VEHICLE_SYSID
 from link.service import Output, addressed_to_us
-from link.signing_session import REJECT_REASONS, SigningSession
+from link.signing_session import COUNTER_NAMES, SigningSession
 from link.statustext import StatusTextIds, statustext_messages
 from sim_vehicle.autopilot.autopilot import Autopilot
 from sim_vehicle.autopilot.modes import Mode, mode_from_px4
@@ -174,8 +174,12 @@ class Vehicle:
         it came over a link that may send SETUP_SIGNING (``sim_vehicle.signing.TrustedLinks``). Frames the
         signing policy refuses are dropped whole (as PX4 does), except a SETUP_SIGNING over a trusted link."""
         frames = self.codec.decode_datagram(data, link) if datagram else self.codec.decode(data, link)
-        if trusted:
-            frames.extend(f for f, _ in self.codec.rejected_frames if f.name == "SETUP_SIGNING")
+        if trusted:  # the physical-access path: a trusted link may set or rotate the key unsigned
+            for f, verdict in self.codec.rejected_frames:
+                if f.name == "SETUP_SIGNING":
+                    self.signing.accept_anyway(verdict, link)
+                    self.codec.stats.rejected -= 1
+                    frames.append(f)
         self._rx_trusted = trusted
         out: list[MAVLinkMessage] = []
         for frame in frames:
@@ -255,7 +259,7 @@ class Vehicle:
         once a second) and every 10 s while signing."""
         if not self.signing.active:
             return []
-        counts = tuple(self.signing.counts[r] for r in ("ok",) + REJECT_REASONS)
+        counts = tuple(self.signing.counts[r] for r in COUNTER_NAMES)
         if wall_s < self._next_signing_counts_s and counts == self._signing_counts_sent:
             return []
         if counts != self._signing_counts_sent and wall_s < self._next_signing_counts_s - 9.0:
@@ -263,8 +267,8 @@ class Vehicle:
         self._signing_counts_sent = counts
         self._next_signing_counts_s = wall_s + 10.0
         t_ms = int(self.plant.t_s * 1000) & 0xFFFFFFFF
-        names = ("SIGN_OK", "SIGN_UNSIG", "SIGN_BAD", "SIGN_RPLAY", "SIGN_STALE", "SIGN_FUTUR")
-        return [mav.MAVLink_named_value_int_message(t_ms, n.encode(), min(c, 2**31 - 1)) for n, c in zip(names, counts)]
+        return [mav.MAVLink_named_value_int_message(t_ms, n.encode(), min(c, 2**31 - 1))
+                for n, c in zip(COUNTER_NAMES.values(), counts, strict=True)]
 
     def _drain(self) -> Output:
         out = Output()
