@@ -46,7 +46,7 @@ import stat
 from collections.abc import Hashable, Iterable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Literal
+from typing import Literal, NamedTuple
 
 from link.dialect import mav
 from link.errors import LocalProtocolError, SigningError
@@ -145,8 +145,7 @@ def timestamp_from_unix(unix_s: float) -> int:
 
 # --- frames ---------------------------------------------------------------------------------------------------------
 
-@dataclass(frozen=True)
-class FrameInfo:
+class FrameInfo(NamedTuple):
     """What the policy reads of a frame's header and signature (``link_id``/``timestamp`` None when unsigned)."""
 
     msg_id: int
@@ -299,7 +298,8 @@ class SigningPolicy:
     def _judge(self, info: FrameInfo, raw: bytes, now_ts: int) -> Reason:
         if not info.signed:
             return "unsigned_allowed" if info.msg_id in self.allow_unsigned else "unsigned"
-        if info.link_id is None or info.timestamp is None or not verify(raw, self._key):
+        if (info.link_id is None or info.timestamp is None or not info.complete
+                or not hmac.compare_digest(_digest(self._key, raw[:-6]), raw[-6:])):
             return "bad_signature"
         ts = info.timestamp
         if ts > now_ts + self._window:
