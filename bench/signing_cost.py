@@ -30,7 +30,7 @@ KEY = hashlib.sha256(b"bench").digest()
 
 
 def ticks(key: bytes | None, n: int) -> tuple[float, list[bytes]]:
-    v = Vehicle(VehicleConfig(), signing=SigningSession(key) if key else None)
+    v = Vehicle(VehicleConfig(), signing=SigningSession(key, clock=time.time) if key else None)
     v.tick(0.0)  # first period: kernels from the cache
     out: list[bytes] = []
     t0 = time.perf_counter()
@@ -40,7 +40,7 @@ def ticks(key: bytes | None, n: int) -> tuple[float, list[bytes]]:
 
 
 def decode(key: bytes | None, frames: list[bytes]) -> float:
-    rx = Codec(sysid=255, compid=190, signing=SigningSession(key) if key else None)
+    rx = Codec(sysid=255, compid=190, signing=SigningSession(key, clock=time.time) if key else None)
     t0 = time.perf_counter()
     got = sum(len(rx.decode_datagram(f)) for f in frames)
     dt = time.perf_counter() - t0

@@ -3,7 +3,7 @@
 A :class:`SigningSession` is what a :class:`link.codec.Codec` is given: while it has a key (``active``), the codec
 signs every frame it encodes and hands back only the frames the policy accepts (``link.signing``); without a key it
 passes everything through, and a SETUP_SIGNING over a trusted link can give it one. No I/O: the clock is injected
-(``clock``, Unix seconds; ``time.time`` by default) and persistence is the caller's (``generation`` tells it when the
+(``clock``, Unix seconds: pass ``time.time``) and persistence is the caller's (``generation`` tells it when the
 key changed, ``timestamp`` what to store).
 
 SETUP_SIGNING (:meth:`SigningSession.setup`): the caller says whether the frame came over a trusted link (ours: a
@@ -18,7 +18,6 @@ last offender (:meth:`SigningSession.report_due`): the vehicle sends it as a STA
 from __future__ import annotations
 
 import hashlib
-import time
 from collections.abc import Callable, Hashable, Iterable
 from dataclasses import dataclass
 
@@ -65,8 +64,8 @@ class SigningSession:
         clock: Unix time in seconds.
     """
 
-    def __init__(self, key: bytes | None = None, *, link_id: int = 0, initial_timestamp: int = 0,
-                 fixed: bool = False, clock: Callable[[], float] = time.time,
+    def __init__(self, key: bytes | None = None, *, clock: Callable[[], float], link_id: int = 0,
+                 initial_timestamp: int = 0, fixed: bool = False,
                  allow_unsigned: Iterable[int] = DEFAULT_ALLOW_UNSIGNED, window_s: float = 60.0) -> None:
         self.clock = clock
         self.fixed = fixed

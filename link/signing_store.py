@@ -15,7 +15,6 @@ from __future__ import annotations
 import json
 import os
 import stat
-import time
 from pathlib import Path
 
 from link.errors import SigningError
@@ -100,14 +99,14 @@ class SigningState:
             raise SigningError(f"signing state {self.path}: timestamp {ts} out of range")
         return key, ts
 
-    def save(self, key: bytes | None, timestamp: int) -> None:
+    def save(self, key: bytes | None, timestamp: int, now_unix_s: float = 0.0) -> None:
         """Write the state (or delete it when ``key`` is None: signing was turned off). Raises OSError."""
         if key is None:
             self.clear()
             return
         self.path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
         doc = {"version": STATE_VERSION, "sysid": self.sysid, "key_id": key_id(key), "key_hex": key.hex(),
-               "timestamp": int(timestamp), "saved_unix_s": round(time.time(), 3)}
+               "timestamp": int(timestamp), "saved_unix_s": round(now_unix_s, 3)}
         tmp = self.path.with_name(self.path.name + f".tmp{os.getpid()}")
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
         try:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import ipaddress
 import logging
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -95,7 +96,7 @@ class SigningKeeper:
         self._generation = self.session.generation
         try:
             if self.session.active or self.state.path.exists():
-                self.state.save(self.session.key, self.session.timestamp)
+                self.state.save(self.session.key, self.session.timestamp, time.time())
         except OSError as exc:
             log.error("cannot write the signing state %s: %s", self.state.path, exc)
 
@@ -108,12 +109,12 @@ def keeper_from_args(args: argparse.Namespace, sysid: int) -> SigningKeeper:
             if args.signing_state is not None:
                 raise SigningError("--signing-state is for a key set by SETUP_SIGNING; with --signing-key or "
                                    "--signing-passphrase nothing is stored")
-            return SigningKeeper(SigningSession(key, fixed=True), None)
+            return SigningKeeper(SigningSession(key, fixed=True, clock=time.time), None)
         state = SigningState(args.signing_state or default_state_path(sysid), sysid)
         stored = state.load()
     except SigningError as exc:
         raise SimVehicleError(str(exc)) from None
-    keeper = SigningKeeper(SigningSession(), state)
+    keeper = SigningKeeper(SigningSession(clock=time.time), state)
     if stored is not None:
         keeper.session.set_key(*stored)
         log.warning("signing with the key %s from %s (sim-vehicle --signing-clear removes it)",

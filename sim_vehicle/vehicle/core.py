@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -82,7 +83,7 @@ class Vehicle:
         specs = base_specs()
         if not self.simulates_wind:
             specs = [s for s in specs if s.name not in WIND_PARAM_NAMES]
-        self.signing = signing if signing is not None else SigningSession()
+        self.signing = signing if signing is not None else SigningSession(clock=time.time)
         self.codec = Codec(sysid=SYSID, compid=COMPID, signing=self.signing)
         self._signing_counts_sent: tuple[int, ...] | None = None
         self._next_signing_counts_s = -math.inf
