@@ -39,7 +39,7 @@ PAPER: dict[str, dict[str, Any]] = {
         ],
     },
     "exp1": {
-        "source": "Section 6, Experiment I on a Parrot Mambo (qualitative; no table)",
+        "source": "Section 5, Experiment I on a Parrot Mambo (qualitative; no table)",
         "claims": [
             "every law keeps a bounded hover error under a 3-5 m/s fan gust",
             "ASTRL stays closest to the waypoint",
@@ -51,9 +51,12 @@ PAPER: dict[str, dict[str, Any]] = {
 
 @dataclass(frozen=True)
 class LawRun:
+    """One law's run: its name, its gains, its trajectory and the seed of its noise and wind draws."""
+
     law: str
     params: ControlParams
     traj: Trajectory
+    seed: int = 0
 
 
 def _none_if_nan(v: float | None) -> float | None:
@@ -82,7 +85,7 @@ def sim1_metrics(scenario: Scenario, tr: Trajectory) -> dict[str, Any]:
     }
 
 
-def _window(tr: Trajectory, h_s: float, t0: float, t1: float) -> tuple[float, float]:
+def metric_window(tr: Trajectory, h_s: float, t0: float, t1: float) -> tuple[float, float]:
     """The spec's window clipped to the run [0, duration]; when nothing of it is left, the last 40 % of it."""
     end = float(round(tr.t_s[-1] / h_s) + 1) * h_s
     if t0 < end - h_s / 2:
@@ -94,7 +97,7 @@ def sim2_metrics(scenario: Scenario, tr: Trajectory) -> dict[str, Any]:
     """Tracking figures for the circle: convergence, RMS over 60-100 s, tilt, input ranges, chattering."""
     ref = scenario.reference(tr.t_s)
     e = tr.x[:, :3] - ref[:, :3]
-    t0, t1 = _window(tr, scenario.h_s, *scenario.window_s)
+    t0, t1 = metric_window(tr, scenario.h_s, *scenario.window_s)
     sel = (tr.t_s >= t0) & (tr.t_s <= t1)
     return {
         "convergence_s": metrics.convergence_time(tr.t_s, np.linalg.norm(e, axis=1), 0.1),
@@ -109,7 +112,7 @@ def sim2_metrics(scenario: Scenario, tr: Trajectory) -> dict[str, Any]:
 
 def exp1_metrics(scenario: Scenario, tr: Trajectory, params: ControlParams) -> dict[str, Any]:
     """The hover score over the gust window, plus how often each input sat on its limit there."""
-    t0, t1 = _window(tr, scenario.h_s, *scenario.window_s)
+    t0, t1 = metric_window(tr, scenario.h_s, *scenario.window_s)
     objective = tuple(scenario.meta["objective_enu_m"])  # type: ignore[arg-type]
     hs = metrics.hover_score(tr.t_s, tr.x[:, :3], objective, window_s=(t0, t1))  # type: ignore[arg-type]
     sel = (tr.t_s >= t0) & (tr.t_s <= t1)
@@ -136,7 +139,7 @@ def reproduce(name: str, laws: tuple[str, ...], *, preset_name: str | None = Non
     unknown = [law for law in laws if law not in tunings]
     if unknown:
         raise ControllerParamError(f"unknown law {', '.join(unknown)}; choose from {', '.join(tunings)}")
-    runs = [LawRun(law, tunings[law], simulate(scenario, tunings[law], seed=seed, duration_s=duration_s))
+    runs = [LawRun(law, tunings[law], simulate(scenario, tunings[law], seed=seed, duration_s=duration_s), seed)
             for law in laws]
     out_laws: dict[str, Any] = {}
     for r in runs:

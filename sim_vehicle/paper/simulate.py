@@ -93,14 +93,23 @@ def plant_for(scenario: Scenario, params: ControlParams) -> Plant:
     return replace(scenario.plant, drag=params.model.drag)
 
 
+def disturbances(scenario: Scenario, seed: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The sensor noise and the wind a single run with ``seed`` flies through, for its ``n`` samples.
+
+    Returns (noise (n, 12), added to the measured state [x, y, z m, φ, θ, ψ rad, velocities m/s, rates
+    rad/s]; wind (n, 3) ENU m/s). ``simulate`` draws exactly these, so a figure can show them."""
+    t = np.arange(n) * scenario.h_s
+    rngs = _rngs(scenario, seed)
+    noise = scenario.noise.sample(n, rngs[0]) if scenario.noise is not None else np.zeros((n, 12))
+    return noise, wind_series(scenario.winds, t, rngs[1:])
+
+
 def simulate(scenario: Scenario, params: ControlParams, *, seed: int = 0,
              duration_s: float | None = None) -> Trajectory:
     """Fly one scenario with one law; deterministic for a given seed."""
     n = _n_steps(scenario, duration_s)
     t = np.arange(n) * scenario.h_s
-    rngs = _rngs(scenario, seed)
-    noise = scenario.noise.sample(n, rngs[0]) if scenario.noise is not None else np.zeros((n, 12))
-    wind = wind_series(scenario.winds, t, rngs[1:])
+    noise, wind = disturbances(scenario, seed, n)
     f_ext = np.zeros((n, 3))
     log = np.zeros((n, L_SIZE))
     x = np.array(scenario.x0, dtype=float)
