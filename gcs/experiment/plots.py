@@ -22,8 +22,8 @@ import numpy as np
 
 from gcs.analysis.load import attitude_enu, wind_columns
 from gcs.experiment.runner import GUST_MARGIN_S
+from link.law_style import line_kwargs
 
-COLORS = {"csmc": "tab:orange", "tsta": "tab:green", "astrl": "tab:blue", "pid": "tab:purple"}
 PAD_S = 3.0  # s shown before the gust in the hover-error figure
 
 
@@ -36,8 +36,21 @@ def _plt() -> Any:
     return plt
 
 
-def _color(law: str) -> str:
-    return COLORS.get(law, "k")
+def _style(law: str, *, scale: float = 1.0, **extra: Any) -> dict[str, Any]:
+    """The project's palette and line style of ``law`` (link/law_style.py), for ``Axes.plot``."""
+    return line_kwargs(law, scale=scale) | extra
+
+
+def _legend_below(fig: Any, axes: Any, **extra: Any) -> None:
+    """One legend under the axes (outside them, so it hides no data): every axis's labels, each once."""
+    handles, labels = [], []
+    for ax in np.ravel(axes):
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 4), fontsize=8, frameon=False,
+               **extra)
 
 
 def _label(law: str, report: Any) -> str:
@@ -56,15 +69,15 @@ def _gust_arrow(ax: Any, from_deg: float) -> None:
 
 def plot_track(scored: dict[str, tuple[Any, Any]], cfg: Any, path: Path) -> Path:
     plt = _plt()
-    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(13, 6.2), dpi=100)
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(13, 6.8), dpi=100, layout="constrained")
     oe, on = cfg.objective_enu_m[0], cfg.objective_enu_m[1]
     zoom = 0.15
     for law, (flight, report) in scored.items():
         p, t = flight.pos_enu_m, flight.pos_t_s
         w0, w1 = report.hover.window_s
         inw = (t >= w0) & (t <= w1)
-        ax0.plot(p[:, 0], p[:, 1], color=_color(law), lw=1.0, alpha=0.85, label=law.upper())
-        ax1.plot(p[inw, 0], p[inw, 1], color=_color(law), lw=0.9, alpha=0.85, label=_label(law, report))
+        ax0.plot(p[:, 0], p[:, 1], **_style(law, label="_nolegend_"))
+        ax1.plot(p[inw, 0], p[inw, 1], **_style(law, scale=0.8, label=_label(law, report)))
         if inw.any():
             zoom = max(zoom, float(np.nanmax(np.abs(p[inw, :2] - [oe, on]))) * 1.1)
     for ax in (ax0, ax1):
@@ -75,16 +88,14 @@ def plot_track(scored: dict[str, tuple[Any, Any]], cfg: Any, path: Path) -> Path
     ax0.plot(0, 0, "s", color="0.4", ms=6, label="home")
     ax0.set_aspect("equal", adjustable="datalim")
     ax0.set_title("whole flight: take-off, goto, gust, landing")
-    ax0.legend(loc="lower right", fontsize=8)
     ax1.set_xlim(oe - zoom, oe + zoom)
     ax1.set_ylim(on - zoom, on + zoom)
     ax1.set_aspect("equal")
     ax1.set_title(f"during the gust ({cfg.gust_min_m_s:g}–{cfg.gust_max_m_s:g} m/s "
                   f"from {cfg.gust_from_deg:g}°, {cfg.duration_s:g} s)")
     _gust_arrow(ax1, cfg.gust_from_deg)
-    ax1.legend(loc="lower right", fontsize=8)
+    _legend_below(fig, (ax1, ax0))
     fig.suptitle("Experiment I over MAVLink — x–y track per law (cf. paper Fig. 12)")
-    fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
     return path
@@ -96,17 +107,18 @@ def _shade(ax: Any, duration_s: float) -> None:
 
 def plot_position_attitude(scored: dict[str, tuple[Any, Any]], cfg: Any, path: Path) -> Path:
     plt = _plt()
-    fig, axes = plt.subplots(3, 2, figsize=(13, 8.5), dpi=100, sharex=True)
+    fig, axes = plt.subplots(3, 2, figsize=(13, 9), dpi=100, sharex=True, layout="constrained")
+    for i in (1, 2):
+        axes[i, 1].sharey(axes[0, 1])  # roll and pitch (and yaw) on one scale: they are compared
     for law, (flight, report) in scored.items():
         g0 = report.hover.window_s[0]
         t = flight.pos_t_s - g0
         for i in range(3):
-            axes[i, 0].plot(t, flight.pos_enu_m[:, i], color=_color(law), lw=0.9, label=_label(law, report))
+            axes[i, 0].plot(t, flight.pos_enu_m[:, i], **_style(law, scale=0.8, label=_label(law, report)))
         att = attitude_enu(flight)
         if att is not None:
             for i in range(3):
-                axes[i, 1].plot(att[0] - g0, np.degrees(att[1][:, i]), color=_color(law), lw=0.7,
-                                label=law.upper())
+                axes[i, 1].plot(att[0] - g0, np.degrees(att[1][:, i]), **_style(law, scale=0.7, label="_nolegend_"))
     for i, name in enumerate(("east x", "north y", "up z")):
         axes[i, 0].axhline(cfg.objective_enu_m[i], color="k", ls="--", lw=1.0, label="objective")
         axes[i, 0].set_ylabel(f"{name} [m]")
@@ -115,16 +127,14 @@ def plot_position_attitude(scored: dict[str, tuple[Any, Any]], cfg: Any, path: P
     for ax in axes.flat:
         _shade(ax, cfg.duration_s)
         ax.grid(alpha=0.3)
-    handles, labels = axes[0, 0].get_legend_handles_labels()
     import matplotlib.patches as mpatches
 
-    handles.append(mpatches.Patch(color="tab:gray", alpha=0.25, label="gust"))
-    axes[0, 0].legend(handles=handles, loc="lower right", fontsize=8)
+    axes[0, 0].add_patch(mpatches.Rectangle((0, 0), 0, 0, color="tab:gray", alpha=0.25, label="gust"))
+    _legend_below(fig, axes)
     axes[2, 0].set_xlabel("time since the gust started [s] (vehicle time)")
     axes[2, 1].set_xlabel("time since the gust started [s] (vehicle time)")
     fig.suptitle("Experiment I over MAVLink — position and attitude per law (cf. paper Fig. 13); "
                  "shaded: gust")
-    fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
     return path
@@ -132,8 +142,10 @@ def plot_position_attitude(scored: dict[str, tuple[Any, Any]], cfg: Any, path: P
 
 def plot_hover_error(scored: dict[str, tuple[Any, Any]], cfg: Any, path: Path) -> Path:
     plt = _plt()
-    fig, axes = plt.subplots(5, 1, figsize=(11, 10), dpi=100, sharex=True,
+    fig, axes = plt.subplots(5, 1, figsize=(11, 10.5), dpi=100, sharex=True, layout="constrained",
                              gridspec_kw={"height_ratios": [1, 1, 1, 1.3, 0.8]})
+    for i in (1, 2):
+        axes[i].sharey(axes[0])  # the three error axes on one scale
     obj = np.asarray(cfg.objective_enu_m)
     for law, (flight, report) in scored.items():
         g0 = report.hover.window_s[0]
@@ -141,28 +153,26 @@ def plot_hover_error(scored: dict[str, tuple[Any, Any]], cfg: Any, path: Path) -
         sel = (t >= -PAD_S) & (t <= cfg.duration_s + GUST_MARGIN_S)  # up to the land command
         e = flight.pos_enu_m[sel] - obj
         for i in range(3):
-            axes[i].plot(t[sel], e[:, i], color=_color(law), lw=0.8, label=law.upper())
-        axes[3].plot(t[sel], np.linalg.norm(e, axis=1), color=_color(law), lw=0.9, label=_label(law, report))
+            axes[i].plot(t[sel], e[:, i], **_style(law, scale=0.7, label="_nolegend_"))
+        axes[3].plot(t[sel], np.linalg.norm(e, axis=1), **_style(law, scale=0.8, label=_label(law, report)))
         wind = wind_columns(flight)
         if wind is not None:
             wt = wind[0] - g0
             ws = (wt >= -PAD_S) & (wt <= cfg.duration_s + GUST_MARGIN_S)
-            axes[4].step(wt[ws], wind[1][ws], where="post", color=_color(law), lw=0.7)
+            axes[4].step(wt[ws], wind[1][ws], where="post", **_style(law, scale=0.6, label="_nolegend_"))
     for i, name in enumerate(("e_x (east)", "e_y (north)", "e_z (up)")):
         axes[i].axhline(0.0, color="k", lw=0.6)
         axes[i].set_ylabel(f"{name} [m]")
     axes[3].axhline(0.1, color="k", ls=":", lw=1.0, label="0.1 m")
     axes[3].set_ylabel("|e| [m]")
-    axes[3].legend(loc="upper right", fontsize=8)
     axes[4].set_ylabel("wind [m/s]")
     axes[4].set_ylim(0.0, max(cfg.gust_max_m_s * 1.15, 1.0))
     for ax in axes:
         _shade(ax, cfg.duration_s)
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8, ncol=len(scored))
+    _legend_below(fig, axes)
     axes[4].set_xlabel("time since the gust started [s] (vehicle time)")
     fig.suptitle("Experiment I over MAVLink — hover error through the gust (shaded: the scored window)")
-    fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
     return path

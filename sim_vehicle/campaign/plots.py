@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from link.law_style import law_style
 from sim_vehicle.campaign.report import group_label
 from sim_vehicle.campaign.runner import PRIMARY_METRIC, Row
 from sim_vehicle.campaign.spec import CampaignSpec
@@ -50,10 +51,14 @@ def _values_label(spec: CampaignSpec, values: tuple[float, ...], *, sep: str = "
     return sep.join(f"{n}={v:g}" for n, v in zip(spec.param_names, values, strict=True))
 
 
-def _box(ax: Any, data: list[list[float]], labels: list[str], rng: np.random.Generator) -> None:
-    ax.boxplot(data, tick_labels=labels)
-    for i, d in enumerate(data, start=1):
-        ax.plot(i + rng.uniform(-0.12, 0.12, len(d)), d, ".", alpha=0.5)
+def _box(ax: Any, data: list[list[float]], labels: list[str], laws: list[str], rng: np.random.Generator) -> None:
+    """Box plots with the runs as jittered dots, each box in its law's colour (link/law_style.py)."""
+    parts = ax.boxplot(data, tick_labels=labels, patch_artist=True, showfliers=False,  # every run is a dot
+                       medianprops={"color": "k"})
+    for i, (d, law) in enumerate(zip(data, laws, strict=True), start=1):
+        color = law_style(law).color
+        parts["boxes"][i - 1].set(facecolor=color, alpha=0.25, edgecolor=color)
+        ax.plot(i + rng.uniform(-0.12, 0.12, len(d)), d, ".", color=color, alpha=0.6, zorder=3)
     if len(labels) > ROTATE_ABOVE:
         ax.tick_params(axis="x", labelrotation=45)
         for t in ax.get_xticklabels():
@@ -67,7 +72,7 @@ def _distributions(plt: Any, groups: dict[str, dict[int, float]], spec: Campaign
     if not spec.params:
         labels = list(groups)
         fig, ax = plt.subplots(figsize=(max(4.0, 1.2 * len(labels) + 2.0), 4.0), layout="constrained")
-        _box(ax, [list(groups[g].values()) for g in labels], labels, rng)
+        _box(ax, [list(groups[g].values()) for g in labels], labels, [g.split(" ", 1)[0] for g in labels], rng)
         ax.set_ylabel(f"{PRIMARY_METRIC} [m]")
         ax.set_title(title, fontsize=10)
     else:
@@ -85,8 +90,8 @@ def _distributions(plt: Any, groups: dict[str, dict[int, float]], spec: Campaign
         for ax, law in zip(axes.flat, laws, strict=False):
             present = [v for v in grid if group_label(law, spec, v) in groups]
             _box(ax, [list(groups[group_label(law, spec, v)].values()) for v in present],
-                 [_values_label(spec, v, sep=", " if rotate else "\n") for v in present], rng)
-            ax.set_title(law, fontsize=10)
+                 [_values_label(spec, v, sep=", " if rotate else "\n") for v in present], [law] * len(present), rng)
+            ax.set_title(law, fontsize=10, color=law_style(law).color)
             if lines == 1:
                 ax.set_xlabel(spec.param_names[0], fontsize=9)
         for ax in axes.flat[len(laws):]:
