@@ -28,6 +28,7 @@ from sim_vehicle.paper.plotting import (
     attitude_scale,
     figure,
     grid,
+    has_surface,
     in_degrees,
     legend_outside,
     line,
@@ -95,18 +96,20 @@ def fig4_roll(scenario: Scenario, runs: list[LawRun], out_dir: Path) -> Path:
         phi = np.degrees(r.traj.x[:, 3]) * to_unit
         line(a1, r.traj.t_s, phi, r.law)
         line(a2, r.traj.t_s, r.traj.e[:, 3] * attitude_scale(r, deg), r.law)
-        line(a3, r.traj.t_s, r.traj.sigma[:, 3] * attitude_scale(r, deg), r.law)
+        if has_surface(r):
+            line(a3, r.traj.t_s, r.traj.sigma[:, 3] * attitude_scale(r, deg), r.law)
     a1.set_ylabel(f"(A) roll φ [{au}]")
     a2.set_ylabel(f"(B) roll error e = φ − φ_d [{au}]")
     a3.set_ylabel(f"sliding surface σ4 [{ru}]")
     a3.set_xlabel("time [s]")
-    a3.set_xlim(max(0.0, t_step - 1.0), min(float(t[-1]), t_step + 6.0))  # the response; later nothing moves
+    if t[-1] > t_step:
+        a3.set_xlim(max(0.0, t_step - 1.0), min(float(t[-1]), t_step + 6.0))  # the response; later nothing moves
     for ax in (a2, a3):
         ax.axhline(0.0, color="k", lw=0.6, zorder=1)
     grid((a1, a2, a3))
     frame = "degree mode" if deg else "SI units, radians"
     fig.suptitle(f"Fig. 4: Simulation I, roll step response ({frame}; σ4 is ours, not in the paper's Fig. 4; "
-                 f"the run goes on to {float(t[-1]) + scenario.h_s:g} s)")
+                 f"the run lasts {float(t[-1]) + scenario.h_s:g} s)")
     legend_outside(fig, a1)
     return save(fig, out_dir / "fig4_sim1_roll.png")
 

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from controllers.params import FIELD_LAWS
 from link.law_style import line_kwargs
 
 if TYPE_CHECKING:
@@ -65,14 +66,25 @@ def legend_outside(fig: Any, axes: Any, *, ncol: int | None = None) -> None:
                    frameon=False)
 
 
+def logs_degrees(run: LawRun) -> bool:
+    """Whether ``run`` logs its attitude errors, surfaces and rates in degrees: its gains are in degree mode
+    and its law reads that flag (the sliding-mode laws; PID always works in SI)."""
+    return bool(run.params.degrees) and run.law in FIELD_LAWS["degrees"]
+
+
+def has_surface(run: LawRun) -> bool:
+    """Whether ``run``'s law has a sliding surface σ (PID logs σ = 0)."""
+    return run.law in FIELD_LAWS["c"]
+
+
 def in_degrees(runs: list[LawRun]) -> bool:
     """True when every run logs its attitude channels in degrees (degree mode)."""
-    return bool(runs) and all(r.params.degrees for r in runs)
+    return bool(runs) and all(logs_degrees(r) for r in runs)
 
 
 def attitude_scale(run: LawRun, degrees: bool) -> float:
     """Factor turning ``run``'s logged attitude errors, surfaces and rates into degrees (``degrees``) or SI."""
-    if run.params.degrees == degrees:
+    if logs_degrees(run) == degrees:
         return 1.0
     return 180.0 / math.pi if degrees else math.pi / 180.0
 
