@@ -146,7 +146,7 @@ def fig5_input_phase(scenario: Scenario, runs: list[LawRun], out_dir: Path) -> P
             ax.plot(e[after][0], edot[after][0], "o", color="k", ms=4, zorder=5)
         slopes.add(c)
     xlim = ax.get_xlim()
-    xs = np.linspace(*xlim, 2)
+    xs = np.array([float(xlim[0]), float(xlim[1])])
     for c in sorted(slopes):
         ax.plot(xs, -c * xs, color="k", ls="--", lw=1.0, zorder=1, label=f"sliding line σ = 0: ė = −{c:g}·e")
     ax.set_xlim(xlim)
