@@ -160,18 +160,24 @@ def chatter_figure(scenario: Scenario, runs: list[LawRun], out_dir: Path) -> Pat
         for j, (law, v) in enumerate(zip(laws, vals, strict=True)):
             s = law_style(law)
             hatch = "//" if (i, law) in reversed_ else None
-            ax.bar(j, v, color=s.color, alpha=0.8, hatch=hatch, edgecolor="k", lw=0.6, label=s.label)
-            ax.text(j, v, f"{v:.3g}", ha="center", va="bottom", fontsize=8)
+            finite = bool(np.isfinite(v))  # a run that blew up has no index: said, not drawn
+            ax.bar(j, v if finite else 0.0, color=s.color, alpha=0.8, hatch=hatch, edgecolor="k", lw=0.6,
+                   label=s.label)
+            ax.text(j, v if finite else 0.0, f"{v:.3g}" if finite else "not finite\n(the run blew up)",
+                    ha="center", va="bottom", fontsize=8)
         ax.set_xticks(range(len(laws)), [law_style(law).label for law in laws], fontsize=8)
-        ax.set_ylim(0.0, 1.15 * max(vals + [1e-12]))
+        ax.set_ylim(0.0, 1.15 * max([v for v in vals if np.isfinite(v)] + [1e-12]))
         ax.set_title(f"U{i + 1}: total variation [{units[i]}]", fontsize=10)
         ax.grid(alpha=0.3, axis="y")
     t0, t1 = sim2_window(scenario, runs)
+    sta = [law_style(law).label for law in STA_LAWS if law in table]
     if reversed_:
         what = "; ".join(f"U{i + 1} {law_style(law).label}" for i, law in reversed_)
         verdict = f"hatched: a super-twisting law chatters at least as much as CSMC ({what})"
+    elif "csmc" in table and sta:
+        verdict = f"{' and '.join(sta)} chatter less than CSMC in every input"
     else:
-        verdict = "TSTA and ASTRL chatter less than CSMC in every input"
+        verdict = "no CSMC and super-twisting runs to compare"
     fig.suptitle(f"Simulation II: chattering index per input, Σ|ΔU|/T over {t0:g}–{t1:g} s (ours, not a paper "
                  f"figure)\n{verdict}", fontsize=10)
     return save(fig, out_dir / "sim2_chatter.png")
