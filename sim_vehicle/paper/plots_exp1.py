@@ -147,5 +147,5 @@ def fig13_position_attitude(scenario: Scenario, runs: list[LawRun], out_dir: Pat
 
 def exp1_figures(scenario: Scenario, runs: list[LawRun], out_dir: Path) -> list[Path]:
     return [fig12_track(scenario, runs, out_dir), fig13_position_attitude(scenario, runs, out_dir),
-            inputs_figure(runs, "Experiment I (emulated): control inputs (ours; the paper draws none)",
+            inputs_figure(runs, "Experiment I (emulated): control inputs, ours: the paper draws none;",
                           out_dir / "exp1_inputs.png")]

@@ -144,7 +144,7 @@ def inputs_figure(runs: list[LawRun], title: str, path: Path) -> Path:
     for i in range(4):
         axes[i, 0].set_ylabel(INPUT_LABELS[i])
     grid(axes)
-    fig.suptitle(title + " (one y scale per input)")
+    fig.suptitle(f"{title} one y scale per input")
     return save(fig, path)
 
 
@@ -193,5 +193,5 @@ def sim2_window(scenario: Scenario, runs: list[LawRun]) -> tuple[float, float]:
 def sim2_figures(scenario: Scenario, runs: list[LawRun], out_dir: Path) -> list[Path]:
     return [fig7_noise(scenario, runs, out_dir), fig8_wind(scenario, runs, out_dir),
             fig9_tracking(scenario, runs, out_dir),
-            inputs_figure(runs, "Fig. 10: Simulation II, control inputs", out_dir / "fig10_sim2_inputs.png"),
+            inputs_figure(runs, "Fig. 10: Simulation II, control inputs;", out_dir / "fig10_sim2_inputs.png"),
             chatter_figure(scenario, runs, out_dir)]
