@@ -96,7 +96,9 @@ def key_from_bytes(data: bytes) -> bytes:
         return _check_key(raw)
     text = raw.strip()
     if len(text) != 2 * KEY_LEN:
-        raise SigningError(f"key must be {KEY_LEN} raw bytes or {2 * KEY_LEN} hex characters, got {len(raw)} bytes")
+        hex_text = bool(text) and all(c in b"0123456789abcdefABCDEF" for c in text)
+        got = f"{len(text)} hex characters" if hex_text else f"{len(raw)} bytes"  # a hex key one digit short
+        raise SigningError(f"key must be {KEY_LEN} raw bytes or {2 * KEY_LEN} hex characters, got {got}")
     try:
         key = bytes.fromhex(text.decode("ascii"))
     except (UnicodeDecodeError, ValueError):

@@ -8,6 +8,7 @@ end of the test. Tests run the vehicle a few times faster than real time to keep
 from __future__ import annotations
 
 import contextlib
+import os
 import socket
 import subprocess
 import sys
@@ -46,12 +47,15 @@ class VehicleProc:
 def vehicle_process(tmp_path: Path) -> Iterator[Callable[..., VehicleProc]]:
     started: list[VehicleProc] = []
 
-    def start(*extra: str, port: int | None = None, speed: str = SPEED) -> VehicleProc:
+    def start(*extra: str, port: int | None = None, speed: str = SPEED,
+              env: dict[str, str] | None = None) -> VehicleProc:
+        """``env``: variables added to the test's environment (e.g. its own XDG_STATE_HOME)."""
         p = port or free_port()
-        log_path = tmp_path / f"vehicle-{p}.log"
+        log_path = tmp_path / f"vehicle-{p}-{len(started)}.log"
         with log_path.open("wb") as log:
             proc = subprocess.Popen([str(BIN), "--out", f"udpout://127.0.0.1:{p}", "--speed", speed, "-v", *extra],
-                                    stdout=log, stderr=subprocess.STDOUT)
+                                    stdout=log, stderr=subprocess.STDOUT,
+                                    env=None if env is None else {**os.environ, **env})
         vp = VehicleProc(proc, p, log_path)
         started.append(vp)
         return vp

@@ -76,6 +76,7 @@ def test_key_from_raw_and_hex_agree() -> None:
     (b"\x01" * 31, "got 31 bytes"),
     (b"\x01" * 33, "got 33 bytes"),
     (KEY + b"\n", "got 33 bytes"),  # a raw key is never whitespace-stripped
+    (b"ab" * 31 + b"c\n", "got 63 hex characters"),  # a hex key one digit short is named as such
     (b"zz" * 32, "not hexadecimal"),
     (b"ab" * 16, "16 bytes"),  # 32 hex characters: a 128-bit key in hex, not 32 raw bytes
     (b"\x00" * 32, "all-zero"),
