@@ -1,7 +1,7 @@
 """What the signing interop tests share: keys as the clients derive them, frames packed by pymavlink with any key,
 link id and timestamp (or none), and the vehicle's signing counters and reports as a client sees them.
 
-The vehicle's reports (docs/security.md): NAMED_VALUE_INT ``SIGN_OK``, ``SIGN_UNSIG``, ``SIGN_BAD``, ``SIGN_RPLAY``,
+The vehicle's reports (README, "Signing"): NAMED_VALUE_INT ``SIGN_OK``, ``SIGN_UNSIG``, ``SIGN_BAD``, ``SIGN_RPLAY``,
 ``SIGN_STALE``, ``SIGN_FUTUR`` (cumulative, on change at most once a second and every 10 s) and a STATUSTEXT
 "Signing: refused 1 unsigned, 1 bad_signature ... (last SYS/COMP msg ID)" at most every 10 s, each counting the
 frames refused since the one before.
