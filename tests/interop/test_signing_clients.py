@@ -20,6 +20,7 @@ import hashlib
 import re
 import socket
 import stat
+import time
 from pathlib import Path
 from typing import Any
 
@@ -39,10 +40,11 @@ from tests.interop.signing_util import (
     send_and_ack,
     signing_timestamp,
 )
-from tests.interop.test_mavproxy import DISARMED, arm_and_take_off
+from tests.interop.test_mavproxy import ARMED, DISARMED, GPI
 
 PASSPHRASE = "hover-at-3m"  # one word: MAVProxy takes only the first word of `signing setup A B`
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+REFUSED_MAVPROXY = re.compile(r"Signing: refused \d+ unsigned \(last 255/230 msg \d+\)")
 
 
 def signed_heartbeat(c: Client, timeout: float = 5.0) -> Any:
@@ -100,10 +102,17 @@ def test_pymavlink_with_the_key_flies_and_every_bad_frame_is_refused_and_counted
 
 
 # ---------------------------------------------------------------------------------------------- MAVProxy
-def land(mp: MavProxy) -> None:
-    mp.command("long NAV_LAND 0 0 0 nan nan nan nan", r"Got COMMAND_ACK: NAV_LAND: ACCEPTED", 5, "land ACK")
-    mp.expect(r"AP: Landed", 30, "touchdown")
-    mp.expect(DISARMED, 10, "auto-disarm after landing")
+def fly(mp: MavProxy) -> None:
+    """``arm throttle``, ``takeoff 3``, ``long NAV_LAND``, each checked in the state MAVProxy reads from the vehicle's
+    signed (and by MAVProxy verified) HEARTBEAT and GLOBAL_POSITION_INT. Not on the one-off COMMAND_ACK or
+    STATUSTEXT lines: on this shared 2-core machine MAVProxy's one Python thread, verifying every frame, sometimes
+    reads too late and the kernel drops a burst of datagrams (seen: 737 of 11 959 in one run, an ACK among them)."""
+    mp.send("arm throttle")
+    mp.expect(ARMED, 10, "ARMED (vehicle HEARTBEAT)")
+    mp.send("takeoff 3")
+    mp.poll("status GLOBAL_POSITION_INT", GPI, lambda m: int(m[3]) > 2700, 30, "3 m up (GLOBAL_POSITION_INT)")
+    mp.send("long NAV_LAND 0 0 0 nan nan nan nan")
+    mp.expect(DISARMED, 40, "DISARMED after the landing (vehicle HEARTBEAT)")
 
 
 @pytest.mark.timeout(90)
@@ -120,24 +129,23 @@ def test_mavproxy_signing_setup_makes_the_vehicle_sign_then_flies_it(vehicle_pro
         probe.connect()
         assert not is_signed(probe.heartbeat()), "the vehicle signs before any key"
 
+        watch = Watch(probe)
         mp.command(f"signing setup {PASSPHRASE}", r"Setup signing key", 5, "signing setup")
         key_id = hashlib.sha256(passphrase_key(PASSPHRASE)).hexdigest()[:8]  # how the vehicle names a key
-        mp.expect(rf"AP: Signing on, key {key_id}", 5, "the vehicle's STATUSTEXT for the new key")
+        probe.expect("STATUSTEXT", lambda m: m.text == f"Signing on, key {key_id}", 5, "Signing on STATUSTEXT")
         signed_heartbeat(probe)
         assert state.exists() and stat.S_IMODE(state.stat().st_mode) == 0o600, state
 
-        # the probe's unsigned arm is refused (the vehicle stays disarmed), and counted
-        watch = Watch(probe)
+        # the probe's unsigned arm is refused (the vehicle stays disarmed), counted and reported
         got = no_ack(probe, [arm_frame(packer(None))], ARM, wait_s=1.5)
         assert not got, got
         watch.wait_counters({"SIGN_UNSIG": 1})
         assert watch.counters.get("SIGN_UNSIG") == 1, watch.counters
-        mp.expect(r"AP: Signing: refused 1 unsigned", 5, "the refusal reported to MAVProxy too")
+        assert watch.wait_reported({"SIGN_UNSIG": 1}, timeout=5.0)["SIGN_UNSIG"] == 1, watch.reports
+        assert not probe.heartbeat().base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
         # MAVProxy, now signing, flies it
-        arm_and_take_off(mp)
-        land(mp)
-        assert not mp.seen(r"Got COMMAND_ACK: COMPONENT_ARM_DISARM: (?!ACCEPTED)"), mp.tail(100)
+        fly(mp)
     finally:
         mp.close()
         probe.close()
@@ -151,13 +159,15 @@ def test_mavproxy_signing_key_flies_a_vehicle_started_with_a_passphrase(vehicle_
     mp = MavProxy(vp.port, tmp_path / "mavproxy")
     try:
         mp.expect(r"Detected vehicle 1:1 on link 0", 15, "heartbeat (signed frames are read without a key)")
-        # MAVProxy's unsigned parameter and stream requests are refused and reported
-        mp.expect(r"AP: Signing: refused \d+ unsigned \(last 255/230 msg \d+\)", 10, "refusal reported")
+        # MAVProxy's unsigned parameter and stream requests are refused (the vehicle reports and logs it)
+        deadline = time.monotonic() + 10
+        while not REFUSED_MAVPROXY.search(vp.log()):
+            assert time.monotonic() < deadline, vp.log()[-2000:]
+            mp.idle(0.2)
         assert not mp.seen(r"Received \d+ parameters"), mp.tail()
         mp.command(f"signing key {PASSPHRASE}", r"Setup signing key", 5, "signing key")
-        mp.command("param fetch", r"Received (\d+) parameters$", 15, "parameters, signed")
-        arm_and_take_off(mp)
-        land(mp)
+        mp.command("param fetch", r"Received (\d+) parameters$", 20, "parameters, signed")
+        fly(mp)
     finally:
         mp.close()
         vp.stop()
