@@ -102,6 +102,15 @@ def _url_of(*schemes: str):  # noqa: ANN202 - an argparse type
     return check
 
 
+def _models(text: str) -> tuple:  # type: ignore[type-arg]  # tuple[ModelSpec, ...]; heavy import only when given
+    from sim_vehicle.paper.sim1_models import parse_models
+
+    try:
+        return parse_models(text)
+    except SimVehicleError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _one_law(text: str) -> str:
     if text not in LAW_NAMES:
         raise argparse.ArgumentTypeError(f"unknown law {text!r}; choose from {', '.join(LAW_NAMES)}")
@@ -148,6 +157,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "paper-sim2 for sim2, default for exp1)")
     r.add_argument("--seed", type=_seed, default=0, help="random seed for noise and wind (default 0)")
     r.add_argument("--duration", type=_duration, default=None, help="run length in s (default: the scenario's)")
+    r.add_argument("--model", type=_models, action="append", default=None, metavar="NAME[=V][,...]",
+                   help="sim1 only: fly Simulation I under these model variants (repeatable or a comma list; "
+                   "README 'Simulation I model variants'), each against Table 3")
     r.add_argument("--json", type=Path, default=None, metavar="PATH",
                    help="write the figures as JSON here ('-': stdout, the table then goes to stderr)")
     r.add_argument("--plot", type=Path, default=None, metavar="DIR", help="write one PNG per figure into DIR")
@@ -178,6 +190,8 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     _check_writable(args)
     laws = args.law or DEFAULT_LAWS
+    if args.model is not None:
+        return _reproduce_models(args, laws)
     doc, runs = reproduce(args.scenario, laws, preset_name=args.preset, seed=args.seed, duration_s=args.duration)
     to_stdout = args.json is not None and str(args.json) == "-"
     print(format_table(doc), file=sys.stderr if to_stdout else sys.stdout)
@@ -189,6 +203,37 @@ def _reproduce(args: argparse.Namespace) -> int:
     if args.plot is not None:
         for path in FIGURES[args.scenario](SCENARIOS[args.scenario](), runs, args.plot):
             print(f"wrote {path}", file=sys.stderr if to_stdout else sys.stdout)
+    return 0
+
+
+def _reproduce_models(args: argparse.Namespace, laws: tuple[str, ...]) -> int:
+    """``reproduce sim1 --model ...``: the Table 3 investigation (sim_vehicle/paper/sim1_table3.py)."""
+    from sim_vehicle.paper.plots import FIGURES
+    from sim_vehicle.paper.reproduce import to_json_text
+    from sim_vehicle.paper.scenarios import SCENARIOS
+    from sim_vehicle.paper.sim1_table3 import format_models, reproduce_models
+
+    if args.scenario != "sim1":
+        raise SimVehicleError(f"--model applies to sim1 only (Simulation I's Table 3), not {args.scenario}")
+    models = tuple(m for group in args.model for m in group)
+    doc, runs = reproduce_models(models, laws, preset_name=args.preset, seed=args.seed, duration_s=args.duration)
+    to_stdout = args.json is not None and str(args.json) == "-"
+    out = sys.stderr if to_stdout else sys.stdout
+    print(format_models(doc), file=out)
+    if to_stdout:
+        sys.stdout.write(to_json_text(doc))
+    elif args.json is not None:
+        args.json.write_text(to_json_text(doc))
+        print(f"wrote {args.json}", file=out)
+    if args.plot is not None:
+        for label, model_runs in runs.items():
+            if any(doc["models"][label]["laws"][r.law]["diverged_at_s"] is not None for r in model_runs):
+                print(f"{label}: not drawn (a law diverged)", file=out)
+                continue
+            sub = args.plot / label
+            sub.mkdir(exist_ok=True)
+            for path in FIGURES["sim1"](SCENARIOS["sim1"](), model_runs, sub):
+                print(f"wrote {path}", file=out)
     return 0
 
 

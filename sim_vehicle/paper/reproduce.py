@@ -63,15 +63,18 @@ def _none_if_nan(v: float | None) -> float | None:
     return None if v is None or not math.isfinite(v) else float(v)
 
 
+#: sim1's figures per law, in the JSON's order (README, "reproduce JSON").
+SIM1_KEYS = ("arrival_s", "t98_s", "peak_deg", "settling_2pct_s", "settling_5pct_s", "chatter_count",
+             "chatter_amplitude")
+
+
 def sim1_metrics(scenario: Scenario, tr: Trajectory) -> dict[str, Any]:
     """Table 3 figures for the roll step (degrees, times from the step instant)."""
     t_step = float(scenario.meta["t_step_s"])  # type: ignore[arg-type]
     amp = float(scenario.meta["step_deg"])  # type: ignore[arg-type]
     phi = np.degrees(tr.x[:, 3])
-    keys = ("arrival_s", "t98_s", "peak_deg", "settling_2pct_s", "settling_5pct_s", "chatter_count",
-            "chatter_amplitude")
     if tr.t_s[-1] < t_step:
-        return dict.fromkeys(keys)
+        return dict.fromkeys(SIM1_KEYS)
     k2 = metrics.settling_index(tr.t_s, phi, amp, 0.02 * amp, t_step)
     u2 = tr.u[:, 1]
     return {

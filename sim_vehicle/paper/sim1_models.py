@@ -97,38 +97,60 @@ VARIANTS: dict[str, Variant] = {
 
 @dataclass(frozen=True)
 class ModelSpec:
-    """A variant with its parameter value (None for a variant without one)."""
+    """One variant, or several combined with ``+``: (name, parameter value or None) per part."""
 
-    name: str
-    value: float | None = None
+    parts: tuple[tuple[str, float | None], ...]
+
+    @property
+    def name(self) -> str:
+        return "+".join(n for n, _ in self.parts)
 
     @property
     def label(self) -> str:
-        return self.name if self.value is None else f"{self.name}={self.value:g}"
+        return "+".join(n if v is None else f"{n}={v:g}" for n, v in self.parts)
+
+
+def spec(name: str, value: float | None = None) -> ModelSpec:
+    """A single variant, at its default parameter unless ``value`` is given."""
+    return ModelSpec(((name, VARIANTS[name].default if value is None else value),))
+
+
+#: Variants that cannot be combined with each other (both set the step and the evaluation).
+_EXCLUSIVE = {"sampled", "step"}
+
+
+def _part(item: str) -> tuple[str, float | None]:
+    name, _, val = item.partition("=")
+    v = VARIANTS.get(name)
+    if v is None:
+        raise SimParamError(f"unknown model {name!r}; choose from {', '.join(VARIANTS)}")
+    if not val:
+        return name, v.default
+    if v.param is None:
+        raise SimParamError(f"model {name!r} takes no value, got {item!r}")
+    try:
+        x = float(val)
+    except ValueError:
+        raise SimParamError(f"model {name}: {v.param} must be a number, got {val!r}") from None
+    if not (math.isfinite(x) and x > 0.0):
+        raise SimParamError(f"model {name}: {v.param} must be > 0, got {val}")
+    return name, x
 
 
 def parse_models(text: str) -> tuple[ModelSpec, ...]:
-    """``NAME[=VALUE][,NAME[=VALUE]...]`` → specs. Raises SimParamError naming what is wrong."""
+    """``NAME[=V][+NAME[=V]...][,...]`` → specs (``,`` separates models, ``+`` combines variants in one).
+    Raises SimParamError naming what is wrong."""
     out: list[ModelSpec] = []
     for item in (s.strip() for s in text.split(",")):
         if not item:
             continue
-        name, _, val = item.partition("=")
-        v = VARIANTS.get(name)
-        if v is None:
-            raise SimParamError(f"unknown model {name!r}; choose from {', '.join(VARIANTS)}")
-        if not val:
-            out.append(ModelSpec(name, v.default))
-            continue
-        if v.param is None:
-            raise SimParamError(f"model {name!r} takes no value, got {item!r}")
-        try:
-            x = float(val)
-        except ValueError:
-            raise SimParamError(f"model {name}: {v.param} must be a number, got {val!r}") from None
-        if not (math.isfinite(x) and x > 0.0):
-            raise SimParamError(f"model {name}: {v.param} must be > 0, got {val}")
-        out.append(ModelSpec(name, x))
+        parts = tuple(_part(p.strip()) for p in item.split("+"))
+        names = [n for n, _ in parts]
+        if len(parts) > 1 and "eq1" in names:
+            raise SimParamError(f"eq1 is the base model and cannot be combined: {item!r}")
+        if len(set(names)) < len(names) or len(_EXCLUSIVE & set(names)) > 1:
+            raise SimParamError(f"model {item!r} names a variant twice or both sampled and step")
+        out.append(ModelSpec(parts))
     if not out:
         raise SimParamError(f"no model given; choose from {', '.join(VARIANTS)}")
     return tuple(out)
@@ -146,38 +168,36 @@ class LoopSetup:
     no_eq: bool = False
 
 
-def setup_for(spec: ModelSpec, scenario: Scenario, params: ControlParams) -> LoopSetup:
-    """The law and plant vectors of one variant (everything not named stays as in ``eq1``)."""
-    n, x = spec.name, spec.value
+def setup_for(model: ModelSpec, scenario: Scenario, params: ControlParams) -> LoopSetup:
+    """The law and plant vectors of a model (everything its parts do not name stays as in ``eq1``)."""
+    parts = dict(model.parts)
     ctrl = params
-    if n == "no-cancel":
-        ctrl = replace(params, model=replace(params.model, drag="none"))
-    elif n == "rad":
-        ctrl = replace(params, degrees=False)
+    if "no-cancel" in parts:
+        ctrl = replace(ctrl, model=replace(ctrl.model, drag="none"))
+    if "rad" in parts:
+        ctrl = replace(ctrl, degrees=False)
     p = ctrl.vector()
     q = plant_for(scenario, params).vector()  # the plant keeps the preset's drag form unless named below
-    h, tau, sampled, no_eq = scenario.h_s, 0.0, False, False
-    if n == "plant-nodrag":
-        q[Q_DRAG] = 3.0  # DRAG_NONE
-    elif n == "deg-input":
-        q[Q_L] *= DEG
-    elif n == "deg-plant":
-        q[Q_R] *= DEG  # D(s·v)/s = s·D(v) for the signed square
-    elif n == "x-arm":
-        q[Q_L] *= math.sqrt(0.5)
-    elif n == "inertia":
-        q[Q_IX] *= float(x)  # type: ignore[arg-type]
-    elif n == "sat":
-        p[P_UMIN + 1], p[P_UMAX + 1] = -float(x), float(x)  # type: ignore[arg-type]
-    elif n == "lag":
-        tau = float(x)  # type: ignore[arg-type]
-    elif n == "sampled":
-        h, sampled = float(x), True  # type: ignore[arg-type]
-    elif n == "step":
-        h = float(x)  # type: ignore[arg-type]
-    elif n == "no-eq":
-        no_eq = True
-    return LoopSetup(p=p, q=q, h_s=h, tau_s=tau, sampled=sampled, no_eq=no_eq)
+    h, tau = scenario.h_s, 0.0
+    for n, x in model.parts:
+        val = float(x) if x is not None else 0.0
+        if n == "plant-nodrag":
+            q[Q_DRAG] = 3.0  # DRAG_NONE
+        elif n == "deg-input":
+            q[Q_L] *= DEG
+        elif n == "deg-plant":
+            q[Q_R] *= DEG  # D(s·v)/s = s·D(v) for the signed square
+        elif n == "x-arm":
+            q[Q_L] *= math.sqrt(0.5)
+        elif n == "inertia":
+            q[Q_IX] *= val
+        elif n == "sat":
+            p[P_UMIN + 1], p[P_UMAX + 1] = -val, val
+        elif n == "lag":
+            tau = val
+        elif n in ("sampled", "step"):
+            h = val
+    return LoopSetup(p=p, q=q, h_s=h, tau_s=tau, sampled="sampled" in parts, no_eq="no-eq" in parts)
 
 
 class _Loop:
@@ -273,11 +293,11 @@ def roll_loop(scenario: Scenario, setup: LoopSetup, duration_s: float) -> tuple[
     return tr, diverged
 
 
-def simulate_model(spec: ModelSpec, scenario: Scenario, params: ControlParams,
+def simulate_model(model: ModelSpec, scenario: Scenario, params: ControlParams,
                    duration_s: float | None = None) -> tuple[Trajectory, float | None]:
     """One law's Simulation I under one variant: ``eq1`` through the kernel, the others through ``roll_loop``."""
     d = scenario.duration_s if duration_s is None else duration_s
-    if spec.name == "eq1":
+    if model.name == "eq1":
         return simulate(scenario, params, duration_s=d), None
-    return roll_loop(scenario, setup_for(spec, scenario, params), d)
+    return roll_loop(scenario, setup_for(model, scenario, params), d)
 
