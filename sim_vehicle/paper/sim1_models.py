@@ -65,10 +65,10 @@ class Variant:
 
 VARIANTS: dict[str, Variant] = {
     "eq1": Variant("Eq. 1 with exact cancellation (today's sim1; the compiled kernel)"),
-    "no-cancel": Variant("the plant keeps the signed-square rotational drag r1·φ̇|φ̇|; the controller does not "
-                         "cancel it (its model has D = none)", source="Table 1 r1 = 0.01 in the plant"),
-    "plant-nodrag": Variant("the plant has no rotational drag (as the Parrot airframe); the controller still cancels "
-                            "Table 1's r1·φ̇|φ̇| (over-cancellation)", source="docs/paper.md §9 #6"),
+    "no-cancel": Variant("the law's model has no rotational drag (D = none), so it cancels none; the plant keeps "
+                         "Table 1's signed-square r1·φ̇|φ̇|", source="Table 1 (r1 = 0.01) in the plant only"),
+    "plant-nodrag": Variant("the plant has no rotational drag (as the Parrot airframe), while the law's model keeps "
+                            "Table 1's r1·φ̇|φ̇|", source="docs/paper.md §9 #6"),
     "lag": Variant("first-order lag on each rotor speed, ω̇ = (ω_cmd − ω)/τ, thrust b·ω² from the lagged speeds; "
                    "start at hover", "tau", "s", 0.02,
                    "assumption: the paper and Table 1 give no motor time constant; 0.02 s is the order of small "
@@ -90,8 +90,8 @@ VARIANTS: dict[str, Variant] = {
                      source="docs/paper.md §9 #9"),
     "inertia": Variant("the plant's Ix is K times the controller's", "k", "", 2.0,
                        "no source: a sweep (docs/paper.md §12)"),
-    "no-eq": Variant("the law without its equivalent control: U2 = −G⁻¹·R(σ) only (no −c·ė, no drag "
-                     "cancellation); the plant keeps its drag", source="docs/paper.md §2.2 (U = U_eq + U_rl)"),
+    "no-eq": Variant("the law without its equivalent control: U2 = −G⁻¹·R(σ) only (no −c·ė term, no drag "
+                     "cancellation)", source="docs/paper.md §2.2 (U = U_eq + U_rl)"),
 }
 
 

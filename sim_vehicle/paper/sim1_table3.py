@@ -47,11 +47,12 @@ def fig4_shape(per_law: dict[str, dict[str, Any]], step_deg: float) -> dict[str,
 
 
 def vs_table3(per_law: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """Ours minus the paper per law and Table 3 figure, the relative distance |ours − paper|/paper, and the
-    worst relative distance over the figures we have (``missing``: figures we could not compute)."""
+    """Ours minus the paper per law and Table 3 figure; the worst relative distance |ours − paper|/paper per
+    figure (over the laws) and over all nine; ``missing``: figures the runs do not have (an arrival never
+    reached, a diverged run)."""
     paper = PAPER["sim1"]
     diff: dict[str, dict[str, float | None]] = {}
-    rel: list[float] = []
+    rel: dict[str, list[float]] = {k: [] for k in TABLE3_KEYS}
     missing = 0
     for law, m in per_law.items():
         ref = paper.get(law)
@@ -65,8 +66,10 @@ def vs_table3(per_law: dict[str, dict[str, Any]]) -> dict[str, Any]:
                 missing += 1
                 continue
             diff[law][key] = float(ours) - float(ref[key])
-            rel.append(abs(float(ours) - float(ref[key])) / abs(float(ref[key])))
-    return {"ours_minus_paper": diff, "worst_rel_distance": max(rel) if rel else None, "missing": missing}
+            rel[key].append(abs(float(ours) - float(ref[key])) / abs(float(ref[key])))
+    every = [v for vs in rel.values() for v in vs]
+    return {"ours_minus_paper": diff, "worst_rel_by_figure": {k: max(v) if v else None for k, v in rel.items()},
+            "worst_rel_distance": max(every) if every else None, "missing": missing}
 
 
 def _metrics(scenario: Scenario, tr: Trajectory, diverged: float | None) -> dict[str, Any]:
@@ -180,5 +183,6 @@ def format_models(doc: dict[str, Any]) -> str:
         s, vt = m["fig4"], m["vs_table3"]
         lines.append(f"    shape: overshoot {s['overshoot']}, peak {s['peak_order']}, settling "
                      f"{s['settling_order']}, arrival {s['arrival_order']}; worst |ours − paper|/paper "
-                     f"{_f(vt['worst_rel_distance'])} ({vt['missing']} figures missing)")
+                     + ", ".join(f"{k} {_f(v)}" for k, v in vt["worst_rel_by_figure"].items())
+                     + f" ({vt['missing']} figures missing)")
     return "\n".join(lines)

@@ -55,7 +55,7 @@ def test_every_variant_runs_and_gives_every_field() -> None:
         for law in LAWS:
             assert set(m["laws"][law]) == set(SIM1_KEYS) | {"diverged_at_s", "fine_step"}
         assert set(m["fig4"]) == {"overshoot", "arrival_order", "peak_order", "settling_order"}
-        assert set(m["vs_table3"]) == {"ours_minus_paper", "worst_rel_distance", "missing"}
+        assert set(m["vs_table3"]) == {"ours_minus_paper", "worst_rel_by_figure", "worst_rel_distance", "missing"}
 
 
 def test_eq1_under_model_is_the_default_run() -> None:
@@ -183,3 +183,14 @@ def test_model_json_through_the_command(tmp_path: Path, capsys: pytest.CaptureFi
     d = doc["models"]["eq1"]["vs_table3"]["ours_minus_paper"]["astrl"]["settling_2pct_s"]
     assert d == pytest.approx(doc["models"]["eq1"]["laws"]["astrl"]["settling_2pct_s"]
                               - doc["paper"]["astrl"]["settling_2pct_s"])
+
+
+def test_a_bare_reaching_law_on_a_drag_free_plant_gives_the_papers_peak_order_and_more_with_more_inertia() -> None:
+    base = "no-eq+plant-nodrag"
+    m = figures(base, 10.0)
+    assert m["fig4"]["peak_order"] == "astrl<tsta<csmc" and m["fig4"]["settling_order"] == "astrl<tsta<csmc"
+    assert m["fig4"]["overshoot"]["csmc"] and m["fig4"]["overshoot"]["tsta"]
+    for law in LAWS:  # the sweep of docs/paper.md §12: every peak grows with the plant's inertia
+        peaks = [fig(f"{base}+inertia={k}", law, "peak_deg", 10.0) for k in (2, 4)]
+        assert fig(base, law, "peak_deg", 10.0) < peaks[0] < peaks[1]
+        assert fig(f"{base}+inertia=4", law, "arrival_s", 10.0) < 2.5  # but it arrives earlier than Table 3 says
