@@ -128,6 +128,8 @@ def reproduce_models(models: tuple[ModelSpec, ...], laws: tuple[str, ...], *, pr
     scenario = SCENARIOS["sim1"]()
     pname = preset_name or scenario.preset
     tunings = load_tunings(pname)
+    if "pid" in laws:  # the variants change the sliding-mode laws' loop; Table 3 has no PID row
+        raise ControllerParamError("--model compares the paper's laws csmc, tsta, astrl; pid has no Table 3 row")
     unknown = [law for law in laws if law not in tunings]
     if unknown:
         raise ControllerParamError(f"unknown law {', '.join(unknown)}; choose from {', '.join(tunings)}")

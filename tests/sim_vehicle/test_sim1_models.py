@@ -161,6 +161,7 @@ def test_parse_errors_name_the_problem(text: str, needle: str) -> None:
     (["reproduce", "sim1", "--model", "lag=0"], "tau must be > 0"),
     (["reproduce", "sim2", "--model", "lag"], "--model applies to sim1 only"),
     (["reproduce", "exp1", "--model", "eq1"], "--model applies to sim1 only"),
+    (["reproduce", "sim1", "--law", "astrl,pid", "--model", "lag"], "pid has no Table 3 row"),
 ])
 def test_bad_model_arguments_give_one_line_and_exit_2(argv: list[str], needle: str,
                                                       capsys: pytest.CaptureFixture[str]) -> None:
