@@ -24,9 +24,11 @@ from controllers.params import (
     D_L,
     D_SIGMA,
     D_SIZE,
+    FRAME_ACCEL,
     P_ALPHA,
     P_ATT_SCALE,
     P_BETA,
+    P_FRAME,
     P_IX,
     P_K,
     P_K1,
@@ -216,10 +218,10 @@ class _Loop:
     def law(self, t: float, y: np.ndarray, ref: np.ndarray) -> None:
         p = self.s.p
         control(t, y[:12], y[12:18], ref, p, self.u, self.wdot, self.diag)
-        if self.s.no_eq:  # the reaching term alone: U2 = −(Ix/l)·R(σ)/s in the accel frame
+        if self.s.no_eq:  # the reaching term alone: U2 = −(Ix/l)·R(σ)/s ("accel" frame) or −R ("actuator")
             r, _, _ = reaching_law(int(p[P_LAW]), self.diag[D_SIGMA + 3], y[15], p[P_K + 3], p[P_K1 + 3],
                                    p[P_K2 + 3], p[P_ALPHA], p[P_BETA], p[P_LMIN])
-            u2 = -(p[P_IX] / p[P_L]) * r / p[P_ATT_SCALE]
+            u2 = -(p[P_IX] / p[P_L]) * r / p[P_ATT_SCALE] if int(p[P_FRAME + 3]) == FRAME_ACCEL else -r
             self.u[1] = min(max(u2, p[P_UMIN + 1]), p[P_UMAX + 1])
 
     def plant(self, y: np.ndarray, dy: np.ndarray) -> None:
@@ -286,10 +288,9 @@ def roll_loop(scenario: Scenario, setup: LoopSetup, duration_s: float) -> tuple[
         if not (np.all(np.isfinite(y)) and abs(y[3]) < DIVERGED_RAD):
             diverged = float(t[i] + h)
             break
-    nan3 = np.full((n, 3), np.nan)
     tr = Trajectory(t_s=t, x=xs, u=us, u_act=uas, w=ws, sigma=diags[:, D_SIGMA:D_SIGMA + 6],
                     e=diags[:, D_E:D_E + 6], e_dot=diags[:, D_EDOT:D_EDOT + 6], L=diags[:, D_L:D_L + 6],
-                    att_d_rad=diags[:, D_ATT:D_ATT + 3], wind_m_s=np.zeros((n, 3)) if diverged is None else nan3)
+                    att_d_rad=diags[:, D_ATT:D_ATT + 3], wind_m_s=np.zeros((n, 3)))  # Simulation I has no wind
     return tr, diverged
 
 

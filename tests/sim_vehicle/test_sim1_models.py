@@ -195,3 +195,36 @@ def test_a_bare_reaching_law_on_a_drag_free_plant_gives_the_papers_peak_order_an
         peaks = [fig(f"{base}+inertia={k}", law, "peak_deg", 10.0) for k in (2, 4)]
         assert fig(base, law, "peak_deg", 10.0) < peaks[0] < peaks[1]
         assert fig(f"{base}+inertia=4", law, "arrival_s", 10.0) < 2.5  # but it arrives earlier than Table 3 says
+
+
+def test_no_eq_leaves_only_the_reaching_term_in_either_gain_frame() -> None:
+    from dataclasses import replace
+
+    from controllers.law import control_step
+    from sim_vehicle.paper.sim1_models import LoopSetup, _Loop
+
+    sc = sim1()
+    for frame in ("accel", "actuator"):
+        p = replace(PAPER_SIM1.with_law("csmc"), frame=(frame,) * 6)
+        s = setup_for(spec("no-eq"), sc, p)
+        assert isinstance(s, LoopSetup) and s.no_eq
+        lp = _Loop(s)
+        y = np.zeros(22)
+        y[9] = 0.3  # a roll rate: the equivalent control would add −c·ė and cancel the drag
+        ref = sc.reference(np.array([5.0]))[0]
+        lp.law(5.0, y, ref)
+        u_full, _, diag = control_step(5.0, y[:12], y[12:18], ref, s.p)
+        r = p.k[3] * np.sign(diag[3])  # CSMC's reaching term, in the frame's units
+        want = -(p.model.Ix / p.model.l) * r / (180 / np.pi) if frame == "accel" else -r
+        assert lp.u[1] == pytest.approx(want) and lp.u[1] != pytest.approx(u_full[1])
+
+
+def test_plot_with_models_writes_one_directory_per_model_and_none_for_a_diverged_one(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, _ = call_main(main, ["reproduce", "sim1", "--model", "no-cancel,deg-input", "--duration", "6",
+                                    "--plot", tmp_path], capsys)
+    assert code == 0
+    pngs = sorted(p.name for p in (tmp_path / "no-cancel").glob("*.png"))
+    assert "fig4_sim1_roll.png" in pngs and "fig5_sim1_input.png" in pngs
+    assert all((tmp_path / "no-cancel" / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in pngs)
+    assert not (tmp_path / "deg-input").exists() and "deg-input: not drawn (a law diverged)" in out
