@@ -62,6 +62,7 @@ SLOW: frozenset[str] = frozenset({
     "tests/sim_vehicle/test_hil_estimator.py::test_hover_cost_of_the_estimator_against_ground_truth",
     "tests/sim_vehicle/test_pacing.py::test_battery_drains_armed_as_sim_bat_drain_and_refills_disarmed_so_arming_never_runs_out",
     "tests/sim_vehicle/test_paper_figures.py::test_every_figure_file_is_written",  # 3-7 s each: Agg drawing
+    "tests/sim_vehicle/test_sim1_models.py::test_plot_with_models_writes_one_directory_per_model_and_none_for_a_diverged_one",
 })
 
 _HELPER_DEPTH = 3  # how far calls are followed through the tests package's own functions
