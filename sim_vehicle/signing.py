@@ -18,13 +18,15 @@ from __future__ import annotations
 import argparse
 import ipaddress
 import logging
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from link.dialect import MAVLinkMessage, mav
 from link.errors import SigningError
-from link.signing_session import SigningSession
+from link.signing_session import COUNTER_NAMES, SigningSession
 from link.signing_store import SAVE_EVERY_S, SigningState, default_state_path, load_key
 from sim_vehicle.errors import SimVehicleError
 
@@ -101,8 +103,34 @@ class SigningKeeper:
             log.error("cannot write the signing state %s: %s", self.state.path, exc)
 
 
-def keeper_from_args(args: argparse.Namespace, sysid: int) -> SigningKeeper:
-    """The signing session of a program's parsed arguments. Raises SimVehicleError (one line, exit 2)."""
+class SigningCounters:
+    """The session's counters as NAMED_VALUE_INT ``SIGN_<REASON>``: when one changed (at most once a second) and
+    every 10 s, while signing. The vehicle and the bridge send them."""
+
+    def __init__(self, session: SigningSession) -> None:
+        self.session = session
+        self._sent: tuple[int, ...] | None = None
+        self._next_s = -math.inf
+
+    def due(self, wall_s: float, time_boot_ms: int) -> list[MAVLinkMessage]:
+        s = self.session
+        if not s.active:
+            return []
+        counts = tuple(s.counts[r] for r in COUNTER_NAMES)
+        if wall_s < self._next_s and counts == self._sent:
+            return []
+        if counts != self._sent and wall_s < self._next_s - 9.0:
+            return []
+        self._sent = counts
+        self._next_s = wall_s + 10.0
+        t_ms = time_boot_ms & 0xFFFFFFFF
+        return [mav.MAVLink_named_value_int_message(t_ms, n.encode(), min(c, 2**31 - 1))
+                for n, c in zip(COUNTER_NAMES.values(), counts, strict=True)]
+
+
+def keeper_from_args(args: argparse.Namespace, sysid: int, *, state_path: Path | None = None) -> SigningKeeper:
+    """The signing session of a program's parsed arguments; ``state_path``: the program's default state file
+    (else ``default_state_path(sysid)``). Raises SimVehicleError (one line, exit 2)."""
     try:
         key = load_key(key_file=args.signing_key, passphrase=args.signing_passphrase)
         if key is not None:
@@ -110,7 +138,7 @@ def keeper_from_args(args: argparse.Namespace, sysid: int) -> SigningKeeper:
                 raise SigningError("--signing-state is for a key set by SETUP_SIGNING; with --signing-key or "
                                    "--signing-passphrase nothing is stored")
             return SigningKeeper(SigningSession(key, fixed=True, clock=time.time), None)
-        state = SigningState(args.signing_state or default_state_path(sysid), sysid)
+        state = SigningState(args.signing_state or state_path or default_state_path(sysid), sysid)
         stored = state.load()
     except SigningError as exc:
         raise SimVehicleError(str(exc)) from None

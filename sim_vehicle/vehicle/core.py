@@ -32,7 +32,7 @@ from link.mission import MissionServer, MissionSetCurrent, MissionUploaded
 from link.params import ParamChanged, ParamServer
 from link.profile import LAW_CODES, MAV_CMD_GUST, VEHICLE_COMPID, VEHICLE_SYSID
 from link.service import Output, addressed_to_us
-from link.signing_session import COUNTER_NAMES, SigningSession
+from link.signing_session import SigningSession
 from link.statustext import StatusTextIds, statustext_messages
 from sim_vehicle.autopilot.autopilot import Autopilot
 from sim_vehicle.autopilot.modes import Mode, mode_from_px4
@@ -41,6 +41,8 @@ from sim_vehicle.physics.airframes import MAMBO
 from sim_vehicle.physics.params import Airframe, Plant
 from sim_vehicle.physics.plant import PlantSim
 from sim_vehicle.physics.sensors import SensorNoise
+from sim_vehicle.signing import SigningCounters
+from sim_vehicle.vehicle.gcs_control import GcsControl
 from sim_vehicle.vehicle.seam import PlantLike
 from sim_vehicle.vehicle.telemetry import Telemetry
 from sim_vehicle.vehicle.wind_control import WIND_PARAM_NAMES, apply_gust_command, apply_wind_param
@@ -51,6 +53,9 @@ SYSID, COMPID = VEHICLE_SYSID, VEHICLE_COMPID  # our MAVLink profile's vehicle i
 H_S, N_SUB = 0.01, 5
 FORCE = 21196.0  # ARM_DISARM param2: arm or disarm despite the checks (PX4's magic number)
 INT32_MAX = 2**31 - 1
+
+#: Commands that only ask for data: accepting one does not give its sender control (``gcs_control``).
+DATA_REQUESTS = frozenset({mav.MAV_CMD_REQUEST_MESSAGE, mav.MAV_CMD_SET_MESSAGE_INTERVAL})
 
 #: A command's result: (MAV_RESULT, messages to send after the ACK).
 CommandResult = tuple[int, list[MAVLinkMessage]]
@@ -85,8 +90,7 @@ class Vehicle:
             specs = [s for s in specs if s.name not in WIND_PARAM_NAMES]
         self.signing = signing if signing is not None else SigningSession(clock=time.time)
         self.codec = Codec(sysid=SYSID, compid=COMPID, signing=self.signing)
-        self._signing_counts_sent: tuple[int, ...] | None = None
-        self._next_signing_counts_s = -math.inf
+        self._signing_counters = SigningCounters(self.signing)
         self._rx_trusted = False  # the link the frame being handled came over may send SETUP_SIGNING
         self.params = ParamServer(specs + gain_specs(tunings), sysid=SYSID, compid=COMPID)
         self.params.set("CTL_LAW", float(LAW_CODES[config.law]))
@@ -106,7 +110,7 @@ class Vehicle:
         self.missions = MissionServer(sysid=SYSID, compid=COMPID)
         self.ftp = FtpResponder(sysid=SYSID, compid=COMPID)
         self.peers = PeerTracker(own_sysid=SYSID, own_compid=COMPID)
-        self.gcs_heartbeat_wall_s: float | None = None
+        self.gcs = GcsControl()  # whose HEARTBEAT keeps the GCS-loss failsafe quiet (the station in control)
         self.autopilot.x_meas = self.plant.measure()
         # dispatch tables: received message name (or its "MISSION_"/"PARAM_" family) -> handler; command id ->
         # handler. A plant without wind has no gust command: the simulator's component answers it.
@@ -129,6 +133,11 @@ class Vehicle:
     @property
     def t_s(self) -> float:
         return self.plant.t_s
+
+    @property
+    def gcs_heartbeat_wall_s(self) -> float | None:
+        """The GCS HEARTBEAT the failsafe watches (``sim_vehicle.vehicle.gcs_control``), wall s."""
+        return self.gcs.last_heartbeat_wall_s
 
     # ------------------------------------------------------------------ time
     def tick(self, wall_s: float) -> list[bytes]:
@@ -161,7 +170,7 @@ class Vehicle:
         due = self.telemetry.due(self.plant.t_s)
         self._signing_report(wall_s)
         out = self._drain()
-        out.messages.extend(self._signing_counters(wall_s))
+        out.messages.extend(self._signing_counters.due(wall_s, int(self.plant.t_s * 1000)))
         for s in (self.missions, self.params, self.commands):
             if hasattr(s, "poll"):
                 out.extend(s.poll(wall_s))  # protocol timers run on the link's clock, not the physics'
@@ -191,6 +200,17 @@ class Vehicle:
                 self.codec.stats.bad += 1
         return [self.codec.encode(m) for m in out]
 
+    def receive_routed(self, frame: Frame, wall_s: float, *, link: object = "routed") -> list[MAVLinkMessage]:
+        """A ground station's frame that another component decoded and routed to us (a simulator's serial link,
+        ``sim_vehicle.hil.fc.client``): the signing policy decides as for our own links, and it is never trusted
+        with SETUP_SIGNING (it came from the network side)."""
+        verdict = self.signing.check(frame.raw, link)
+        if verdict is not None and not verdict.accepted:
+            self.codec.stats.rejected += 1
+            return []
+        self._rx_trusted = False
+        return self.handle_frame(frame, wall_s, None)
+
     def handle_frame(self, frame: Frame, wall_s: float, address: object | None = None) -> list[MAVLinkMessage]:
         """One decoded frame: its handler by name (``_on_message``); returns the replies."""
         self.peers.handle(frame, self.plant.t_s, address)
@@ -204,7 +224,7 @@ class Vehicle:
 
     def _on_heartbeat(self, frame: Frame, wall_s: float, out: Output) -> None:
         if frame.msg.type == mav.MAV_TYPE_GCS:
-            self.gcs_heartbeat_wall_s = wall_s
+            self.gcs.heartbeat((frame.src_system, frame.src_component), wall_s)
 
     def _on_command(self, frame: Frame, wall_s: float, out: Output) -> None:
         res = self.commands.handle(frame, wall_s)  # dedupe window: the client's retries are wall time
@@ -219,6 +239,7 @@ class Vehicle:
         for ev in res.events:
             if isinstance(ev, MissionUploaded) and ev.mission_type == mav.MAV_MISSION_TYPE_MISSION:
                 self.autopilot.set_mission(ev.items)
+                self.gcs.took_control((frame.src_system, frame.src_component))
             elif isinstance(ev, MissionSetCurrent):
                 self.autopilot.set_current(ev.seq)
 
@@ -233,7 +254,8 @@ class Vehicle:
         out.extend(self.ftp.handle(frame, wall_s))
 
     def _on_offboard(self, frame: Frame, wall_s: float, out: Output) -> None:
-        self._offboard(frame.msg, wall_s)
+        if self._offboard(frame.msg, wall_s):
+            self.gcs.took_control((frame.src_system, frame.src_component))
 
     def _on_ping(self, frame: Frame, wall_s: float, out: Output) -> None:
         msg = frame.msg
@@ -254,22 +276,6 @@ class Vehicle:
             text = self.signing.report_due(wall_s)
             if text is not None:
                 self.autopilot.say(text, mav.MAV_SEVERITY_WARNING)
-
-    def _signing_counters(self, wall_s: float) -> list[MAVLinkMessage]:
-        """The signing counters as NAMED_VALUE_INT ``SIGN_<REASON>`` (docs/security.md): when one changed (at most
-        once a second) and every 10 s while signing."""
-        if not self.signing.active:
-            return []
-        counts = tuple(self.signing.counts[r] for r in COUNTER_NAMES)
-        if wall_s < self._next_signing_counts_s and counts == self._signing_counts_sent:
-            return []
-        if counts != self._signing_counts_sent and wall_s < self._next_signing_counts_s - 9.0:
-            return []
-        self._signing_counts_sent = counts
-        self._next_signing_counts_s = wall_s + 10.0
-        t_ms = int(self.plant.t_s * 1000) & 0xFFFFFFFF
-        return [mav.MAVLink_named_value_int_message(t_ms, n.encode(), min(c, 2**31 - 1))
-                for n, c in zip(COUNTER_NAMES.values(), counts, strict=True)]
 
     def _drain(self) -> Output:
         out = Output()
@@ -300,33 +306,37 @@ class Vehicle:
         return out
 
     # ------------------------------------------------------------------ offboard
-    def _offboard(self, msg: MAVLinkMessage, wall_s: float) -> None:
+    def _offboard(self, msg: MAVLinkMessage, wall_s: float) -> bool:
+        """A SET_POSITION_TARGET_LOCAL_NED; True when it was taken as a set-point."""
         if not addressed_to_us(msg.target_system, msg.target_component, SYSID, COMPID):
-            return
+            return False
         if msg.coordinate_frame not in (mav.MAV_FRAME_LOCAL_NED,):
-            return
+            return False
         mask = int(msg.type_mask)
         pos = vel = None
         if not mask & 0b111:
             p = np.array([msg.x, msg.y, msg.z], dtype=float)
             if not np.all(np.isfinite(p)):
-                return
+                return False
             pos = ned_to_enu(p)
         if not mask & 0b111000:
             v = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
             if not np.all(np.isfinite(v)):
-                return
+                return False
             vel = ned_to_enu(v)
         if pos is None and vel is None:
-            return
+            return False
         yaw = None
         if not mask & 0x400 and math.isfinite(msg.yaw):
             yaw = yaw_ned_to_enu(float(msg.yaw))
         self.autopilot.offboard_setpoint(pos, vel, yaw, wall_s)
+        return True
 
     # ------------------------------------------------------------------ commands
     def _command(self, req: CommandRequest, wall_s: float) -> Output:
         result, extra = self.execute(req, wall_s)
+        if result == mav.MAV_RESULT_ACCEPTED and req.command not in DATA_REQUESTS:
+            self.gcs.took_control((req.src_system, req.src_component))
         out = self.commands.ack(req, result, wall_s)
         out.messages.extend(extra)
         return out

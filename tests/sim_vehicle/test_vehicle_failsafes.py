@@ -6,8 +6,11 @@ its wall-time threshold."""
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
+from link.codec import Codec
 from link.dialect import mav
 from tests.sim_vehicle.vehicle_harness import (
     AUTO_LAND,
@@ -127,6 +130,69 @@ def test_heartbeat_loss_on_the_ground_does_not_trigger_the_failsafe() -> None:
     link.step_s(1.5)  # less than COM_DISARM_LAND: still armed on the ground
     assert not [t for t in link.statustexts(mark) if "GCS" in t]
     assert link.heartbeat().system_status == mav.MAV_STATE_ACTIVE
+
+
+class OtherStation:
+    """A second ground station (or someone spoofing one) on the same link: its own sysid/compid, GCS HEARTBEATs
+    every ``period_s`` of wall time while ``on``."""
+
+    def __init__(self, sysid: int, compid: int = 190, period_s: float = 0.5) -> None:
+        self.codec = Codec(sysid=sysid, compid=compid)
+        self.period_s, self.on, self.last_wall_s = period_s, True, None
+
+    def __call__(self, link: GroundLink) -> None:
+        if self.on and (self.last_wall_s is None or link.wall_s - self.last_wall_s >= self.period_s - EPS):
+            hb = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
+            link.vehicle.receive(self.codec.encode(hb), link.wall_s)
+            self.last_wall_s = link.wall_s
+
+    def command(self, link: GroundLink, command: int, *params: float) -> int:
+        p = list(params) + [math.nan] * (7 - len(params))
+        out = link.vehicle.receive(self.codec.encode(mav.MAVLink_command_long_message(1, 1, command, 0, *p)),
+                                   link.wall_s)
+        acks = [f.msg for d in out for f in Codec(sysid=self.codec.sysid, compid=9).decode_datagram(d)
+                if f.name == "COMMAND_ACK"]
+        assert len(acks) == 1
+        return int(acks[0].result)
+
+
+@pytest.mark.parametrize("spoofed", [(254, 190), (255, 191)])  # another sysid; the same sysid, another compid
+def test_another_stations_heartbeat_does_not_silence_the_failsafe_of_the_station_in_control(
+        spoofed: tuple[int, int]) -> None:
+    link = hovering(1.0, COM_DL_LOSS_T=1.5)  # our station (255/190) armed it and holds control
+    spoofer = OtherStation(*spoofed)
+    link.before_tick.append(spoofer)
+    link.step_s(2.0)
+    link.heartbeat_period_s = None  # the station in control falls silent; the other one keeps beating
+    t_last = link.last_heartbeat_wall_s
+    assert t_last is not None
+    lost = link.until_text("GCS connection lost", max_s=5.0)
+    fires_first_tick_after(link, lost, t_last, 1.5)
+    assert link.heartbeat().custom_mode == AUTO_LOITER
+    assert spoofer.last_wall_s is not None and spoofer.last_wall_s > lost.wall_s - 0.5  # it was beating all along
+
+
+def test_before_anyone_holds_control_any_ground_stations_heartbeat_counts_and_control_moves_with_commands() -> None:
+    link = GroundLink(heartbeat_period_s=None)
+    other = OtherStation(254)
+    link.before_tick.append(other)
+    link.set_param("COM_DL_LOSS_T", 1.5)
+    link.step(2)
+    assert other.command(link, mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0) == ACCEPTED  # 254 takes control
+    assert other.command(link, mav.MAV_CMD_NAV_TAKEOFF) == ACCEPTED
+    link.until_text("Takeoff complete", max_s=15.0)
+    link.heartbeat_period_s = 1.0  # our station beats but only asks for data: 254 keeps control
+    mark = len(link.log)
+    link.step_s(3.0)
+    assert not [t for t in link.statustexts(mark) if "GCS" in t]
+    other.on = False  # the station in control goes; ours still beats
+    assert other.last_wall_s is not None
+    lost = link.until_text("GCS connection lost", max_s=5.0)
+    fires_first_tick_after(link, lost, other.last_wall_s, 1.5)
+    took_wall_s = link.wall_s
+    assert link.set_mode(MAIN_POSCTL) == ACCEPTED  # our station takes control: its (recent) heartbeat counts now
+    back = link.until_text("GCS connection regained", max_s=2.0)
+    assert back.wall_s <= took_wall_s + link.tick_wall_s + EPS  # at the next control period
 
 
 # ------------------------------------------------------------------ offboard
