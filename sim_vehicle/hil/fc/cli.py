@@ -6,6 +6,10 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from link.signing_session import SigningSession
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -40,11 +44,18 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="state source: auto (the simulator's HIL_STATE_QUATERNION when it sends it and the "
                    "barometer and GPS agree with it, else our estimator; default), truth, estimator")
     p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    from sim_vehicle.signing import add_signing_args
+
+    add_signing_args(p)
+    p.add_argument("--signing-clear", action="store_true",
+                   help="delete the signing state (a key set by SETUP_SIGNING; the same file as sim-vehicle's) "
+                   "and exit")
     p.set_defaults(func=run)
 
 
-def build(args: argparse.Namespace):  # noqa: ANN201 - (HilClient, urls), kept import-light for the parser
-    """The client from parsed arguments (also used by tests and benchmarks)."""
+def build(args: argparse.Namespace, *, signing: SigningSession | None = None):  # noqa: ANN201 - import-light
+    """The client from parsed arguments (also used by tests and benchmarks); ``signing``: the vehicle's
+    ``SigningSession`` (None: none yet)."""
     from link.frames import DEFAULT_HOME
     from link.transport import parse_url
     from sim_vehicle.hil.fc.client import HilClient
@@ -56,7 +67,7 @@ def build(args: argparse.Namespace):  # noqa: ANN201 - (HilClient, urls), kept i
     airframe = AIRFRAMES[args.airframe]
     plant = RemotePlant(home=home, source=args.state, omega_max_rad_s=airframe.omega_max)
     vehicle = Vehicle(VehicleConfig(law=args.law, preset=args.preset, seed=args.seed, home=home), plant,
-                      airframe=airframe)
+                      airframe=airframe, signing=signing)
     return HilClient(vehicle, plant, route=parse_url(args.sim).scheme == "serial")
 
 
@@ -65,12 +76,22 @@ def run(args: argparse.Namespace) -> int:
     import asyncio
 
     from link.errors import TransportError
+    from link.profile import VEHICLE_SYSID
+    from link.signing_store import SigningState, default_state_path
     from sim_vehicle.hil.fc.runner import DEFAULT_OUTPUTS, AutopilotRunner
+    from sim_vehicle.signing import TrustedLinks, keeper_from_args
 
     if args.verbose:
         logging.getLogger().setLevel(logging.INFO)
-    client = build(args)  # the law compiles in the background (AutopilotRunner.run): plain Python until then
-    runner = AutopilotRunner(client, sim=args.sim, outputs=tuple(args.out) if args.out else DEFAULT_OUTPUTS)
+    if args.signing_clear:
+        state = SigningState(args.signing_state or default_state_path(VEHICLE_SYSID), VEHICLE_SYSID)
+        print(f"removed {state.path}" if state.clear() else f"no signing state at {state.path}")
+        return 0
+    outputs = tuple(args.out) if args.out else DEFAULT_OUTPUTS
+    trusted = TrustedLinks(args.signing_setup_link, outputs)  # the simulator link never sets the key
+    keeper = keeper_from_args(args, VEHICLE_SYSID)  # the vehicle (1/1): sim-vehicle's state file
+    client = build(args, signing=keeper.session)  # the law compiles in the background (AutopilotRunner.run)
+    runner = AutopilotRunner(client, sim=args.sim, outputs=outputs, keeper=keeper, trusted=trusted)
     try:
         asyncio.run(runner.run())
     except TransportError as exc:

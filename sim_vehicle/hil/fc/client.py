@@ -166,10 +166,12 @@ class HilClient:
         self._last_usec = t_usec
 
     def _serve(self, frame: Frame, wall_s: float, out: HilOutput) -> None:
-        """A ground station's message routed by the simulator (serial HITL): answer on both sides."""
+        """A ground station's message routed by the simulator (serial HITL): answer on both sides. With a key,
+        only what the signing policy accepts acts, and a routed SETUP_SIGNING is never trusted: it comes from the
+        network side (``Vehicle.receive_routed``)."""
         v = self.vehicle
         try:
-            msgs = v.handle_frame(frame, wall_s, "sim")
+            msgs = v.receive_routed(frame, wall_s, link="sim")
         except Exception:  # as Vehicle.receive: a bug must not take the autopilot down
             log.exception("error while handling %s", frame.name)
             return

@@ -24,6 +24,7 @@ import time
 from link.errors import TransportError
 from link.transport import Transport, open_transport, parse_url
 from sim_vehicle.hil.fc.client import HilClient
+from sim_vehicle.signing import SigningKeeper, TrustedLinks
 from sim_vehicle.vehicle.runner import open_outputs, prime_kernels, stop_on_signals
 
 log = logging.getLogger(__name__)
@@ -68,8 +69,11 @@ class AutopilotRunner:
     """Owns the transports of one HIL-client autopilot."""
 
     def __init__(self, client: HilClient, *, sim: str = DEFAULT_SIM,
-                 outputs: tuple[str, ...] = DEFAULT_OUTPUTS) -> None:
+                 outputs: tuple[str, ...] = DEFAULT_OUTPUTS, keeper: SigningKeeper | None = None,
+                 trusted: TrustedLinks | None = None) -> None:
         self.client = client
+        self.keeper = keeper  # saves the signing state a SETUP_SIGNING changed (None: nothing to keep)
+        self.trusted = trusted or TrustedLinks(None, outputs)  # ground-station links only
         self.sim_url = sim
         self.outputs = outputs
         self.sim: Transport | None = None  # serial
@@ -190,7 +194,11 @@ class AutopilotRunner:
                 data, addr = await transport.recv()
             except TransportError:
                 return
-            replies = v.receive(data, time.monotonic(), datagram=transport.datagram, address=addr)
+            trusted = self.trusted.trusted(transport.url, transport.endpoint.scheme, addr)
+            replies = v.receive(data, time.monotonic(), datagram=transport.datagram, address=addr,
+                                link=transport.url, trusted=trusted)
+            if self.keeper is not None:
+                self.keeper.poll(time.monotonic())
             for f in replies:
                 transport.send(f)  # answer on the link the request came from, and let the others see it
             self._to_gcs(replies, skip=transport)
@@ -202,6 +210,8 @@ class AutopilotRunner:
         while not self._stop.is_set():
             self._check_sim()
             now = time.monotonic()
+            if self.keeper is not None:
+                self.keeper.poll(now)  # the signing state, at least once a minute while signing
             if (self._connected_now() and not self._silent_reported and self._last_sim_data_s is not None
                     and now - self._last_sim_data_s >= SIM_SILENT_S):
                 self._silent_reported = True  # a paused simulator, or it serves another controller now
@@ -245,6 +255,8 @@ class AutopilotRunner:
                     "frames, %d connections", p.time_usec, c.stats.replies, c.stats.repeats, p.stats.gps,
                     p.stats.states, p.stats.truth_steps, p.stats.estimator_steps, c.garbage, c.stats.connects)
         await self.close()
+        if self.keeper is not None:
+            self.keeper.save()
 
     async def close(self) -> None:
         if self._tcp is not None and self._tcp.transport is not None:

@@ -35,21 +35,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from link.codec import Codec, Frame
-from link.command import CommandRequest, CommandServer
+from link.command import CommandServer
 from link.dialect import MAVLinkMessage, mav
 from link.frames import DEFAULT_HOME
-from link.ftp import FtpResponder
-from link.params import ParamChanged, ParamServer
-from link.profile import BRIDGE_COMPID, MAV_CMD_GUST, VEHICLE_SYSID
-from link.statustext import StatusTextIds, statustext_messages
+from link.params import ParamServer
+from link.profile import BRIDGE_COMPID, VEHICLE_SYSID
+from link.signing_session import SigningSession
 from sim_vehicle.errors import SimParamError
 from sim_vehicle.hil.motors import motor_command
+from sim_vehicle.hil.simulator.gcs_side import GcsSide
 from sim_vehicle.hil.simulator.messages import hil_gps, hil_sensor, hil_state_quaternion, wind_cov
 from sim_vehicle.physics.airframes import AIRFRAMES
 from sim_vehicle.physics.params import Plant
 from sim_vehicle.physics.plant import PlantSim
 from sim_vehicle.physics.sensors import SensorSpec, SensorSuite
-from sim_vehicle.vehicle.wind_control import apply_gust_command, apply_wind_param, wind_param_specs
 
 log = logging.getLogger(__name__)
 
@@ -58,7 +57,6 @@ H_S, N_SUB = STEP_USEC * 1e-6, 2  # s; two 2 ms ODE3 sub-steps, as the vehicle's
 GPS_EVERY = 25  # steps: HIL_GPS at 10 Hz of simulation time
 WIND_EVERY = 25  # steps: WIND_COV at 10 Hz of simulation time
 STATE_DEFAULT_INTERVAL_USEC = 20_000  # HIL_STATE_QUATERNION before (or at interval 0 of) SET_MESSAGE_INTERVAL
-HEARTBEAT_S = 1.0  # wall s between the bridge's HEARTBEATs
 SILENT_S = 1.0  # wall s without a reply in lockstep before the controller is reported silent
 HARD_TOUCHDOWN_M_S = 2.0  # m/s: touching down faster is reported (a normal landing descends at 0.7 m/s)
 _WARN_FIRST = 5  # bad-input warnings logged one by one, then every 1000th
@@ -118,18 +116,12 @@ class BridgeOutput:
         return self
 
 
-_TEXT_IDS = StatusTextIds()
-
-
-def _statustext(text: str, severity: int) -> list[MAVLinkMessage]:
-    """``text`` as STATUSTEXT: one message, or MAVLink 2 chunks when longer than 50 characters."""
-    return statustext_messages(severity, text, _TEXT_IDS.next())
-
-
 class Bridge:
     """Plant + sensors + the lockstep state machine. ``time_usec`` is simulation time of the last HIL_SENSOR."""
 
-    def __init__(self, config: BridgeConfig) -> None:
+    def __init__(self, config: BridgeConfig, *, signing: SigningSession | None = None) -> None:
+        """``signing``: the ground-station side's MAVLink 2 signing (``gcs_side``; default none yet: a
+        SETUP_SIGNING over a trusted link sets it). The controller link is never signed."""
         if config.airframe not in AIRFRAMES:
             raise HilError(f"unknown airframe {config.airframe!r}; choose from {', '.join(AIRFRAMES)}")
         self.config = config
@@ -139,15 +131,11 @@ class Bridge:
                               noise=None, h_s=H_S, n_sub=N_SUB)
         self.sensors = SensorSuite(rng=sensor_rng, home=config.home, spec=config.sensors)
         self.sysid = VEHICLE_SYSID  # the flight controller's system; follows it (_set_sysid)
-        self._gcs_tx = Codec(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID)
+        self.gcs = GcsSide(self.plant, route=config.route, signing=signing)
+        self.signing = self.gcs.signing
         self._fc_tx = Codec(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID)
         self._fc_rx = Codec(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID)
-        self._gcs_rx: dict[object, Codec] = {}
         self._garbage_before = 0
-        self.commands = CommandServer(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID)
-        self.params = ParamServer(wind_param_specs(), sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID)
-        # NAKs: MAVProxy's param fetch falls back at once
-        self.ftp = FtpResponder(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID)
         self.stats = BridgeStats()
         self.phase = Phase.NO_FC
         self.steps = 0
@@ -159,7 +147,6 @@ class Bridge:
         self._last_sensor_wall_s = 0.0
         self._silent_since_wall_s = 0.0  # the HIL_SENSOR the controller stopped answering at (wall s)
         self._silent_reported = False
-        self._next_heartbeat_s = -math.inf
         self._fc_handlers = {"HIL_ACTUATOR_CONTROLS": self._on_controls, "HEARTBEAT": self._on_fc_heartbeat,
                              "COMMAND_LONG": self._on_fc_command}
 
@@ -226,22 +213,18 @@ class Bridge:
         if v0[2] < -HARD_TOUCHDOWN_M_S and x[2] <= 0.0 and x[8] == 0.0:  # the ground stopped a fast descent
             self.stats.hard_touchdowns += 1
             log.warning("hit the ground at %.1f m/s (time_usec=%d): a crash for a real vehicle", -v0[2], t)
-            gcs.extend(_statustext(f"HIL: hit the ground at {-v0[2]:.1f} m/s", mav.MAV_SEVERITY_CRITICAL))
+            gcs.extend(self.gcs.statustext(f"HIL: hit the ground at {-v0[2]:.1f} m/s", mav.MAV_SEVERITY_CRITICAL))
         if self._conn_first_usec is None:
             self._conn_first_usec = t
         self.awaiting = True
         self._last_sensor_wall_s = wall_s
         self.stats.sensors_sent += 1
-        return BridgeOutput([self._fc_tx.encode(m) for m in fc], [self._gcs_tx.encode(m) for m in gcs])
+        return BridgeOutput([self._fc_tx.encode(m) for m in fc], self.gcs.encode(gcs))
 
     def poll(self, wall_s: float) -> BridgeOutput:
-        """Wall-clock timers: HEARTBEAT (1 Hz), parameter-list streaming, the silent-controller report."""
-        gcs: list[MAVLinkMessage] = []
-        if wall_s >= self._next_heartbeat_s:
-            self._next_heartbeat_s = wall_s + HEARTBEAT_S
-            gcs.append(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GENERIC, mav.MAV_AUTOPILOT_INVALID, 0, 0,
-                                                     mav.MAV_STATE_ACTIVE, 3))
-        gcs.extend(self.params.poll(wall_s).messages)
+        """Wall-clock timers: HEARTBEAT (1 Hz), parameter-list streaming, the signing report and counters, the
+        silent-controller report."""
+        gcs = self.gcs.poll(wall_s, self.time_usec // 1000)
         if self.phase is Phase.LOCKSTEP and self.awaiting and wall_s - self._last_sensor_wall_s >= SILENT_S:
             # A lost reply (bytes dropped on a serial link) would deadlock both sides, each waiting for the
             # other: nudge with one more HIL_SENSOR (4 ms of simulation) per SILENT_S of silence.
@@ -253,8 +236,8 @@ class Bridge:
                 log.warning("flight controller silent: no HIL_ACTUATOR_CONTROLS for %.1f s since HIL_SENSOR "
                             "time_usec=%d; waiting, with one HIL_SENSOR per %.0f s (a new connection is accepted)",
                             wall_s - self._last_sensor_wall_s, self.time_usec, SILENT_S)
-                gcs.extend(_statustext("HIL: flight controller silent > 1 s", mav.MAV_SEVERITY_WARNING))
-        return BridgeOutput([], [self._gcs_tx.encode(m) for m in gcs])
+                gcs.extend(self.gcs.statustext("HIL: flight controller silent > 1 s", mav.MAV_SEVERITY_WARNING))
+        return BridgeOutput([], self.gcs.encode(gcs))
 
     # ------------------------------------------------------------------ flight-controller link
     def receive_fc(self, data: bytes, wall_s: float) -> BridgeOutput:
@@ -321,11 +304,8 @@ class Bridge:
     def _set_sysid(self, sysid: int) -> None:
         log.warning("flight controller is system %d: the bridge now speaks as %d/%d", sysid, sysid, BRIDGE_COMPID)
         self.sysid = sysid
-        self._gcs_tx = Codec(sysid=sysid, compid=BRIDGE_COMPID)
-        self._fc_tx = Codec(sysid=sysid, compid=BRIDGE_COMPID)
-        self.commands.sysid = sysid
-        self.params.sysid = sysid
-        self.ftp.sysid = sysid
+        self.gcs.set_sysid(sysid)  # the signing session (key, timestamps, streams) carries on
+        self._fc_tx = Codec(sysid=sysid, compid=BRIDGE_COMPID)  # the controller link: never signed
 
     def _on_fc_command(self, frame: Frame, wall_s: float) -> BridgeOutput:
         m = frame.msg
@@ -347,47 +327,21 @@ class Bridge:
         return BridgeOutput(to_fc=[self._fc_tx.encode(ack)])
 
     # ------------------------------------------------------------------ ground-station links
-    def receive_gcs(self, data: bytes, wall_s: float, *, link: object = None, datagram: bool = True) -> BridgeOutput:
-        """Bytes from a ground-station link (``link`` names it, for a stream decoder of its own)."""
-        rx = self._gcs_rx.setdefault(link, Codec(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID))
-        frames = rx.decode_datagram(data) if datagram else rx.decode(data)
-        out = BridgeOutput()
-        for frame in frames:
-            if self.config.route and not frame.name.startswith("HIL_") and not self._only_ours(frame):
-                out.to_fc.append(frame.raw)
-                self.stats.routed_to_fc += 1
-            msgs: list[MAVLinkMessage] = []
-            if frame.name in ("COMMAND_LONG", "COMMAND_INT"):
-                res = self.commands.handle(frame, wall_s)
-                msgs.extend(res.messages)
-                for ev in res.events:
-                    if isinstance(ev, CommandRequest):
-                        msgs.extend(self._gcs_command(ev, wall_s))
-            elif frame.name.startswith("PARAM_"):
-                res = self.params.handle(frame, wall_s)
-                msgs.extend(res.messages)
-                for ev in res.events:
-                    if isinstance(ev, ParamChanged):
-                        apply_wind_param(self.plant, ev.name, self.params.get)
-            elif frame.name == "FILE_TRANSFER_PROTOCOL":
-                msgs.extend(self.ftp.handle(frame, wall_s).messages)
-            out.to_gcs.extend(self._gcs_tx.encode(m) for m in msgs)
-        return out
+    @property
+    def commands(self) -> CommandServer:
+        """The ground-station side's command server."""
+        return self.gcs.commands
 
-    def _only_ours(self, frame: Frame) -> bool:
-        m = frame.msg
-        tc = getattr(m, "target_component", None)
-        return tc == BRIDGE_COMPID and getattr(m, "target_system", None) in (0, self.sysid)
+    @property
+    def params(self) -> ParamServer:
+        """The ground-station side's parameters (``SIM_WIND_*``)."""
+        return self.gcs.params
 
-    def _gcs_command(self, req: CommandRequest, wall_s: float) -> list[MAVLinkMessage]:
-        extra: list[MAVLinkMessage] = []
-        if req.command != MAV_CMD_GUST:
-            result = mav.MAV_RESULT_UNSUPPORTED
-        elif any(math.isinf(v) for v in req.params):
-            result = mav.MAV_RESULT_DENIED
-        else:
-            res = apply_gust_command(self.plant, req.params)
-            log.info("%s", res.text)
-            extra.extend(_statustext(res.text, mav.MAV_SEVERITY_WARNING if res.warning else mav.MAV_SEVERITY_INFO))
-            result = mav.MAV_RESULT_ACCEPTED if res.accepted else mav.MAV_RESULT_DENIED
-        return self.commands.ack(req, result, wall_s).messages + extra
+    def receive_gcs(self, data: bytes, wall_s: float, *, link: object = None, datagram: bool = True,
+                    trusted: bool = False) -> BridgeOutput:
+        """Bytes from a ground-station link (``link`` names it: a decoder and signing streams of its own;
+        ``trusted``: it may set the key by SETUP_SIGNING). Only frames the signing policy accepts act or, in
+        serial routing, reach the board; a SETUP_SIGNING never does (``gcs_side``)."""
+        forward, msgs = self.gcs.receive(data, wall_s, link=link, datagram=datagram, trusted=trusted)
+        self.stats.routed_to_fc += len(forward)
+        return BridgeOutput(to_fc=forward, to_gcs=self.gcs.encode(msgs))

@@ -5,6 +5,20 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from pathlib import Path
+
+
+def default_state_path() -> Path:
+    """The bridge's own signing state file: ``$XDG_STATE_HOME/astrl-flight/signing-sysid1-compid25.json``.
+
+    Not the vehicle's (``signing-sysid1.json``): the bridge is another component (25) of the system, and a bridge
+    and ``sim-vehicle`` or ``sim-vehicle autopilot`` (compid 1) on one machine each keep their own key and
+    timestamps. Named after the identity the bridge starts with; it keeps the same file when it follows a
+    controller of another sysid."""
+    from link.profile import BRIDGE_COMPID, VEHICLE_SYSID
+    from link.signing_store import default_state_path as vehicle_path
+
+    return vehicle_path(VEHICLE_SYSID).with_name(f"signing-sysid{VEHICLE_SYSID}-compid{BRIDGE_COMPID}.json")
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -28,6 +42,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--home", type=_home, default=None, metavar="LAT,LON,ALT",
                    help="home position (default 37.2939,126.9754,60)")
     p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    from sim_vehicle.signing import add_signing_args
+
+    add_signing_args(p)
+    p.add_argument("--signing-clear", action="store_true",
+                   help="delete the bridge's signing state (a key set by SETUP_SIGNING) and exit")
     p.set_defaults(func=run)
 
 
@@ -38,17 +57,27 @@ def run(args: argparse.Namespace) -> int:
 
     from link.errors import TransportError
     from link.frames import DEFAULT_HOME
+    from link.profile import VEHICLE_SYSID
+    from link.signing_store import SigningState
     from link.transport import parse_url
     from sim_vehicle.hil.simulator.bridge import Bridge, BridgeConfig
     from sim_vehicle.hil.simulator.runner import DEFAULT_OUTPUTS, BridgeRunner
+    from sim_vehicle.signing import TrustedLinks, keeper_from_args
 
     if args.verbose:
         logging.getLogger().setLevel(logging.INFO)
+    if args.signing_clear:
+        state = SigningState(args.signing_state or default_state_path(), VEHICLE_SYSID)
+        print(f"removed {state.path}" if state.clear() else f"no signing state at {state.path}")
+        return 0
+    outputs = tuple(args.out) if args.out else DEFAULT_OUTPUTS
+    trusted = TrustedLinks(args.signing_setup_link, outputs)  # SETUP_SIGNING from ground stations only
+    keeper = keeper_from_args(args, VEHICLE_SYSID, state_path=default_state_path())
     serial = parse_url(args.autopilot).scheme == "serial"
     bridge = Bridge(BridgeConfig(airframe=args.airframe, seed=args.seed, home=args.home or DEFAULT_HOME,
-                                 utc_start_usec=time.time_ns() // 1000, route=serial))
-    runner = BridgeRunner(bridge, autopilot=args.autopilot, outputs=tuple(args.out) if args.out else DEFAULT_OUTPUTS,
-                          speed=args.speed)
+                                 utc_start_usec=time.time_ns() // 1000, route=serial), signing=keeper.session)
+    runner = BridgeRunner(bridge, autopilot=args.autopilot, outputs=outputs, speed=args.speed, keeper=keeper,
+                          trusted=trusted)
     try:
         asyncio.run(runner.run())
     except TransportError as exc:

@@ -17,6 +17,7 @@ import time
 from link.errors import TransportError
 from link.transport import Transport, open_transport
 from sim_vehicle.hil.simulator.bridge import H_S, Bridge, BridgeOutput, Phase
+from sim_vehicle.signing import SigningKeeper, TrustedLinks
 from sim_vehicle.vehicle.runner import open_outputs, prime_plant, stop_on_signals
 
 log = logging.getLogger(__name__)
@@ -31,8 +32,11 @@ class BridgeRunner:
     """Owns the transports, the simulation loop and the timers of one bridge."""
 
     def __init__(self, bridge: Bridge, *, autopilot: str = DEFAULT_AUTOPILOT,
-                 outputs: tuple[str, ...] = DEFAULT_OUTPUTS, speed: float = 1.0) -> None:
+                 outputs: tuple[str, ...] = DEFAULT_OUTPUTS, speed: float = 1.0,
+                 keeper: SigningKeeper | None = None, trusted: TrustedLinks | None = None) -> None:
         self.bridge = bridge
+        self.keeper = keeper  # saves the signing state a SETUP_SIGNING changed (None: nothing to keep)
+        self.trusted = trusted or TrustedLinks(None, outputs)  # who may send SETUP_SIGNING: ground-station links
         self.autopilot_url = autopilot
         self.outputs = outputs
         self.speed = speed
@@ -101,15 +105,21 @@ class BridgeRunner:
     async def _gcs_reader(self, transport: Transport) -> None:
         while not self._stop.is_set():
             try:
-                data, _addr = await transport.recv()
+                data, addr = await transport.recv()
             except TransportError:
                 return
-            self._send(self.bridge.receive_gcs(data, time.monotonic(), link=transport, datagram=transport.datagram))
+            trusted = self.trusted.trusted(transport.url, transport.endpoint.scheme, addr)
+            self._send(self.bridge.receive_gcs(data, time.monotonic(), link=transport.url,
+                                               datagram=transport.datagram, trusted=trusted))
+            if self.keeper is not None:
+                self.keeper.poll(time.monotonic())
 
     async def _timers(self) -> None:
         while not self._stop.is_set():
             self._check_fc()
             self._send(self.bridge.poll(time.monotonic()))
+            if self.keeper is not None:
+                self.keeper.poll(time.monotonic())  # the signing state, at least once a minute while signing
             if self.bridge.ready:
                 self._wake.set()
             await asyncio.sleep(TIMER_S)
@@ -171,6 +181,8 @@ class BridgeRunner:
                     "and %d clamped controls, %d garbage frames", self.bridge.time_usec, s.sensors_sent, s.replies,
                     s.stale_replies, s.refused_controls, s.clamped_controls, self.bridge.garbage)
         await self.close()
+        if self.keeper is not None:
+            self.keeper.save()
 
     async def close(self) -> None:
         for t in ([self.fc] if self.fc is not None else []) + self.gcs:
