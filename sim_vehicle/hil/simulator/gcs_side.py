@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 
 from link.codec import Codec, Frame
 from link.command import CommandRequest, CommandServer
@@ -42,7 +43,7 @@ class GcsSide:
         self.plant = plant
         self.route = route
         self.sysid = VEHICLE_SYSID
-        self.signing = signing if signing is not None else SigningSession()
+        self.signing = signing if signing is not None else SigningSession(clock=time.time)
         self.codec = Codec(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID, signing=self.signing)
         self._rx: dict[object, Codec] = {}
         self.commands = CommandServer(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID)
@@ -94,7 +95,11 @@ class GcsSide:
             rx = self._rx[link] = Codec(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID, signing=self.signing)
         frames = rx.decode_datagram(data, link) if datagram else rx.decode(data, link)
         if trusted:  # a key rotation over a trusted link: signed with the old key, or by a station without it
-            frames.extend(f for f, _ in rx.rejected_frames if f.name == "SETUP_SIGNING")
+            for f, verdict in rx.rejected_frames:
+                if f.name == "SETUP_SIGNING":
+                    self.signing.accept_anyway(verdict, link)
+                    rx.stats.rejected -= 1
+                    frames.append(f)
         forward: list[bytes] = []
         msgs: list[MAVLinkMessage] = []
         for frame in frames:
