@@ -92,10 +92,11 @@ def decode_value(wire: float, ptype: int) -> float:
 
 
 def _param_id(raw: str | bytes) -> str:
-    """param_id as pymavlink gives it (str or bytes, maybe NUL padded) -> name."""
+    """param_id as pymavlink gives it (str or bytes, maybe NUL padded) -> name: exactly the characters before the
+    first NUL (as PX4 compares them; " CTL_LAW" is not CTL_LAW)."""
     if isinstance(raw, bytes):
         raw = raw.decode("ascii", errors="replace")
-    return raw.split("\x00", 1)[0].strip()
+    return raw.split("\x00", 1)[0]
 
 
 def _id_bytes(name: str) -> bytes:
