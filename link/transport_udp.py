@@ -181,6 +181,11 @@ class UdpInTransport(_UdpTransport):
     has written, send(data) has nowhere to go and is counted in ``send_errors``. At most ``MAX_PEERS``
     addresses are kept: a new one beyond that replaces the one heard from least recently (a flood of
     datagrams from random source ports must not make every send fan out without bound).
+
+    ``learn_peers`` False: a source address becomes a peer only by ``admit(addr)``, the caller's word that a
+    frame from it was accepted (decoded, and signed with the key when signing is on). A UDP source address is
+    easy to forge: learning it from any datagram lets one forged datagram make us stream to a third party
+    (a reflection; docs/security.md). Our vehicle, bridge and autopilot admit on an accepted frame.
     """
 
     MAX_PEERS = 16
@@ -188,6 +193,7 @@ class UdpInTransport(_UdpTransport):
     def __init__(self, url: str) -> None:
         super().__init__(url)
         self._peers: dict[object, None] = {}  # source addresses, least recently heard first
+        self.learn_peers = True
 
     @property
     def peers(self) -> tuple[object, ...]:
@@ -199,6 +205,12 @@ class UdpInTransport(_UdpTransport):
         logger.info("%s: listening on %s", self.url, self.local_address)
 
     def _on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
+        if self.learn_peers:
+            self.admit(addr)
+        self._deliver(data, addr)
+
+    def admit(self, addr: object) -> None:
+        """``addr`` is a peer (the newest heard from): ``send(data)`` reaches it."""
         peers = self._peers
         if addr in peers:
             if next(reversed(peers)) != addr:  # keep the order by last datagram (cheap when it is the newest)
@@ -211,7 +223,6 @@ class UdpInTransport(_UdpTransport):
                 logger.warning("%s: more than %d peers: forgetting %s", self.url, self.MAX_PEERS, old)
             peers[addr] = None
             logger.info("%s: new peer %s", self.url, addr)
-        self._deliver(data, addr)
 
     def send(self, data: bytes, address: object | None = None) -> None:
         if address is not None:

@@ -92,6 +92,7 @@ class Vehicle:
         self.codec = Codec(sysid=SYSID, compid=COMPID, signing=self.signing)
         self._signing_counters = SigningCounters(self.signing)
         self._rx_trusted = False  # the link the frame being handled came over may send SETUP_SIGNING
+        self.accepted_last = 0  # frames the last receive() accepted
         self.params = ParamServer(specs + gain_specs(tunings), sysid=SYSID, compid=COMPID)
         self.params.set("CTL_LAW", float(LAW_CODES[config.law]))
         if plant is None:
@@ -191,6 +192,7 @@ class Vehicle:
                     self.codec.stats.rejected -= 1
                     frames.append(f)
         self._rx_trusted = trusted
+        self.accepted_last = len(frames)  # frames of this datagram that act (the runner then learns the peer)
         out: list[MAVLinkMessage] = []
         for frame in frames:
             try:

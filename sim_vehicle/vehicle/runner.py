@@ -32,6 +32,7 @@ import numpy as np
 from controllers._jit import compile_in_child, release
 from link.dialect import mav
 from link.transport import Transport, open_transport
+from link.transport_udp import UdpInTransport
 from sim_vehicle.autopilot import flight
 from sim_vehicle.physics import plant as plant_mod
 from sim_vehicle.physics.plant import PlantSim
@@ -71,12 +72,27 @@ def stop_on_signals(stop: asyncio.Event) -> None:
             loop.add_signal_handler(sig, stop.set)
 
 
+def learn_peers_on_accept(transport: Transport) -> Transport:
+    """A udpin link learns a peer only from a frame we accepted (``admit_peer``), never from any datagram: a
+    forged source address must not make us stream to a third party (docs/security.md)."""
+    if isinstance(transport, UdpInTransport):
+        transport.learn_peers = False
+    return transport
+
+
+def admit_peer(transport: Transport, addr: object, accepted: int) -> None:
+    """After a datagram from ``addr`` with ``accepted`` frames that act: ``addr`` is a peer of the link."""
+    if accepted and isinstance(transport, UdpInTransport):
+        transport.admit(addr)
+
+
 async def open_outputs(urls: Sequence[str]) -> list[Transport]:
-    """Open every ground-station link; on a failure close those already open and re-raise."""
+    """Open every ground-station link (a udpin one learning peers only by ``admit_peer``); on a failure close those
+    already open and re-raise."""
     opened: list[Transport] = []
     try:
         for url in urls:
-            opened.append(await open_transport(url))
+            opened.append(learn_peers_on_accept(await open_transport(url)))
     except BaseException:
         for t in opened:
             with contextlib.suppress(Exception):
@@ -180,6 +196,7 @@ class VehicleRunner:
             trusted = self.trusted.trusted(transport.url, transport.endpoint.scheme, addr)
             replies = self.vehicle.receive(data, time.monotonic(), datagram=transport.datagram, address=addr,
                                            link=transport.url, trusted=trusted)
+            admit_peer(transport, addr, self.vehicle.accepted_last)
             if self.keeper is not None:
                 self.keeper.poll(time.monotonic())
             for f in replies:
@@ -233,7 +250,7 @@ class VehicleRunner:
 
     async def run(self) -> None:
         for url in self.outputs:
-            self.transports.append(await open_transport(url))
+            self.transports.append(learn_peers_on_accept(await open_transport(url)))
         stop_on_signals(self._stop)
         log.info("sim-vehicle up: outputs %s, speed %s", ", ".join(self.outputs), self.speed)
         tasks = [asyncio.create_task(self._reader(t)) for t in self.transports]

@@ -193,6 +193,32 @@ def test_udpin_keeps_at_most_max_peers_the_most_recently_heard() -> None:
 
 
 @pytest.mark.timeout(20)
+def test_udpin_that_does_not_learn_peers_streams_only_to_the_admitted() -> None:
+    """learn_peers False: a datagram is delivered but its source is no peer until admit() (our programs admit on
+    an accepted frame), so a forged source address cannot draw our stream."""
+    async def main() -> None:
+        server = await bounded(open_transport("udpin://127.0.0.1:0"))
+        assert isinstance(server, UdpInTransport)
+        server.learn_peers = False
+        port = server.local_address[1]  # type: ignore[index]
+        a = await bounded(open_transport(f"udpout://127.0.0.1:{port}"))
+        try:
+            a.send(b"\xfd refused by the caller")
+            assert await recv(server) == (b"\xfd refused by the caller", a.local_address)
+            assert server.peers == ()
+            server.send(b"stream")
+            await nothing_arrives(a)
+            assert server.send_errors == 1
+            server.admit(a.local_address)
+            server.send(b"stream")
+            assert (await recv(a))[0] == b"stream" and server.peers == (a.local_address,)
+        finally:
+            await close_all(a, server)
+
+    asyncio.run(main())
+
+
+@pytest.mark.timeout(20)
 def test_udpin_answers_each_peer_on_the_address_it_wrote_from() -> None:
     async def main() -> None:
         server = await bounded(open_transport("udpin://127.0.0.1:0"))

@@ -25,7 +25,7 @@ from link.errors import TransportError
 from link.transport import Transport, open_transport, parse_url
 from sim_vehicle.hil.fc.client import HilClient
 from sim_vehicle.signing import SigningKeeper, TrustedLinks
-from sim_vehicle.vehicle.runner import open_outputs, prime_kernels, stop_on_signals
+from sim_vehicle.vehicle.runner import admit_peer, open_outputs, prime_kernels, stop_on_signals
 
 log = logging.getLogger(__name__)
 
@@ -197,6 +197,7 @@ class AutopilotRunner:
             trusted = self.trusted.trusted(transport.url, transport.endpoint.scheme, addr)
             replies = v.receive(data, time.monotonic(), datagram=transport.datagram, address=addr,
                                 link=transport.url, trusted=trusted)
+            admit_peer(transport, addr, v.accepted_last)
             if self.keeper is not None:
                 self.keeper.poll(time.monotonic())
             for f in replies:

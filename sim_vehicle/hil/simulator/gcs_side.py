@@ -53,6 +53,7 @@ class GcsSide:
         self._text_ids = StatusTextIds()
         self._next_heartbeat_s = -math.inf
         self.routed_to_fc = 0
+        self.accepted_last = 0  # frames the last receive() accepted
         self.setup_refused = 0  # SETUP_SIGNING frames kept from the board (serial routing)
 
     def set_sysid(self, sysid: int) -> None:
@@ -100,6 +101,7 @@ class GcsSide:
                     self.signing.accept_anyway(verdict, link)
                     rx.stats.rejected -= 1
                     frames.append(f)
+        self.accepted_last = len(frames)  # the runner learns a udpin peer only from an accepted frame
         forward: list[bytes] = []
         msgs: list[MAVLinkMessage] = []
         for frame in frames:

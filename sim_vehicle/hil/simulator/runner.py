@@ -18,7 +18,7 @@ from link.errors import TransportError
 from link.transport import Transport, open_transport
 from sim_vehicle.hil.simulator.bridge import H_S, Bridge, BridgeOutput, Phase
 from sim_vehicle.signing import SigningKeeper, TrustedLinks
-from sim_vehicle.vehicle.runner import open_outputs, prime_plant, stop_on_signals
+from sim_vehicle.vehicle.runner import admit_peer, open_outputs, prime_plant, stop_on_signals
 
 log = logging.getLogger(__name__)
 
@@ -111,6 +111,7 @@ class BridgeRunner:
             trusted = self.trusted.trusted(transport.url, transport.endpoint.scheme, addr)
             self._send(self.bridge.receive_gcs(data, time.monotonic(), link=transport.url,
                                                datagram=transport.datagram, trusted=trusted))
+            admit_peer(transport, addr, self.bridge.gcs.accepted_last)
             if self.keeper is not None:
                 self.keeper.poll(time.monotonic())
 
