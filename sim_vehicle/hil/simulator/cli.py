@@ -29,8 +29,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p = sub.add_parser("hil", help="HIL bridge: our plant as the simulator of PX4's simulator API (TCP 4560)",
                        description="Our quadrotor plant and sensor models on PX4's simulator MAVLink API: a flight "
                        "controller (PX4 SITL, a board in HITL, our autopilot) connects and flies it in lockstep.")
-    p.add_argument("--autopilot", type=_url_of("tcpin", "serial"), default="tcpin://0.0.0.0:4560", metavar="URL",
-                   help="flight-controller link: tcpin://HOST:PORT (default tcpin://0.0.0.0:4560, PX4 SITL connects) "
+    p.add_argument("--autopilot", type=_url_of("tcpin", "serial"), default="tcpin://127.0.0.1:4560", metavar="URL",
+                   help="flight-controller link: tcpin://HOST:PORT (default tcpin://127.0.0.1:4560, PX4 SITL connects; "
+                   "the link is unsigned: give 0.0.0.0 only on a network you trust) "
                    "or serial://DEVICE:BAUD (a board in HITL; then non-HIL traffic is routed to the --out links)")
     p.add_argument("--airframe", choices=tuple(AIRFRAMES), default="mambo",
                    help="plant parameters: mambo (Table 1, default) or iris (PX4's airframe 10016 flies it)")

@@ -22,7 +22,7 @@ from sim_vehicle.vehicle.runner import admit_peer, open_outputs, prime_plant, st
 
 log = logging.getLogger(__name__)
 
-DEFAULT_AUTOPILOT = "tcpin://0.0.0.0:4560"
+DEFAULT_AUTOPILOT = "tcpin://127.0.0.1:4560"  # loopback: the simulator link is unsigned (docs/security.md)
 DEFAULT_OUTPUTS = ("udpout://127.0.0.1:14550",)
 TIMER_S = 0.05  # wall s between polls of the bridge's timers and the controller's connection
 RESYNC_S = 0.25  # wall s behind the pace after which the pace restarts instead of catching up
