@@ -12,7 +12,11 @@ lockstep is a strict ping-pong, and on a VM a wake-up across CPUs costs more tha
 exit 0 unless something broke. The vehicle is armed and hovering at 1 m (the control law and the mixer run every
 step, as in flight), commanded over MAVLink once the first position arrives.
 
-Usage: python bench/hil_loop.py [--seconds S] [--warmup S] [--state auto|truth|estimator]
+With ``--signed`` the loop also runs with MAVLink 2 signing on (both processes ``--signing-passphrase``, the
+commands signed), and the ratio signed / unsigned is printed: the simulator link stays unsigned, so what it costs is
+the autopilot's signed telemetry and the bridge's signed ground-station frames.
+
+Usage: python bench/hil_loop.py [--seconds S] [--warmup S] [--state auto|truth|estimator] [--signed]
 """
 
 from __future__ import annotations
@@ -55,17 +59,31 @@ def _fresh_ms(sock: socket.socket, peer: tuple[str, int] | None) -> tuple[int, f
     sock.settimeout(10)
     while True:
         data, addr = sock.recvfrom(65536)
-        if (len(data) >= 14 and data[0] == 0xFD and int.from_bytes(data[7:10], "little") == 32
-                and (peer is None or addr == peer)):
-            return struct.unpack_from("<I", data, 10)[0], time.monotonic()
+        if peer is not None and addr != peer:
+            continue
+        i = 0  # a datagram may pack several frames (the vehicle packs a tick's telemetry): walk them
+        while i + 14 <= len(data) and data[i] == 0xFD:
+            if int.from_bytes(data[i + 7:i + 10], "little") == 32:
+                return struct.unpack_from("<I", data, i + 10)[0], time.monotonic()
+            i += data[i + 1] + 12 + (13 if data[i + 2] & 1 else 0)
 
 
-def _measure(sock: socket.socket, seconds: float, warmup: float, procs: list[subprocess.Popen[bytes]]) -> float:
+PASSPHRASE = "bench signing"
+
+
+def _measure(sock: socket.socket, seconds: float, warmup: float, procs: list[subprocess.Popen[bytes]],
+             signed: bool = False) -> float:
     """Simulated s per wall s from LOCAL_POSITION_NED (msg id 32) time_boot_ms, read only at the start and the
-    end of the window; arms and takes off to 1 m first."""
+    end of the window; arms and takes off to 1 m first (the commands signed with ``signed``)."""
+    import hashlib
+
     from pymavlink.dialects.v20 import common as m2
 
     gcs = m2.MAVLink(None, srcSystem=255, srcComponent=190)
+    if signed:
+        gcs.signing.secret_key = hashlib.sha256(PASSPHRASE.encode()).digest()
+        gcs.signing.timestamp = int((time.time() - 1420070400) * 100_000)
+        gcs.signing.sign_outgoing = True
     sock.settimeout(30)
     _data, peer = sock.recvfrom(65536)
     sock.sendto(m2.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(gcs), peer)
@@ -92,8 +110,10 @@ def run_one(args: list[str], seconds: float, warmup: float) -> float:
             stop_process(p)
 
 
-def run_loop(seconds: float, warmup: float, state: str, cpu: int | None = None) -> float:
-    """The two-process loop; with ``cpu`` both processes are pinned to that one CPU (``taskset -c``)."""
+def run_loop(seconds: float, warmup: float, state: str, cpu: int | None = None, signed: bool = False) -> float:
+    """The two-process loop; with ``cpu`` both processes are pinned to that one CPU (``taskset -c``); ``signed``:
+    both with ``--signing-passphrase``."""
+    sign = ["--signing-passphrase", PASSPHRASE] if signed else []
     g, gb, port = _free(socket.SOCK_DGRAM), _free(socket.SOCK_DGRAM), _free(socket.SOCK_STREAM)
 
     def pin() -> None:
@@ -103,13 +123,15 @@ def run_loop(seconds: float, warmup: float, state: str, cpu: int | None = None) 
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock, tempfile.TemporaryFile() as log:
         sock.bind(("127.0.0.1", g))
         bridge = subprocess.Popen([str(BIN), "hil", "--autopilot", f"tcpin://127.0.0.1:{port}", "--out",
-                                   f"udpout://127.0.0.1:{gb}", "--speed", "0"], stdout=log, stderr=subprocess.STDOUT,
+                                   f"udpout://127.0.0.1:{gb}", "--speed", "0", *sign], stdout=log,
+                                  stderr=subprocess.STDOUT,
                                   preexec_fn=pin)
         ap = subprocess.Popen([str(BIN), "autopilot", "--sim", f"tcpout://127.0.0.1:{port}", "--out",
-                               f"udpout://127.0.0.1:{g}", "--state", state], stdout=log, stderr=subprocess.STDOUT,
+                               f"udpout://127.0.0.1:{g}", "--state", state, *sign], stdout=log,
+                              stderr=subprocess.STDOUT,
                               preexec_fn=pin)
         try:
-            return _measure(sock, seconds, warmup, [bridge, ap])
+            return _measure(sock, seconds, warmup, [bridge, ap], signed)
         finally:
             stop_process(ap)
             stop_process(bridge)
@@ -120,6 +142,7 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--warmup", type=float, default=2.0)
     ap.add_argument("--state", default="auto", choices=("auto", "truth", "estimator"))
+    ap.add_argument("--signed", action="store_true", help="also run the loop signed and print signed / unsigned")
     a = ap.parse_args()
     one = run_one([], a.seconds, a.warmup)
     loop = run_loop(a.seconds, a.warmup, a.state)
@@ -132,6 +155,10 @@ def main() -> int:
         print(f"  the same, both on CPU {cpus[0]} (taskset):     {pinned:6.1f} x real time  "
               f"({pinned / STEP_S:,.0f} round trips/s; no cross-CPU wake-up per message)")
     print(f"ratio loop / one-process:                {loop / one:6.2f}")
+    if a.signed:
+        signed = run_loop(a.seconds, a.warmup, a.state, signed=True)
+        print(f"two-process loop, signed:                {signed:6.1f} x real time")
+        print(f"ratio signed / unsigned loop:            {signed / loop:6.2f}")
     return 0
 
 
