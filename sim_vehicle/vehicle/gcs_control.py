@@ -1,7 +1,8 @@
 """Which ground station's HEARTBEAT keeps the GCS-loss failsafe quiet (docs/security.md "The GCS-loss failsafe").
 
-PX4 counts a HEARTBEAT of type MAV_TYPE_GCS from any system on any link (its commander's data-link check), and with
-signing on it drops the unsigned ones first. We do both, and narrow it further: once a ground station *holds
+PX4 counts a HEARTBEAT of type MAV_TYPE_GCS from any system on any link (its commander's data-link check), and takes
+HEARTBEAT unsigned even with a key (docs/px4-sitl.md "Signing"). With a key we drop unsigned heartbeats like any other
+frame (``link.codec``), and narrow the rule further: once a ground station *holds
 control* — it was the last to change the flight (a command the vehicle accepted other than a request for data, a
 mission upload, an offboard set-point) — only that station's own (sysid, compid) HEARTBEAT counts. So another
 station, or anyone spoofing a second sysid's HEARTBEAT on the network, cannot keep a vehicle whose pilot's link is

@@ -5,11 +5,12 @@ Signing (docs/security.md): with a key (``--signing-key``/``--signing-passphrase
 a trusted link and kept in the bridge's own state file) everything the bridge sends to ground stations is signed,
 and a frame from a ground station that the policy refuses (unsigned, another key, replayed, stale, future) is
 dropped whole: no gust, no PARAM_SET, no FTP request, and in serial routing (HITL) it is not forwarded to the board
-either. A SETUP_SIGNING is never forwarded to the board, key or none: PX4 takes SETUP_SIGNING only over its USB link,
-which in HITL is the bridge's serial port, so forwarding one from UDP would hand a network peer the board's trust.
+either. A SETUP_SIGNING is never forwarded to the board, key or none: the serial port is the board's USB link, and
+an unkeyed PX4 v1.18 takes the first SETUP_SIGNING on any link, unsigned (docs/px4-sitl.md "Signing"), so one
+forwarded from UDP would let a network peer key the board.
 One addressed to the bridge (target component 25 or 0) sets the bridge's key when it came over a trusted link.
-The controller link (PX4's simulator API on TCP 4560, or the serial port's HIL traffic) is never signed: PX4's
-simulator link is not (``sim_vehicle.hil.simulator.bridge``).
+The controller link (PX4's simulator API on TCP 4560, or the serial port's HIL traffic) is never signed and never
+checked (``sim_vehicle.hil.simulator.bridge``).
 """
 
 from __future__ import annotations
