@@ -6,6 +6,8 @@ returns a ``BridgeOutput`` (encoded frames for each side); ``step`` advances the
 emits HIL_SENSOR (+ HIL_GPS, HIL_STATE_QUATERNION, WIND_COV when due; the ground stations get WIND_COV and
 the ground truth as HIL_STATE_QUATERNION at 10 Hz); ``poll`` runs the wall-clock
 timers (the bridge's HEARTBEAT, parameter lists, the silent-controller watchdog). ``hil.simulator.runner`` does the I/O.
+The ground-station side (its services, MAVLink 2 signing, what HITL routing forwards) is ``hil.simulator.gcs_side``;
+the controller link is never signed.
 
 Lockstep (docs/hil.md), one table::
 
