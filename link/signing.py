@@ -31,11 +31,12 @@ our links and replayed on another is still a replay. The ``link`` argument of :m
 labels the per-link counters. Senders tell their channels apart by the ``link_id`` byte (the spec's purpose for it).
 
 The unsigned allow-list is RADIO_STATUS (109) only: the spec's one example (SiK / 3DR radios inject it and cannot
-sign). PX4's ``mavlink_sign_control.cpp`` also allows ADSB_VEHICLE and COLLISION, ArduPilot's ``GCS_Signing.cpp``
-also RADIO (166); our vehicle uses none of those (no traffic avoidance), so accepting them would only widen what an
-attacker may inject. HEARTBEAT is not allowed: PX4 does not allow it, and an unsigned heartbeat could spoof a
-ground station and hold off the GCS-loss failsafe (issue 15, item 5). Secure-link exceptions (PX4's
-``MAV_SIGN_CFG`` = 1 "non-USB only", ArduPilot's channel 0) are the caller's choice of which links to check.
+sign). PX4 v1.18 (``mavlink_sign_control.cpp``'s ``unsigned_messages[]``, docs/px4-sitl.md "Signing") also lets
+HEARTBEAT, ADSB_VEHICLE and COLLISION through, ArduPilot's ``GCS_Signing.cpp`` RADIO (166); our vehicle uses no
+traffic avoidance, so accepting those would only widen what an attacker may inject. HEARTBEAT is deliberately not
+allowed: an unsigned heartbeat could pose as a ground station and hold off the GCS-loss failsafe (issue 15, item 5;
+in PX4 it can). Secure-link exceptions (ArduPilot's channel 0; PX4 before v1.18 had ``MAV_SIGN_CFG`` = 1 "non-USB
+only") are the caller's choice of which links to check.
 """
 
 from __future__ import annotations
