@@ -149,7 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="delete the signing state (a key set by SETUP_SIGNING) and exit")
     sub = p.add_subparsers(dest="command", parser_class=_Parser)
     r = sub.add_parser("reproduce", help="re-run the paper's Simulation I, II or Experiment I in pure simulation")
-    r.add_argument("scenario", choices=("sim1", "sim2", "exp1"))
+    r.add_argument("scenario", choices=("sim1", "sim2", "exp1", "all"), help="a scenario, or all three")
     r.add_argument("--law", type=_laws, default=None,
                    help="law or comma list: csmc, tsta, astrl, pid, all (default: csmc,tsta,astrl)")
     r.add_argument("--preset", type=preset_arg, default=None, metavar="NAME|FILE",
@@ -163,6 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--json", type=Path, default=None, metavar="PATH",
                    help="write the figures as JSON here ('-': stdout, the table then goes to stderr)")
     r.add_argument("--plot", type=Path, default=None, metavar="DIR", help="write one PNG per figure into DIR")
+    r.add_argument("--report", type=Path, default=None, metavar="DIR",
+                   help="write the reproduction report (DIR/report.md, report.json and the figures beside them)")
     for name in SUBCOMMANDS:
         importlib.import_module(name).register(sub)
     return p
@@ -181,6 +183,10 @@ def _check_writable(args: argparse.Namespace) -> None:
             raise SimVehicleError(f"cannot create plot directory {args.plot}: {exc.strerror}") from None
         if not os.access(args.plot, os.W_OK):
             raise SimVehicleError(f"plot directory {args.plot} is not writable")
+    if args.report is not None:
+        from sim_vehicle.paper.report import check_report_dir
+
+        check_report_dir(args.report)
 
 
 def _reproduce(args: argparse.Namespace) -> int:
@@ -190,6 +196,10 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     _check_writable(args)
     laws = args.law or DEFAULT_LAWS
+    if args.report is not None or args.scenario == "all":
+        from sim_vehicle.paper.report_cli import reproduce_report
+
+        return reproduce_report(args, laws)
     if args.model is not None:
         return _reproduce_models(args, laws)
     doc, runs = reproduce(args.scenario, laws, preset_name=args.preset, seed=args.seed, duration_s=args.duration)
@@ -206,6 +216,12 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def check_models(args: argparse.Namespace) -> None:
+    """``--model`` is Simulation I's (``all`` includes it)."""
+    if args.model is not None and args.scenario not in ("sim1", "all"):
+        raise SimVehicleError(f"--model applies to sim1 only (Simulation I's Table 3), not {args.scenario}")
+
+
 def _reproduce_models(args: argparse.Namespace, laws: tuple[str, ...]) -> int:
     """``reproduce sim1 --model ...``: the Table 3 investigation (sim_vehicle/paper/sim1_table3.py)."""
     from sim_vehicle.paper.plots import FIGURES
@@ -213,8 +229,7 @@ def _reproduce_models(args: argparse.Namespace, laws: tuple[str, ...]) -> int:
     from sim_vehicle.paper.scenarios import SCENARIOS
     from sim_vehicle.paper.sim1_table3 import format_models, reproduce_models
 
-    if args.scenario != "sim1":
-        raise SimVehicleError(f"--model applies to sim1 only (Simulation I's Table 3), not {args.scenario}")
+    check_models(args)
     models = tuple(m for group in args.model for m in group)
     doc, runs = reproduce_models(models, laws, preset_name=args.preset, seed=args.seed, duration_s=args.duration)
     to_stdout = args.json is not None and str(args.json) == "-"
