@@ -63,6 +63,8 @@ SLOW: frozenset[str] = frozenset({
     "tests/sim_vehicle/test_pacing.py::test_battery_drains_armed_as_sim_bat_drain_and_refills_disarmed_so_arming_never_runs_out",
     "tests/sim_vehicle/test_paper_figures.py::test_every_figure_file_is_written",  # 3-7 s each: Agg drawing
     "tests/sim_vehicle/test_sim1_models.py::test_plot_with_models_writes_one_directory_per_model_and_none_for_a_diverged_one",
+    "tests/sim_vehicle/test_report.py::test_all_writes_every_section_and_every_figure_it_links",  # 11 figures
+    "tests/sim_vehicle/test_report.py::test_one_scenario_writes_its_part_and_the_same_json",  # 6 figures
 })
 
 _HELPER_DEPTH = 3  # how far calls are followed through the tests package's own functions
