@@ -93,7 +93,8 @@ def sim1_claims(doc: dict[str, Any], vs_table3: dict[str, Any] | None) -> list[C
     return out
 
 
-def sim2_claims(doc: dict[str, Any]) -> list[Claim]:
+def sim2_claims(doc: dict[str, Any], window_tilt_deg: dict[str, float]) -> list[Claim]:
+    """``window_tilt_deg``: each law's max |φ|, |θ| over the metric window (the JSON's is the whole run's)."""
     laws = _laws(doc)
     out: list[Claim] = []
     conv = {k: m["convergence_s"] for k, m in laws.items()}
@@ -104,11 +105,14 @@ def sim2_claims(doc: dict[str, Any]) -> list[Claim]:
     ok = None if not _have(z) else z["astrl"] <= min(z["tsta"], z["csmc"])
     out.append(Claim("sim2", "ASTRL handles z best", "ASTRL's z RMS over the window the lowest (ties hold)", ok,
                      ", ".join(f"{k} {_g(1000 * v)} mm" for k, v in z.items())))
-    tilt = {k: m["max_tilt_deg"] for k, m in laws.items()}
-    ok = None if not _have(tilt) else max(tilt["tsta"], tilt["astrl"]) < tilt["csmc"]
+    tilt = {k: window_tilt_deg.get(k) for k in laws}
+    whole = {k: m["max_tilt_deg"] for k, m in laws.items()}
+    ok = None if not _have(tilt) else max(tilt["tsta"], tilt["astrl"]) < tilt["csmc"]  # type: ignore[type-var]
     out.append(Claim("sim2", "TSTA's and ASTRL's roll and pitch are less perturbed than CSMC's",
-                     "max |φ|, |θ| of the run lower than CSMC's", ok,
-                     ", ".join(f"{k} {_g(v)}°" for k, v in tilt.items())))
+                     "max |φ|, |θ| over the window (tracking under noise and wind) lower than CSMC's", ok,
+                     ", ".join(f"{k} {_g(v)}°" for k, v in tilt.items())
+                     + " (whole run, the approach included: " + ", ".join(f"{k} {_g(v)}°" for k, v in whole.items())
+                     + ")"))
     out.append(_chatter_claim("sim2", {k: m["chatter_index"] for k, m in laws.items()}))
     return out
 
@@ -137,12 +141,16 @@ def exp1_claims(doc: dict[str, Any], chatter: dict[str, list[float]], label: str
     out.append(Claim(sc, "ASTRL stays closest to the objective", "ASTRL's rms_3d_m the lowest of the three", ok,
                      ", ".join(f"{k} {_g(v)} m" for k, v in rms.items())))
     z = {k: m["hover"]["mean_abs_m"][2] for k, m in laws.items()}
-    if _have(z):
-        ok = z["csmc"] >= Z_MIN_M and z["csmc"] >= Z_FACTOR * max(z["tsta"], z["astrl"])
+    if _have(z) and _have(peak):
+        ok = (peak["csmc"] <= BOUND_M and z["csmc"] >= Z_MIN_M
+              and z["csmc"] >= Z_FACTOR * max(z["tsta"], z["astrl"]))
     else:
         ok = None
+    lost = f"; CSMC is not holding the point (max |e| {_g(peak['csmc'])} m)" if ok is False and peak.get(
+        "csmc", 0.0) > BOUND_M else ""
     out.append(Claim(sc, "CSMC keeps a steady z error",
-                     f"CSMC's mean |e_z| ≥ {1000 * Z_MIN_M:g} mm and ≥ {Z_FACTOR:g} × TSTA's and ASTRL's", ok,
-                     ", ".join(f"{k} {_g(1000 * v)} mm" for k, v in z.items())))
+                     f"CSMC holds the point (max |e| ≤ {BOUND_M:g} m) with a mean |e_z| ≥ {1000 * Z_MIN_M:g} mm and "
+                     f"≥ {Z_FACTOR:g} × TSTA's and ASTRL's", ok,
+                     ", ".join(f"{k} {_g(1000 * v)} mm" for k, v in z.items()) + lost))
     out.append(_chatter_claim(sc, {k: chatter.get(k) for k in laws}))  # type: ignore[misc]
     return out

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from controllers import metrics
 from sim_vehicle.paper.claims import PAPER_LAWS, exp1_claims, sim1_claims, sim2_claims
 from sim_vehicle.paper.reproduce import LawRun, metric_window, reproduce, to_json_text
@@ -54,6 +56,17 @@ def exp1_chatter(runs: list[LawRun]) -> dict[str, list[float]]:
     return out
 
 
+def window_tilt(runs: list[LawRun]) -> dict[str, float]:
+    """Each law's max |φ|, |θ| (deg) over Simulation II's metric window: the tracking, not the approach."""
+    sc = SCENARIOS["sim2"]()
+    out: dict[str, float] = {}
+    for r in runs:
+        t0, t1 = metric_window(r.traj, sc.h_s, *sc.window_s)
+        sel = (r.traj.t_s >= t0) & (r.traj.t_s <= t1)
+        out[r.law] = float(np.degrees(np.max(np.abs(r.traj.x[sel, 3:5]))))
+    return out
+
+
 def _draw(name: str, runs: list[LawRun], out_dir: Path | None) -> list[str]:
     if out_dir is None:
         return []
@@ -83,7 +96,8 @@ def build_report(req: ReportRequest, fig_dir: Path | None) -> dict[str, Any]:
         run_doc, runs = reproduce("sim2", laws, preset_name=req.preset, seed=seed, duration_s=dur)
         doc["presets"]["sim2"] = run_doc["preset"]
         doc["sim2"] = run_doc
-        doc["claims"] += sim2_claims(run_doc)
+        doc["sim2_window_tilt_deg"] = window_tilt(runs)
+        doc["claims"] += sim2_claims(run_doc, doc["sim2_window_tilt_deg"])
         doc["figures"]["sim2"] = _draw("sim2", runs, fig_dir)
     if "exp1" in req.scenarios:
         main = req.preset or SCENARIOS["exp1"]().preset

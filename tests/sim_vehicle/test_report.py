@@ -136,6 +136,10 @@ def test_claim_rules_decide_on_the_numbers() -> None:
     assert by_claim["ASTRL stays closest to the objective"].holds is False
     chat = by_claim["TSTA and ASTRL reduce chattering in all inputs"]
     assert chat.holds is False and chat.evidence.endswith("not in U4")
+    lost = _exp1_doc(z_steady | {"csmc": 0.5}, rms)
+    lost["laws"]["csmc"]["hover"]["max_abs_m"] = 40.0  # a large z error of a vehicle that lost the point
+    z_claim = next(c for c in claims.exp1_claims(lost, tv_ok, "t") if c.claim == "CSMC keeps a steady z error")
+    assert z_claim.holds is False and "not holding the point" in z_claim.evidence
     peaks = {"csmc": 50.0, "tsta": 37.0, "astrl": 30.8}
     sim1 = {"laws": {k: {"settling_2pct_s": s, "arrival_s": 3.5, "peak_deg": peaks[k], "chatter_count": 0}
                      for k, s in (("csmc", 7.0), ("tsta", 5.0), ("astrl", 4.0))}}
