@@ -105,9 +105,9 @@ def sim2_claims(doc: dict[str, Any], window_tilt_deg: dict[str, float]) -> list[
     ok = None if not _have(z) else z["astrl"] <= min(z["tsta"], z["csmc"])
     out.append(Claim("sim2", "ASTRL handles z best", "ASTRL's z RMS over the window the lowest (ties hold)", ok,
                      ", ".join(f"{k} {_g(1000 * v)} mm" for k, v in z.items())))
-    tilt = {k: window_tilt_deg.get(k) for k in laws}
+    tilt: dict[str, Any] = {k: window_tilt_deg.get(k) for k in laws}
     whole = {k: m["max_tilt_deg"] for k, m in laws.items()}
-    ok = None if not _have(tilt) else max(tilt["tsta"], tilt["astrl"]) < tilt["csmc"]  # type: ignore[type-var]
+    ok = None if not _have(tilt) else max(tilt["tsta"], tilt["astrl"]) < tilt["csmc"]
     out.append(Claim("sim2", "TSTA's and ASTRL's roll and pitch are less perturbed than CSMC's",
                      "max |φ|, |θ| over the window (tracking under noise and wind) lower than CSMC's", ok,
                      ", ".join(f"{k} {_g(v)}°" for k, v in tilt.items())

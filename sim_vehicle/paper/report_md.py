@@ -176,7 +176,8 @@ def _exp1(doc: dict[str, Any]) -> list[str]:
     out += ["### Chattering: total variation per second of each input over the hover window", ""]
     rows = [r for p in presets for r in _tv_rows(doc["exp1_chatter_index"][p], [f"`{p}`"])]
     out += table(["preset", "law", "U1 N/s", "U2 N/s", "U3 N/s", "U4 N·m/s"], rows) + [""]
-    out += ["Held-out numbers over 100 seeds with tuned gains: README \"Experiment I\" (bench/heldout_exp1.py).", ""]
+    out += ["One seed: the verdicts over 100 held-out seeds, tuned gains and CSMC at the paper's one c included: "
+            "the README, \"Experiment I: held-out numbers and the paper's claims\" (bench/heldout_exp1.py).", ""]
     return out + [f"### Figures (preset `{presets[0]}`)", ""] + _figures(doc["figures"].get("exp1", []))
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from markdown_it import MarkdownIt
 
 from sim_vehicle.cli import main
 from sim_vehicle.paper import claims
@@ -61,6 +62,11 @@ def test_all_writes_every_section_and_every_figure_it_links(tmp_path: Path, caps
             assert sub in _part(page, sc), (sc, sub)
     linked = LINK.findall(page)
     assert sorted(linked) == sorted(n for names in FIGURES.values() for n in names)
+    tokens = MarkdownIt("commonmark").enable("table").parse(page)  # as a renderer reads it
+    images = [c.attrGet("src") for t in tokens if t.type == "inline" for c in t.children or [] if c.type == "image"]
+    assert images == linked
+    # What holds, Table 3, Fig. 4's shape, the model variants, sim2's merit and chattering, exp1's merit and chattering
+    assert sum(t.type == "table_open" for t in tokens) == 8
     for name in linked:  # relative to the page, beside it
         assert "/" not in name and (out / name).read_bytes()[:8] == PNG
     # the page states how it was made; its numbers are the run's
