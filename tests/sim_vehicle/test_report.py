@@ -180,3 +180,16 @@ def test_model_with_sim2_report_is_refused_before_anything_runs(tmp_path: Path,
     code, out, err = call_main(main, ["reproduce", "sim2", "--model", "eq1", "--report", str(tmp_path / "r")], capsys)
     assert code == 2 and "--model applies to sim1 only" in err and out == ""
     assert not (tmp_path / "r" / "report.md").exists()
+
+
+def test_all_without_report_prints_every_table_and_json_dash_is_the_report_document(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = call_main(main, ["reproduce", "all", "--duration", "5", "--model", "eq1", "--json", "-"], capsys)
+    assert code == 0, err
+    doc = json.loads(out)  # stdout holds the JSON alone; the tables went to stderr
+    assert doc["format"] == "astrl-report/1" and doc["figures"] == {"sim1": [], "sim2": [], "exp1": []}
+    for head in ("sim1  preset=paper-sim1", "sim2  preset=paper-sim2", "exp1  preset=default",
+                 "exp1  preset=paper-exp1"):
+        assert head in err
+    assert sum(line.startswith("  sim1: ") or line.startswith("  sim2: ") or line.startswith("  exp1 (")
+               for line in err.splitlines()) == len(doc["claims"])
