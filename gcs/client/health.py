@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
+from gcs.client.signing import SigningHealth
 from link.codec import CodecStats, Frame
 from link.heartbeat import PeerInfo
 from link.loss import LossCounter, sender_time_s
@@ -42,6 +43,8 @@ class LinkHealth:
         frames_in, bad_frames, unknown_ids, bytes_in: the codec's counters for the whole link (every system):
             frames decoded, frames dropped for a bad CRC / header or garbage, frames of message ids the
             dialect does not know, bytes received.
+        signing: MAVLink 2 signing of the whole link (``gcs.client.signing.SigningHealth``): our key id, frames
+            verified, refused by reason (dropped), signed / unsigned frames seen, the vehicle's own counters.
     """
 
     received_frames: int
@@ -59,6 +62,7 @@ class LinkHealth:
     bad_frames: int = 0
     unknown_ids: int = 0
     bytes_in: int = 0
+    signing: SigningHealth = SigningHealth()
 
 
 class HealthMonitor:
@@ -104,9 +108,11 @@ class HealthMonitor:
         self.lost = True
         return True
 
-    def snapshot(self, peers: list[PeerInfo], now_s: float, codec: CodecStats | None = None) -> LinkHealth:
+    def snapshot(self, peers: list[PeerInfo], now_s: float, codec: CodecStats | None = None,
+                 signing: SigningHealth | None = None) -> LinkHealth:
         """The link now. ``peers``: the vehicle's components as the peer tracker sees them (used for the counts
-        when no frame went through :meth:`on_frame`); ``codec``: the codec's counters."""
+        when no frame went through :meth:`on_frame`); ``codec``: the codec's counters; ``signing``: the signing
+        monitor's snapshot."""
         self._trim(now_s)
         if self._loss:
             stats = [c.stats() for c in self._loss.values()]
@@ -126,7 +132,8 @@ class HealthMonitor:
                           bytes_per_s=sum(n for _, n in self._bytes) / RATE_WINDOW_S,
                           since_heartbeat_s=since, rtt_s=self.rtt_s, lost=self.is_lost(now_s),
                           bursts=bursts, longest_burst=longest, longest_silence_s=silence,
-                          frames_in=cs.frames_in, bad_frames=cs.bad, unknown_ids=cs.unknown, bytes_in=cs.bytes_in)
+                          frames_in=cs.frames_in, bad_frames=cs.bad, unknown_ids=cs.unknown, bytes_in=cs.bytes_in,
+                          signing=signing if signing is not None else SigningHealth())
 
     def _trim(self, now_s: float) -> None:
         lo = now_s - RATE_WINDOW_S

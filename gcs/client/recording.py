@@ -6,6 +6,7 @@ fails (closed under us by another thread, disk full) is logged once and never st
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from collections.abc import Callable
@@ -23,9 +24,11 @@ RecordEvent = Callable[[str, dict[str, Any]], None]
 class RecorderLike(Protocol):
     """What the client needs of ``gcs.recorder.Recorder`` (a protocol: the client does not import it)."""
 
-    def record_rx(self, frame: Frame, log_time_ns: int, publish_time_ns: int | None = None) -> None: ...
+    def record_rx(self, frame: Frame, log_time_ns: int, publish_time_ns: int | None = None, *,
+                  verdict: str | None = None) -> None: ...
     def record_tx(self, msg: MAVLinkMessage, raw: bytes, log_time_ns: int) -> None: ...
-    def record_raw(self, direction: str, raw: bytes, log_time_ns: int) -> None: ...
+    def record_raw(self, direction: str, raw: bytes, log_time_ns: int, *, verdict: str | None = None,
+                   refused: bool = False) -> None: ...
     def event(self, kind: str, data: dict[str, Any], log_time_ns: int) -> None: ...
     def maybe_flush(self, log_time_ns: int) -> None: ...
 
@@ -46,16 +49,25 @@ class RecordHook:
         self._recorder = recorder
         self._failed = False
 
-    def rx(self, frame: Frame, log_time_ns: int) -> None:
+    def rx(self, frame: Frame, log_time_ns: int, verdict: str | None = None) -> None:
+        """A received frame and its live signing verdict (None: not verified, we have no key)."""
         rec = self._recorder
         if rec is not None:
-            self._call(rec.record_rx, frame, log_time_ns)
+            if verdict is None:  # the common case without a key: no partial on the hot path
+                self._call(rec.record_rx, frame, log_time_ns)
+            else:
+                self._call(functools.partial(rec.record_rx, verdict=verdict), frame, log_time_ns)
 
-    def rx_raw(self, raw: bytes, log_time_ns: int) -> None:
-        """A received frame of a message id the dialect does not know: ``/mavlink/raw`` only."""
+    def rx_raw(self, raw: bytes, log_time_ns: int, verdict: str | None = None, *, refused: bool = False) -> None:
+        """A received frame of a message id the dialect does not know, or (``refused``) one the signing policy
+        refused: ``/mavlink/raw`` only, with its verdict."""
         rec = self._recorder
         if rec is not None:
-            self._call(rec.record_raw, "rx", raw, log_time_ns)
+            if verdict is None and not refused:
+                self._call(rec.record_raw, "rx", raw, log_time_ns)
+            else:
+                self._call(functools.partial(rec.record_raw, verdict=verdict, refused=refused), "rx", raw,
+                           log_time_ns)
 
     def tx(self, msg: MAVLinkMessage, raw: bytes) -> None:
         rec = self._recorder

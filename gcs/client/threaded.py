@@ -112,11 +112,13 @@ class ThreadedVehicle:
 
     @classmethod
     async def connect(cls, url: str = "udpin://0.0.0.0:14550", *, timeout_s: float = 10.0,
-                      recorder: RecorderLike | None = None) -> ThreadedVehicle:
-        """As ``Vehicle.connect`` (same errors), with the link on a new thread."""
+                      recorder: RecorderLike | None = None, signing_key: bytes | None = None,
+                      signing_link_id: int | None = None) -> ThreadedVehicle:
+        """As ``Vehicle.connect`` (same arguments and errors), with the link on a new thread."""
         thread = LinkThread()
         try:
-            vehicle = await thread.run(Vehicle.connect(url, timeout_s=timeout_s, recorder=recorder))
+            vehicle = await thread.run(Vehicle.connect(url, timeout_s=timeout_s, recorder=recorder,
+                                                       signing_key=signing_key, signing_link_id=signing_link_id))
         except BaseException:
             thread.stop()
             raise

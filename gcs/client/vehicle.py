@@ -16,25 +16,24 @@ import asyncio
 import contextlib
 import logging
 import time
-from collections.abc import AsyncIterator, Callable, Sequence
+from collections.abc import AsyncIterator, Callable
 from types import TracebackType
 from typing import Any
 
 from gcs.client.actions import Actions
 from gcs.client.commands import GCS_COMPID, GCS_SYSID, Commands
 from gcs.client.errors import ConnectTimeout, GcsError
+from gcs.client.flat import FlatApi
 from gcs.client.health import HealthMonitor, LinkHealth
 from gcs.client.missions import Missions
 from gcs.client.params import Params
 from gcs.client.recording import RecorderLike, RecordHook
+from gcs.client.signing import SigningHealth, SigningMonitor
 from gcs.client.state import State, apply, fold_chunk
 from link.codec import Codec, Frame
-from link.command import CommandResult
 from link.dialect import MAVLinkMessage, mav
 from link.errors import TransportError
 from link.heartbeat import PeerTracker, heartbeat_message
-from link.mission import MissionItem, MissionTimeouts
-from link.profile import GustCommand
 from link.service import Output
 from link.statustext import StatusTextJoiner
 from link.transport import Transport, open_transport
@@ -56,21 +55,23 @@ def _is_autopilot_heartbeat(frame: Frame) -> bool:
             and int(m.autopilot) != mav.MAV_AUTOPILOT_INVALID and int(m.type) != mav.MAV_TYPE_GCS)
 
 
-class Vehicle:
+class Vehicle(FlatApi):
     """A connected vehicle: ``await Vehicle.connect(url)``, then ``await close()`` (or ``async with``).
 
     Services: ``action`` (flight actions), ``param`` (parameters), ``mission`` (mission transfer),
-    ``commands`` (any command, its ACK); the flat methods below are one-line delegations to them.
+    ``commands`` (any command, its ACK); the flat methods (``gcs.client.flat``) are one-line delegations to them.
     """
 
     #: The service attributes (``ThreadedVehicle`` forwards their coroutine methods to its link thread).
     SERVICES = ("action", "param", "mission", "commands")
 
-    def __init__(self, transport: Transport, recorder: RecorderLike | None = None) -> None:
+    def __init__(self, transport: Transport, recorder: RecorderLike | None = None,
+                 signing: SigningMonitor | None = None) -> None:
         self._transport = transport
         self._hook = RecordHook(recorder)
         self._loop = asyncio.get_running_loop()
-        self._codec = Codec(sysid=GCS_SYSID, compid=GCS_COMPID)
+        self._signing = signing if signing is not None else SigningMonitor(None)
+        self._codec = Codec(sysid=GCS_SYSID, compid=GCS_COMPID, signing=self._signing.session)
         self._peers = PeerTracker(own_sysid=GCS_SYSID, own_compid=GCS_COMPID)
         self._health = HealthMonitor()
         self._state = State()
@@ -92,24 +93,31 @@ class Vehicle:
         self._texts = StatusTextJoiner()  # MAVLink 2 chunks of a long STATUSTEXT, joined
         self._frame_hooks: dict[str, Callable[[Frame, float], bool]] = {
             "HEARTBEAT": self._on_heartbeat, "WIND_COV": self._on_wind_cov,
-            "STATUSTEXT": lambda frame, now: fold_chunk(self._state, self._texts, frame)}
+            "STATUSTEXT": lambda frame, now: fold_chunk(self._state, self._texts, frame),
+            "NAMED_VALUE_INT": lambda frame, now: self._signing.on_named_int(frame)}
 
     # ------------------------------------------------------------------ lifecycle
     @classmethod
     async def connect(cls, url: str = "udpin://0.0.0.0:14550", *, timeout_s: float = 10.0,
-                      recorder: RecorderLike | None = None) -> Vehicle:
+                      recorder: RecorderLike | None = None, signing_key: bytes | None = None,
+                      signing_link_id: int | None = None) -> Vehicle:
         """Open ``url`` and wait for an autopilot HEARTBEAT (compid 1, not a GCS).
 
         With ``recorder`` (a ``gcs.recorder.Recorder``), every frame received and sent is recorded, and
         every command, its result, gusts and law switches go to ``/gcs/events``; the caller owns and
         closes the recorder.
 
+        With ``signing_key`` (32 bytes: ``link.signing_store.load_key``) every frame we send is signed (link id
+        ``signing_link_id``, random 0..255 by default) and every received frame the signing policy refuses is
+        dropped, counted in ``link.signing`` by reason and recorded raw with its verdict (``gcs.client.signing``).
+
         Raises:
             ConnectTimeout: none within ``timeout_s`` (s, wall).
             link.errors.TransportError: the URL is malformed or cannot be opened.
         """
+        signing = SigningMonitor(signing_key, signing_link_id)  # a bad key raises before anything opens
         transport = await open_transport(url)
-        v = cls(transport, recorder)
+        v = cls(transport, recorder, signing)
         v._tasks = [asyncio.create_task(v._receive_loop(), name="gcs-rx"),
                     asyncio.create_task(v._timer_loop(), name="gcs-timer")]
         try:
@@ -184,7 +192,12 @@ class Vehicle:
     def link(self) -> LinkHealth:
         """Link health of this vehicle's system, computed now."""
         peers = [p for (sysid, _), p in self._peers.peers.items() if sysid == self.sysid]
-        return self._health.snapshot(peers, self._loop.time(), self._codec.stats)
+        return self._health.snapshot(peers, self._loop.time(), self._codec.stats, self._signing.snapshot())
+
+    @property
+    def signing(self) -> SigningHealth:
+        """Signing of this connection now (``link.signing`` too): key id, frames verified, refused by reason."""
+        return self._signing.snapshot()
 
     async def telemetry(self, rate_hz: float = 10.0) -> AsyncIterator[State]:
         """State snapshots, at most ``rate_hz`` per second (a newer one replaces one not yet taken), until
@@ -218,91 +231,6 @@ class Vehicle:
                 yield item  # type: ignore[misc]
         finally:
             self._message_queues[name].remove(q)
-
-    # ------------------------------------------------------------------ the flat API: delegations
-
-    async def command(self, command: int, *params: float, use_int: bool = False, frame: int = 0,
-                      component: int | None = None) -> CommandResult:
-        """``commands.command``: any command and its final ACK (errors: ``Commands.command``)."""
-        return await self.commands.command(command, *params, use_int=use_int, frame=frame,
-                                           component=component)
-
-    async def arm(self) -> None:
-        await self.action.arm()
-
-    async def disarm(self) -> None:
-        await self.action.disarm()
-
-    async def takeoff(self, alt_m: float | None = None) -> None:
-        await self.action.takeoff(alt_m)
-
-    async def land(self) -> None:
-        await self.action.land()
-
-    async def rtl(self) -> None:
-        await self.action.rtl()
-
-    async def hold(self) -> None:
-        await self.action.hold()
-
-    async def set_mode(self, main_mode: int, sub_mode: int = 0) -> None:
-        await self.action.set_mode(main_mode, sub_mode)
-
-    async def goto(self, e_m: float, n_m: float, u_m: float, *, yaw_deg: float | None = None) -> None:
-        await self.action.goto(e_m, n_m, u_m, yaw_deg=yaw_deg)
-
-    async def start_mission(self) -> None:
-        await self.action.start_mission()
-
-    async def set_message_rate(self, msg_id: int, hz: float) -> None:
-        await self.action.set_message_rate(msg_id, hz)
-
-    async def gust(self, min_m_s: float, max_m_s: float, from_deg: float, duration_s: float = 0.0,
-                   vertical_m_s: float = 0.0) -> None:
-        await self.action.gust(min_m_s, max_m_s, from_deg, duration_s, vertical_m_s)
-
-    async def send_gust(self, gust: GustCommand) -> None:
-        await self.action.send_gust(gust)
-
-    async def clear_gust(self) -> None:
-        await self.action.clear_gust()
-
-    async def set_law(self, name: str) -> None:
-        await self.action.set_law(name)
-
-    def set_objective(self, e_m: float, n_m: float, u_m: float) -> None:
-        self.action.set_objective(e_m, n_m, u_m)
-
-    async def get_param(self, name: str, *, component: int | None = None) -> float:
-        return await self.param.get(name, component=component)
-
-    async def set_param(self, name: str, value: float, *, component: int | None = None) -> None:
-        await self.param.set(name, value, component=component)
-
-    async def get_all_params(self, *, component: int | None = None) -> dict[str, float]:
-        return await self.param.get_all(component=component)
-
-    def param_type(self, name: str, *, component: int | None = None) -> int | None:
-        return self.param.type_of(name, component=component)
-
-    async def upload_mission(self, items: Sequence[MissionItem], *,
-                             timeouts: MissionTimeouts | None = None) -> None:
-        await self.mission.upload(items, timeouts=timeouts)
-
-    async def download_mission(self, *, timeouts: MissionTimeouts | None = None) -> list[MissionItem]:
-        return await self.mission.download(timeouts=timeouts)
-
-    async def clear_mission(self, *, timeouts: MissionTimeouts | None = None) -> None:
-        await self.mission.clear(timeouts=timeouts)
-
-    @property
-    def mission_timeouts(self) -> MissionTimeouts:
-        """``mission.timeouts``: the timeouts of mission operations; assign another to change them."""
-        return self.mission.timeouts
-
-    @mission_timeouts.setter
-    def mission_timeouts(self, timeouts: MissionTimeouts) -> None:
-        self.mission.timeouts = timeouts
 
     def record_event(self, kind: str, data: dict[str, Any]) -> None:
         """Write an entry to ``/gcs/events`` when recording (e.g. kind "objective" with enu_m)."""
@@ -338,17 +266,20 @@ class Vehicle:
             decode = self._codec.decode_datagram if self._transport.datagram else self._codec.decode
             changed = False
             log_ns = time.time_ns() if self._hook.recorder is not None else 0
+            signing = self._signing
             for frame in decode(data):
-                self._hook.rx(frame, log_ns)
+                self._hook.rx(frame, log_ns, signing.verdict(frame))
                 try:
                     changed |= self._on_frame(frame, addr, now)
                 except Exception:  # one bad message must not stop the link
                     log.exception("error handling %s", frame.name)
             for frame in self._codec.unknown_frames:  # another dialect's (PX4's own): not lost, and logged raw
-                self._hook.rx_raw(frame.raw, log_ns)
+                self._hook.rx_raw(frame.raw, log_ns, signing.verdict(frame))
                 self._peers.handle(frame, now, addr)
                 if frame.src_system == self.sysid:
                     self._health.on_frame(frame, now)
+            for frame, verdict in self._codec.rejected_frames:  # refused by signing: dropped, but logged raw
+                self._hook.rx_raw(frame.raw, log_ns, signing.refused(frame, verdict), refused=True)
             if changed:
                 for ev in self._state_events:
                     ev.set()

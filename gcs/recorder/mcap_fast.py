@@ -9,6 +9,10 @@ statistics and message index are updated as the library does; chunking, compress
 other record stay the library's. This leans on three private attributes of mcap's Writer and ChunkBuilder;
 if a future mcap lacks them, the library's own ``add_message`` is used (slower, same file). A test writes
 the same messages with both and compares the files byte for byte.
+
+``hold``: while True, a chunk that is full is not closed until :meth:`release`, so that the two or three messages
+of one MAVLink frame always land in the same chunk (a recorder killed between two chunks never keeps a frame's
+decoded message without its raw bytes). The library's own ``add_message`` (the fallback) does not hold.
 """
 
 from __future__ import annotations
@@ -40,6 +44,13 @@ class FastWriter(Writer):
                       and hasattr(self, "_Writer__maybe_finalize_chunk"))
         if not self._fast:
             log.info("mcap internals differ from 1.x: recording with mcap's own add_message")
+        self.hold = False
+
+    def release(self) -> None:
+        """End a hold: close the open chunk if it is full."""
+        self.hold = False
+        if self._fast and self._builder.record_writer._buffer.tell() > self._chunk_limit:
+            self._Writer__maybe_finalize_chunk()  # type: ignore[attr-defined]
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
                     sequence: int = 0) -> None:
@@ -69,5 +80,5 @@ class FastWriter(Writer):
         buf.write(_MESSAGE_HEAD.pack(_OPCODE_MESSAGE, _MESSAGE_FIXED + len(data), channel_id, sequence, log_time,
                                      publish_time))
         buf.write(data)
-        if buf.tell() > self._chunk_limit:
+        if buf.tell() > self._chunk_limit and not self.hold:
             self._Writer__maybe_finalize_chunk()  # type: ignore[attr-defined]

@@ -26,6 +26,7 @@ from typing import Any
 import orjson
 
 from link.dialect import MAVLinkMessage, mav
+from link.signing import REASONS
 
 JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 
@@ -248,6 +249,17 @@ RAW_FRAME_SCHEMA: dict[str, Any] = {
         "_sysid": _HEADER_PROPERTIES["_sysid"],
         "_compid": _HEADER_PROPERTIES["_compid"],
         "_seq": _HEADER_PROPERTIES["_seq"],
+        "signed": {"type": "boolean", "description": "a MAVLink 2 frame with the signed flag (incompat_flags 0x01)"},
+        "link_id": {"type": "integer", "minimum": 0, "maximum": 255,
+                    "description": "the signature's link id (signed frames only)"},
+        "sig_timestamp": {"type": "integer", "minimum": 0, "maximum": 2**48 - 1,
+                          "description": "the signature's timestamp, 10 us units since 2015-01-01 UTC"},
+        "signature": {"type": "string", "pattern": "^[0-9a-f]{12}$",
+                      "description": "the 6 signature bytes, hex (never the key)"},
+        "verdict": {"enum": list(REASONS),
+                    "description": "rx only, when the ground station had a key: the signing policy's verdict; "
+                                   "ok and unsigned_allowed were accepted, the others refused (dropped, kept only "
+                                   "here). Absent: not verified"},
     },
     "required": ["dir", "b64", "len", "msg_id", "_sysid", "_compid", "_seq"],
     "additionalProperties": False,

@@ -18,9 +18,14 @@ topic                     schema                      content
 
 Raw frame encoding (``/mavlink/raw``): one JSON object per frame,
 ``{"dir": "rx"|"tx", "b64": <standard base64 of the frame bytes>, "len": <bytes>, "msg_id": int,
-"_sysid": int, "_compid": int, "_seq": int}``. ``base64.b64decode(obj["b64"])`` gives the frame exactly as
-it crossed the link (MAVLink 1 or 2, signature included). A tlog exporter writes, per message in log-time
-order, the 8-byte big-endian ``log_time_ns // 1000`` (Unix µs) followed by those bytes.
+"_sysid": int, "_compid": int, "_seq": int, "signed": bool}``, plus for a signed MAVLink 2 frame its signature
+``"link_id": int, "sig_timestamp": int`` (10 µs units since 2015-01-01 UTC) and ``"signature": <12 hex digits>``
+(the 6 signature bytes), and for a received frame that the client checked with its key the live ``"verdict"``
+(``link.signing`` reasons: ``ok``, ``unsigned_allowed``, or the reason it was refused: ``unsigned``,
+``bad_signature``, ``replay``, ``stale_stream``, ``future``). Frames the policy refused are only here (never on
+``/mavlink/<NAME>``): the log stays lossless. No key is ever written. ``base64.b64decode(obj["b64"])`` gives the
+frame exactly as it crossed the link (MAVLink 1 or 2, signature included). A tlog exporter writes, per message in
+log-time order, the 8-byte big-endian ``log_time_ns // 1000`` (Unix µs) followed by those bytes.
 
 Clocks: ``log_time`` = the receive (or send) time, Unix epoch ns from the ground station's wall clock,
 always passed in by the caller; ``publish_time`` = the vehicle's own timestamp (``time_usec`` or
@@ -72,6 +77,7 @@ from gcs.recorder.schemas import (
 )
 from link.codec import Frame
 from link.dialect import MAVLinkMessage
+from link.signing import REASONS
 
 log = logging.getLogger(__name__)
 
@@ -113,6 +119,28 @@ def frame_header(raw: bytes) -> tuple[int, int, int, int]:
     raise RecorderError(f"not a MAVLink frame: {raw[:10]!r}")
 
 
+_SIGNATURE_LEN = 13  # link_id 1 + timestamp 6 + signature 6 (link.signing.SIGNATURE_LEN)
+_VERDICTS = frozenset(REASONS)
+
+
+def _signature_json(raw: bytes) -> str:
+    """The raw record's signing fields: ``"signed":false``, or ``"signed":true`` and, when the frame is whole, its
+    ``link_id``, ``sig_timestamp`` and ``signature`` (hex)."""
+    if len(raw) < 3 or raw[0] != 0xFD or not raw[2] & 0x01:
+        return '"signed":false'
+    if len(raw) != raw[1] + 12 + _SIGNATURE_LEN:
+        return '"signed":true'
+    sig = raw[-_SIGNATURE_LEN:]
+    return (f'"signed":true,"link_id":{sig[0]},"sig_timestamp":{int.from_bytes(sig[1:7], "little")},'
+            f'"signature":"{sig[7:].hex()}"')
+
+
+def _verdict(verdict: str) -> str:
+    if verdict not in _VERDICTS:
+        raise RecorderError(f"not a signing verdict: {verdict!r}")
+    return verdict
+
+
 class SpilledList:
     """An append-only list kept in an anonymous temporary file (pickled items), iterated once at the end.
 
@@ -143,11 +171,19 @@ class SpilledList:
 
 
 def _locked(method: Callable[..., None]) -> Callable[..., None]:
-    """Run a record method under the recorder's lock."""
+    """Run a record method under the recorder's lock, its messages in one chunk, then flush if one is due."""
     @functools.wraps(method)
     def wrapper(self: Recorder, *args: Any, **kwargs: Any) -> None:
         with self._lock:
-            method(self, *args, **kwargs)
+            self._written_ns = None
+            self._writer.hold = True
+            try:
+                method(self, *args, **kwargs)
+            finally:
+                if not self._closed:
+                    self._writer.release()
+                    if self._written_ns is not None:
+                        self.maybe_flush(self._written_ns)
     return wrapper
 
 
@@ -198,6 +234,7 @@ class Recorder:
         self._foxglove = foxglove
         self._poses = fg.PoseTracker()
         self._closed = False
+        self._written_ns: int | None = None  # log time of the latest message of the record call in progress
         self.messages_written = 0
 
     # -- context manager -------------------------------------------------------------------------
@@ -246,8 +283,10 @@ class Recorder:
 
     # -- records ---------------------------------------------------------------------------------
     @_locked
-    def record_rx(self, frame: Frame, log_time_ns: int, publish_time_ns: int | None = None) -> None:
-        """A received frame: ``/mavlink/<NAME>``, ``/mavlink/raw`` (dir rx) and the Foxglove topics."""
+    def record_rx(self, frame: Frame, log_time_ns: int, publish_time_ns: int | None = None, *,
+                  verdict: str | None = None) -> None:
+        """A received frame: ``/mavlink/<NAME>``, ``/mavlink/raw`` (dir rx, with the signing ``verdict`` when the
+        client checked it) and the Foxglove topics."""
         msg = frame.msg
         if publish_time_ns is None:
             vt = vehicle_time_ns(msg)
@@ -255,7 +294,7 @@ class Recorder:
         obj = message_to_dict(msg, frame.src_system, frame.src_component, frame.seq)
         self._write(self._mavlink_channel(RX_PREFIX, msg), log_time_ns, publish_time_ns, dumps(obj))
         self._write_raw("rx", frame.raw, (frame.src_system, frame.src_component, frame.seq, frame.msg_id),
-                        log_time_ns)
+                        log_time_ns, verdict)
         if self._foxglove:
             self._write_foxglove(frame.src_system, msg, log_time_ns)
 
@@ -272,15 +311,17 @@ class Recorder:
         self._write_raw("tx", raw, header, log_time_ns)
 
     @_locked
-    def record_raw(self, direction: str, raw: bytes, log_time_ns: int) -> None:
+    def record_raw(self, direction: str, raw: bytes, log_time_ns: int, *, verdict: str | None = None,
+                   refused: bool = False) -> None:
         """A frame with no decoded message (a message id the dialect does not know, e.g. a PX4's own messages
         or a converted tlog's): ``/mavlink/raw``, and for ``"rx"`` its header in ``/mavlink/UNKNOWN_ID`` (so
-        that the sender's sequence numbers it used are not counted as lost). ``direction``: ``"rx"``/``"tx"``."""
+        that the sender's sequence numbers it used are not counted as lost). ``direction``: ``"rx"``/``"tx"``.
+        ``refused``: a received frame the signing policy refused (``verdict`` says why): ``/mavlink/raw`` only."""
         if direction not in ("rx", "tx"):
             raise RecorderError(f"direction must be 'rx' or 'tx', got {direction!r}")
         header = frame_header(raw)
-        self._write_raw(direction, raw, header, log_time_ns)
-        if direction == "rx":
+        self._write_raw(direction, raw, header, log_time_ns, verdict)
+        if direction == "rx" and not refused:
             ch = self._channels.get(UNKNOWN_ID_TOPIC)
             if ch is None:
                 ch = self._channel(UNKNOWN_ID_TOPIC, "mavlink.UnknownId", _UNKNOWN_SCHEMA_BYTES)
@@ -324,13 +365,14 @@ class Recorder:
         return cid
 
     def _write_raw(self, direction: str, raw: bytes, header: tuple[int, int, int, int],
-                   log_time_ns: int) -> None:
+                   log_time_ns: int, verdict: str | None = None) -> None:
         ch = self._channels.get(RAW_TOPIC)
         if ch is None:
             ch = self._channel(RAW_TOPIC, "mavlink.RawFrame", _RAW_SCHEMA_BYTES)
         b64 = base64.b64encode(raw).decode("ascii")
         data = (f'{{"dir":"{direction}","b64":"{b64}","len":{len(raw)},"msg_id":{header[3]},'
-                f'"_sysid":{header[0]},"_compid":{header[1]},"_seq":{header[2]}}}').encode()
+                f'"_sysid":{header[0]},"_compid":{header[1]},"_seq":{header[2]},{_signature_json(raw)}'
+                + ("" if verdict is None else f',"verdict":"{_verdict(verdict)}"') + "}").encode()
         self._write(ch, log_time_ns, log_time_ns, data)
 
     def _write_foxglove(self, sysid: int, msg: MAVLinkMessage, log_time_ns: int) -> None:
@@ -355,4 +397,4 @@ class Recorder:
         self._writer.add_message(channel_id=channel_id, log_time=log_time_ns, data=data,
                                  publish_time=publish_time_ns)
         self.messages_written += 1
-        self.maybe_flush(log_time_ns)
+        self._written_ns = log_time_ns  # the flush check follows the whole record call (_locked)

@@ -93,7 +93,8 @@ class Events:
     def __init__(self) -> None:
         self.events: list[tuple[str, dict[str, Any]]] = []
 
-    def record_rx(self, frame: Frame, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+    def record_rx(self, frame: Frame, log_time_ns: int, publish_time_ns: int | None = None, *,
+                  verdict: str | None = None) -> None:
         pass
 
     def record_tx(self, msg: MAVLinkMessage, raw: bytes, log_time_ns: int) -> None:
