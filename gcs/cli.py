@@ -1,4 +1,5 @@
-"""Command line of ``gcs``: ``gcs tui [--connect URL] [--sim] [--record PATH]`` and the subcommands of
+"""Command line of ``gcs``: ``gcs tui [--connect URL] [--sim] [--record PATH] [--signing-key FILE |
+--signing-passphrase TEXT]`` and the subcommands of
 ``SUBCOMMANDS``.
 
 Each module in ``SUBCOMMANDS`` has ``register(sub)``: it adds its parser to the subparsers ``sub`` (built
@@ -16,6 +17,7 @@ import sys
 from pathlib import Path
 from typing import NoReturn
 
+from gcs.signing_cli import SigningError, add_signing_args, key_from_args
 from link.errors import TransportError
 from link.transport import parse_url
 
@@ -46,6 +48,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="start a sim-vehicle subprocess and connect to it (stopped on exit)")
     tui.add_argument("--record", metavar="PATH", type=Path, default=None, help="record the session to MCAP")
     tui.add_argument("--sim-speed", type=float, default=1.0, help=argparse.SUPPRESS)
+    add_signing_args(tui, what="sign what we send and drop what fails the check (--sim: the vehicle gets it too)")
     tui.set_defaults(func=_run_tui, parser=tui)
     for name in SUBCOMMANDS:
         importlib.import_module(name).register(sub)
@@ -89,10 +92,14 @@ def _run_tui(args: argparse.Namespace) -> int:
         parser.error(f"--record: directory {args.record.parent} does not exist")
     if not args.sim_speed > 0:
         parser.error("--sim-speed must be > 0")
+    try:
+        key = key_from_args(args)
+    except SigningError as exc:
+        parser.error(str(exc))
 
     from gcs.tui import GcsApp
 
-    app = GcsApp(url=url, sim=args.sim, record=args.record, sim_speed=args.sim_speed)
+    app = GcsApp(url=url, sim=args.sim, record=args.record, sim_speed=args.sim_speed, signing_key=key)
     try:
         app.run()
     finally:

@@ -1,4 +1,4 @@
-"""``gcs analyse FILE... [--objective E,N,U] [--window T0:T1] [--json PATH|-] [--plot DIR]``.
+"""``gcs analyse FILE... [--objective E,N,U] [--window T0:T1] [--json PATH|-] [--plot DIR] [--signing-key FILE]``.
 
 Text report on stdout (unless ``--json -``), JSON and PNGs on request. A directory stands for the ``*.mcap``
 files in it. Each input that cannot be analysed (missing, unreadable, not a regular file, a directory without
@@ -87,21 +87,24 @@ def register(sub: Any) -> None:
                    help="analyse on a local Dask cluster of N worker processes (default: the core count)")
     p.add_argument("--scheduler", metavar="ADDR", default=None,
                    help="analyse on the Dask cluster of this scheduler (tcp://host:8786)")
+    from gcs.signing_cli import add_signing_args
+
+    add_signing_args(p, what="verify every received frame's signature offline (in this process only)")
     p.set_defaults(func=run, parser=p)
 
 
-def _load(path: Path, stderr: IO[str]) -> Any:
+def _load(path: Path, stderr: IO[str], signing_key: bytes | None = None) -> Any:
     """Load one flight, with a transient rich progress bar on a TTY stderr for files of 16 MiB or more."""
     from gcs.analysis.load import load_flight
 
     if not stderr.isatty() or path.stat().st_size < PROGRESS_MIN_BYTES:
-        return load_flight(path)
+        return load_flight(path, signing_key=signing_key)
     from rich.console import Console
     from rich.progress import Progress
 
     with Progress(console=Console(file=stderr), transient=True) as progress:
-        return load_flight(path, wrap=lambda f, size: progress.wrap_file(f, total=size,
-                                                                        description=f"reading {path.name}"))
+        return load_flight(path, signing_key=signing_key,
+                           wrap=lambda f, size: progress.wrap_file(f, total=size, description=f"reading {path.name}"))
 
 
 def _fail(message: str) -> int:
@@ -120,6 +123,15 @@ def _check_outputs(args: argparse.Namespace) -> str | None:
         return f"--summary: {args.summary} is a directory"
     if args.workers is not None and args.scheduler is not None:
         return "--workers is for the local cluster; with --scheduler the cluster has its own workers"
+    from gcs.signing_cli import SigningError, key_from_args
+
+    try:
+        args.key = key_from_args(args)
+    except SigningError as exc:
+        return str(exc)
+    if args.key is not None and (args.summary is not None or args.workers is not None or args.scheduler is not None):
+        return ("--signing-key/--signing-passphrase verify in this process only (the key is not sent to Dask "
+                "workers): leave out --summary, --workers and --scheduler")
     return None
 
 
@@ -151,10 +163,11 @@ def _expand(path: Path) -> tuple[list[Path], str | None]:
 
 def _analyse_one(path: Path, args: argparse.Namespace) -> tuple[Any, str | None]:
     """((flight, report), None) or (None, the error line's message)."""
-    return analyse_path(path, objective=args.objective, window=args.window)
+    return analyse_path(path, objective=args.objective, window=args.window, signing_key=getattr(args, "key", None))
 
 
-def analyse_path(path: Path, *, objective: Any = None, window: Any = None) -> tuple[Any, str | None]:
+def analyse_path(path: Path, *, objective: Any = None, window: Any = None,
+                 signing_key: bytes | None = None) -> tuple[Any, str | None]:
     """((flight, report), None) or (None, the error line's message): one file, never an exception."""
     from gcs.analysis.errors import AnalysisError
     from gcs.analysis.report import analyse_flight
@@ -163,7 +176,7 @@ def analyse_path(path: Path, *, objective: Any = None, window: Any = None) -> tu
     try:
         with open(path, "rb"):  # unreadable: say so before anything else
             pass
-        flight = _load(path, sys.stderr)
+        flight = _load(path, sys.stderr, signing_key)
         return (flight, analyse_flight(flight, objective=objective, window=window)), None
     except (AnalysisError, RecordingReadError) as exc:
         return None, " ".join(str(exc).split()) or type(exc).__name__

@@ -9,6 +9,7 @@ log (receive) time, interpolated between the position samples' log times and cla
 
 Only the topics the analysis needs are decoded: the received ``/mavlink/<NAME>`` topics (not
 ``/mavlink/raw``), ``/gcs/events`` and the uploaded mission (``/gcs/tx/MISSION_ITEM_INT``, ``MISSION_COUNT``).
+``/mavlink/raw`` is counted as it is read, never kept: how much was signed and the verdicts (``gcs.analysis.signing``).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 
 from gcs.analysis.clock import RESTART_BACK_MS, clock_segments
 from gcs.analysis.errors import NoPositionError
+from gcs.analysis.signing import SigningCounter, SigningReport
 from gcs.analysis.validate import clean_topics
 from gcs.recorder.reader import TopicMessages, Wrap, columns, read_filtered
 from gcs.recorder.writer import EVENTS_TOPIC, RAW_TOPIC, RX_PREFIX, TX_PREFIX
@@ -63,6 +65,8 @@ class Flight:
             receive order across topics (``gcs.recorder.reader.Recording.order``).
         skipped: ``{topic: messages left out}``: undecodable or malformed messages (``gcs.analysis.validate``).
         bogus_timestamps: position samples dropped for a bogus ``time_boot_ms`` (one sample off the clock).
+        signing: what ``/mavlink/raw`` says of signing (``gcs.analysis.signing``; the whole file, before any cut
+            at a clock restart).
     """
 
     path: str
@@ -81,6 +85,7 @@ class Flight:
     rx_order: dict[str, np.ndarray] = field(default_factory=dict)
     skipped: dict[str, int] = field(default_factory=dict)
     bogus_timestamps: int = 0
+    signing: SigningReport | None = None
     _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     def vehicle_messages(self, name: str) -> TopicMessages:
@@ -115,14 +120,16 @@ class Flight:
         return float(self.pos_t_s[0]), float(self.pos_t_s[-1])
 
 
-def load_flight(path: str | PathLike[str], *, wrap: Wrap | None = None) -> Flight:
-    """Read a recording (finished or truncated) into a :class:`Flight`.
+def load_flight(path: str | PathLike[str], *, wrap: Wrap | None = None, signing_key: bytes | None = None) -> Flight:
+    """Read a recording (finished or truncated) into a :class:`Flight`; ``signing_key``: also verify every received
+    frame's signature offline (``gcs.analysis.signing``).
 
     Raises:
         gcs.recorder.reader.RecordingReadError: not an MCAP file. OSError: cannot be opened.
         NoPositionError: no LOCAL_POSITION_NED sample.
     """
-    rec = read_filtered(path, topics=needed_topic, wrap=wrap)
+    sig = SigningCounter(signing_key)
+    rec = read_filtered(path, topics=needed_topic, wrap=wrap, sinks={RAW_TOPIC: sig.add}, reset=sig.reset)
     topics, order, skipped = clean_topics(rec.topics, rec.order)
     for topic, n in rec.skipped.items():
         skipped[topic] = skipped.get(topic, 0) + n
@@ -152,7 +159,7 @@ def load_flight(path: str | PathLike[str], *, wrap: Wrap | None = None) -> Fligh
                   file_bytes=rec.file_bytes, topics=topics, source=source, t0_boot_s=float(t_boot[order_t[0]]),
                   pos_t_s=t_boot[order_t] - t_boot[order_t[0]], pos_log_ns=c["log_time_ns"][order_t], pos_enu_m=pos,
                   clock_restarts=restarts, restart_log_ns=cut_ns, rx_order=order, skipped=skipped,
-                  bogus_timestamps=int(np.count_nonzero(seg.bogus)))
+                  bogus_timestamps=int(np.count_nonzero(seg.bogus)), signing=sig.report())
 
 
 def _after(topics: dict[str, TopicMessages], order: dict[str, np.ndarray], cut: int,

@@ -13,6 +13,7 @@ from gcs.analysis.controller import CHANNELS, ControllerReport, analyse_controll
 from gcs.analysis.hover import score
 from gcs.analysis.link import LinkReport, link_report
 from gcs.analysis.load import Flight, load_flight
+from gcs.analysis.signing import SigningReport, render_signing
 from gcs.analysis.summary import Summary, summary
 from gcs.analysis.tracking import Leg, legs
 from gcs.recorder.reader import Wrap
@@ -36,6 +37,7 @@ class FileReport:
     skipped_messages: dict[str, int] | None = None
     bogus_timestamps: int = 0
     t0_boot_s: float | None = None  # vehicle time 0 on the vehicle's boot clock (the first position sample)
+    signing: SigningReport | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """One element of the JSON ``files`` list (NaN/±inf are left to the JSON writer)."""
@@ -45,7 +47,8 @@ class FileReport:
                 "controller": None if self.controller is None else self.controller.to_dict(),
                 "tracking": tracking_dict(self.tracking), "link": self.link.to_dict(),
                 "summary": self.summary.to_dict(), "skipped_messages": dict(self.skipped_messages or {}),
-                "bogus_timestamps": self.bogus_timestamps, "t0_boot_s": self.t0_boot_s}
+                "bogus_timestamps": self.bogus_timestamps, "t0_boot_s": self.t0_boot_s,
+                "signing": None if self.signing is None else self.signing.to_dict()}
 
 
 def tracking_dict(flown: list[Leg]) -> dict[str, Any] | None:
@@ -67,11 +70,12 @@ def analyse_flight(flight: Flight, *, objective: Sequence[float] | None = None,
                       controller=analyse_controller(flight, w), tracking=legs(flight), link=link_report(flight),
                       summary=summary(flight), clock_restarts=flight.clock_restarts,
                       skipped_messages=dict(flight.skipped), bogus_timestamps=flight.bogus_timestamps,
-                      t0_boot_s=flight.t0_boot_s)
+                      t0_boot_s=flight.t0_boot_s, signing=flight.signing)
 
 
 def analyse_file(path: str | PathLike[str], *, objective: Sequence[float] | None = None,
-                 window: Sequence[float] | None = None, wrap: Wrap | None = None) -> FileReport:
+                 window: Sequence[float] | None = None, wrap: Wrap | None = None,
+                 signing_key: bytes | None = None) -> FileReport:
     """Analyse one MCAP recording (finished or truncated).
 
     Args:
@@ -79,12 +83,13 @@ def analyse_file(path: str | PathLike[str], *, objective: Sequence[float] | None
         objective: (e, n, u) ENU m; default the last objective in ``/gcs/events``, else (1, 1, 1).
         window: (T0, T1) s of vehicle time; default the gust window from WIND_COV, else the whole record.
         wrap: optional wrapper of the opened file (a progress bar reader).
+        signing_key: verify every received frame's signature offline with it (the report's ``signing.offline``).
 
     Raises:
         gcs.analysis.AnalysisError: no position data, a window outside the flight.
         gcs.recorder.reader.RecordingReadError: not an MCAP file. OSError: cannot be read.
     """
-    return analyse_flight(load_flight(path, wrap=wrap), objective=objective, window=window)
+    return analyse_flight(load_flight(path, wrap=wrap, signing_key=signing_key), objective=objective, window=window)
 
 
 def score_hover(path: str | PathLike[str], *, objective: Sequence[float] | None = None,
@@ -208,5 +213,6 @@ def _text_summary(s: Summary) -> list[str]:
 def render_text(r: FileReport) -> str:
     """The human-readable report of one file (several lines, no trailing newline)."""
     parts = (_text_header(r) + _text_hover(r.hover) + _text_controller(r.controller) + _text_tracking(r.tracking)
-             + _text_link(r.link) + _text_summary(r.summary))
+             + _text_link(r.link) + (render_signing(r.signing) if r.signing is not None else [])
+             + _text_summary(r.summary))
     return "\n".join(parts)

@@ -124,6 +124,14 @@ class SigningMonitor:
         else:
             self.unsigned_in += 1
 
+    def why_silent(self) -> str:
+        """What signing says about a connection that found no vehicle: ``" (signing: dropped 120 unsigned)"``
+        when our policy refused frames, else ''."""
+        s = self.session
+        if s is None or not s.rejected:
+            return ""
+        return " (signing: dropped " + ", ".join(f"{s.counts[r]} {r}" for r in REJECT_REASONS if s.counts[r]) + ")"
+
     def on_named_int(self, frame: Frame) -> bool:
         """The vehicle's NAMED_VALUE_INT: keep its ``SIGN_*`` counters (True: the frame goes on)."""
         m = frame.msg

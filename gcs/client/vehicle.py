@@ -124,7 +124,8 @@ class Vehicle(FlatApi):
             await asyncio.wait_for(asyncio.shield(v._found), timeout_s)
         except TimeoutError:
             await v.close()
-            raise ConnectTimeout(f"no autopilot heartbeat on {url} within {timeout_s} s") from None
+            why = signing.why_silent()  # a vehicle that does not sign, or signs with another key
+            raise ConnectTimeout(f"no autopilot heartbeat on {url} within {timeout_s} s{why}") from None
         except BaseException:
             await v.close()
             raise

@@ -1,5 +1,6 @@
 """``gcs experiment [--laws csmc,tsta,astrl] [--objective E,N,U] [--gust MIN:MAX] [--duration S] [--speed X]
-[--seed N] [--preset NAME|FILE] [--out DIR] [--json PATH] [--plot DIR] [--connect URL]``.
+[--seed N] [--preset NAME|FILE] [--out DIR] [--json PATH] [--plot DIR] [--connect URL]
+[--signing-key FILE | --signing-passphrase TEXT]``.
 
 Exit status: 0 when every law flew and scored; 1 when at least one law failed (the table says why, the
 others still ran); 2 with one line on stderr for bad arguments (nothing flies), also when the first vehicle
@@ -152,6 +153,9 @@ def register(sub: Any) -> None:
                    help="write Figure 12/13-style PNGs into DIR")
     p.add_argument("--connect", type=parse_url, default=None, metavar="URL",
                    help="fly an already running vehicle at URL instead of starting one per law")
+    from gcs.signing_cli import add_signing_args
+
+    add_signing_args(p, what="the link signs and checks, and the vehicles started get the same key")
     p.set_defaults(func=run, parser=p)
 
 
@@ -162,6 +166,12 @@ def _fail(message: str) -> int:
 
 def _check_outputs(args: argparse.Namespace) -> str | None:
     """Check option combinations and create --out (and --plot); None if fine, else the one-line reason."""
+    from gcs.signing_cli import SigningError, key_from_args
+
+    try:
+        args.key = key_from_args(args)
+    except SigningError as exc:
+        return str(exc)
     if args.connect is not None:
         given = [opt for opt, v in (("--speed", args.speed), ("--seed", args.seed), ("--preset", args.preset))
                  if v is not None]
@@ -226,7 +236,7 @@ def _run(args: argparse.Namespace) -> int:
 
     cfg = Config(laws=args.laws, objective_enu_m=args.objective, gust_min_m_s=args.gust[0],
                  gust_max_m_s=args.gust[1], duration_s=args.duration, speed=args.speed, seed=args.seed,
-                 out=args.out, connect=args.connect, preset=args.preset or DEFAULT_PRESET)
+                 out=args.out, connect=args.connect, preset=args.preset or DEFAULT_PRESET, signing_key=args.key)
     results: list[LawResult] = []
     with Progress(cfg.laws) as progress:
         asyncio.run(run_experiment(cfg, progress, results))

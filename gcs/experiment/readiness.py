@@ -93,13 +93,14 @@ def vehicle_label(autopilot: int | None) -> str:
     return AUTOPILOT_LABELS.get(autopilot if autopilot is not None else -1, "vehicle")
 
 
-async def probe(url: str) -> str | None:
-    """Connect to ``url`` once (no recording): None when the vehicle has ``CTL_LAW`` (it runs our laws), else
-    its label (:func:`vehicle_label`). Raises FlightError("connect", ...) when nothing answers."""
+async def probe(url: str, signing_key: bytes | None = None) -> str | None:
+    """Connect to ``url`` once (no recording; signing with ``signing_key`` when given): None when the vehicle has
+    ``CTL_LAW`` (it runs our laws), else its label (:func:`vehicle_label`). Raises FlightError("connect", ...)
+    when nothing answers."""
     from gcs.client import GcsError, ParamError, Vehicle
 
     try:
-        v = await Vehicle.connect(url, timeout_s=CONNECT_TIMEOUT_S)
+        v = await Vehicle.connect(url, timeout_s=CONNECT_TIMEOUT_S, signing_key=signing_key)
     except GcsError as exc:
         raise FlightError("connect", str(exc)) from None
     try:

@@ -3,7 +3,9 @@
 Phases of one law (each announced to the progress display and written to ``/gcs/events`` as
 ``{"kind": "experiment", "data": {"law": ..., "phase": ...}}``):
 
-``start``    a seeded ``sim-vehicle --preset PRESET`` on a free loopback UDP port (not with ``--connect``)
+``start``    a seeded ``sim-vehicle --preset PRESET`` on a free loopback UDP port (not with ``--connect``), with
+             the experiment's signing key if one was given, else with a fresh temporary signing state
+             (``gcs.sim_process``)
 ``connect``  ``gcs.client.Vehicle.connect`` with the recorder of ``<OUT>/<law>.mcap`` (opened before); a vehicle
              process that exits first ends the wait at once: with status 2 (it refused its arguments, e.g. the
              preset) before the first law flew, the experiment stops (:class:`VehicleRefused`, exit 2)
@@ -102,6 +104,8 @@ class Config:
     preset: str = DEFAULT_PRESET  # a preset name or the absolute path of a preset file (not with connect)
     #: the vehicle runs our laws (CTL_LAW); False for one that does not (``probe``): then ``laws`` is its label
     own_law: bool = True
+    #: the MAVLink 2 signing key of the link (and of the vehicles started): 32 bytes, or None (unsigned)
+    signing_key: bytes | None = field(default=None, repr=False)
 
 
 @dataclass
@@ -250,13 +254,14 @@ async def fly(v: Any, cfg: Config, result: LawResult, progress: ProgressLike, te
     mark("landed")
 
 
-async def _connect(url: str, rec: Any, sim: SimVehicle | None) -> Any:
+async def _connect(url: str, rec: Any, sim: SimVehicle | None, signing_key: bytes | None = None) -> Any:
     """``Vehicle.connect`` (bounded by CONNECT_TIMEOUT_S); with our own vehicle process also watched: if it exits
     first the wait ends at once, with :class:`VehicleRefused` for exit status 2 (its one-line error) and a
     FlightError otherwise."""
     from gcs.client import GcsError, Vehicle
 
-    task = asyncio.ensure_future(Vehicle.connect(url, recorder=rec, timeout_s=CONNECT_TIMEOUT_S))
+    task = asyncio.ensure_future(Vehicle.connect(url, recorder=rec, timeout_s=CONNECT_TIMEOUT_S,
+                                                 signing_key=signing_key))
     try:
         while not task.done():
             if sim is not None and sim.returncode is not None:
@@ -292,7 +297,8 @@ async def fly_law(cfg: Config, law: str, progress: ProgressLike, results: list[L
         rec = Recorder(path)  # written in place from its first message
         if cfg.connect is None:
             sim = SimVehicle(speed=cfg.speed, log_path=cfg.out / f"{law}-sim-vehicle.log",
-                             extra_args=["--preset", cfg.preset, "--seed", str(cfg.seed)])
+                             extra_args=["--preset", cfg.preset, "--seed", str(cfg.seed)],
+                             signing_key=cfg.signing_key)
             result.vehicle_log = sim.log_path
             sim.start()
             progress.phase(law, "start", f"sim-vehicle pid {sim.pid} on udp 127.0.0.1:{sim.port}")
@@ -301,7 +307,7 @@ async def fly_law(cfg: Config, law: str, progress: ProgressLike, results: list[L
             url = cfg.connect
         progress.phase(law, "connect", url)
         try:
-            v = await _connect(url, rec, sim)
+            v = await _connect(url, rec, sim, cfg.signing_key)
         except VehicleRefused as exc:
             if first:
                 refused = True
@@ -367,7 +373,7 @@ async def run_experiment(cfg: Config, progress: ProgressLike, results: list[LawR
         handled = True
     try:
         if cfg.connect is not None and cfg.own_law:
-            label = await probe(cfg.connect)
+            label = await probe(cfg.connect, cfg.signing_key)
             if label is not None:  # not our vehicle: it flies its own controller, once, under its own name
                 progress.phase(label, "connect", f"{cfg.connect}: no CTL_LAW parameter, so it runs its own "
                                f"controller: flown once as {label!r} (--laws {','.join(cfg.laws)} not used)")

@@ -13,7 +13,7 @@ import base64
 import json
 import logging
 import os
-from collections.abc import Callable, Collection, Iterable, Sequence
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from os import PathLike
 from typing import IO, Any
@@ -192,6 +192,8 @@ def _decode_one(data: bytes) -> dict[str, Any] | None:
 
 
 Raw = dict[str, tuple[list[int], list[int], list[bytes], list[int]]]
+#: ``{topic: sink(log_time_ns, data)}``: topics handed over message by message, in file order, never kept
+Sinks = Mapping[str, Callable[[int, bytes], None]]
 
 
 def _assemble(raw: Raw) -> tuple[dict[str, TopicMessages], dict[str, np.ndarray], dict[str, int]]:
@@ -234,24 +236,29 @@ def _append(raw: Raw, topic: str, message: Message, index: int) -> None:
 
 
 def _read_indexed_filtered(f: IO[bytes], topics: Collection[str] | Callable[[str], bool] | None,
-                           ) -> tuple[dict[str, TopicMessages], dict[str, np.ndarray], dict[str, int], int]:
+                           sinks: Sinks) -> tuple[dict[str, TopicMessages], dict[str, np.ndarray], dict[str, int], int]:
     """(topics, order, skipped, messages in the file) through the summary; file order (chunk offset, then
     record) is kept in ``order``."""
     reader = make_reader(f)
     summary = reader.get_summary()
     if summary is None or not summary.chunk_indexes:
         raise RecordingReadError("no summary or chunk index")
-    names = [ch.topic for ch in summary.channels.values() if _json_channel(ch, topics)]
+    names = [ch.topic for ch in summary.channels.values() if _json_channel(ch, topics) or ch.topic in sinks]
     raw: Raw = {}
     if names:
         for k, (_schema, channel, message) in enumerate(reader.iter_messages(topics=names, log_time_order=False)):
-            _append(raw, channel.topic, message, k)
+            sink = sinks.get(channel.topic)
+            if sink is not None:
+                sink(message.log_time, message.data)
+            else:
+                _append(raw, channel.topic, message, k)
     stats = summary.statistics
     total = stats.message_count if stats is not None else sum(len(v[0]) for v in raw.values())
     return (*_assemble(raw), int(total))
 
 
 def _read_stream_filtered(f: IO[bytes], topics: Collection[str] | Callable[[str], bool] | None, name: str,
+                          sinks: Sinks,
                           ) -> tuple[dict[str, TopicMessages], dict[str, np.ndarray], dict[str, int], int, bool]:
     """Non-seeking read up to the first damaged record: (topics, order, skipped, messages seen, complete)."""
     raw: Raw = {}
@@ -266,10 +273,15 @@ def _read_stream_filtered(f: IO[bytes], topics: Collection[str] | Callable[[str]
                     continue
                 topic = channels[record.channel_id]
                 if topic is not None:
-                    _append(raw, topic, record, kept)
-                    kept += 1
+                    sink = sinks.get(topic)
+                    if sink is not None:
+                        sink(record.log_time, record.data)
+                    else:
+                        _append(raw, topic, record, kept)
+                        kept += 1
             elif isinstance(record, Channel):
-                channels[record.id] = record.topic if _json_channel(record, topics) else None
+                channels[record.id] = (record.topic if _json_channel(record, topics) or record.topic in sinks
+                                       else None)
     except Exception as exc:  # truncated or damaged tail: keep what was read before it
         log.info("recording %s ends early (%s: %s); kept the records before it", name, type(exc).__name__, exc)
         complete = False
@@ -282,12 +294,16 @@ def _read_stream_filtered(f: IO[bytes], topics: Collection[str] | Callable[[str]
 
 
 def read_filtered(path: str | PathLike[str], *, topics: Collection[str] | Callable[[str], bool] | None = None,
-                  wrap: Wrap | None = None) -> Recording:
+                  wrap: Wrap | None = None, sinks: Sinks | None = None,
+                  reset: Callable[[], None] | None = None) -> Recording:
     """Messages of the requested topics (all when ``topics`` is None; a collection of names or a predicate
     on the topic name), through the index when the file has one, else as a stream (see :class:`Recording`).
 
     Only the requested topics are JSON-decoded (one ``json.loads`` per topic), which is what makes a
     filtered read fast. ``wrap(file, size)`` may wrap the opened file, e.g. in a progress bar reader.
+    ``sinks`` (``{topic: sink(log_time_ns, data)}``): those topics are handed over undecoded, one message at a
+    time in file order, and not returned (a summary of ``/mavlink/raw`` without holding it in memory); should
+    the indexed read fail part-way, ``reset()`` is called before the stream read hands them over again.
 
     Raises:
         RecordingReadError: not an MCAP file (not even its first record is readable).
@@ -299,14 +315,17 @@ def read_filtered(path: str | PathLike[str], *, topics: Collection[str] | Callab
             raise RecordingReadError(f"{path}: not an MCAP file (no MCAP magic at its start)")
     with open(path, "rb") as f0:
         f = _Position(wrap(f0, size) if wrap is not None else f0, size)
+        sinks = sinks or {}
         try:
-            got, order, skipped, total = _read_indexed_filtered(f, topics)
+            got, order, skipped, total = _read_indexed_filtered(f, topics, sinks)
             return Recording(got, False, total, size, size, order, skipped)
         except Exception as exc:
             log.info("recording %s has no usable index (%s); reading it as a stream", path, exc)
         f.seek(0)
         f.good = 0
-        got, order, skipped, count, complete = _read_stream_filtered(f, topics, str(path))
+        if reset is not None:
+            reset()
+        got, order, skipped, count, complete = _read_stream_filtered(f, topics, str(path), sinks)
         return Recording(got, not complete, count, min(f.good, size) if not complete else size, size, order,
                          skipped)
 

@@ -21,11 +21,12 @@ QUIT_CONFIRM_S = 3.0
 
 
 class GcsApp(App[None]):
-    """``GcsApp(url=..., sim=False, record=None, sim_speed=1.0)``.
+    """``GcsApp(url=..., sim=False, record=None, sim_speed=1.0, signing_key=None)``.
 
     With ``vehicle`` (already connected, e.g. by a script), the app uses it and leaves it open.
     With ``sim``, a ``sim-vehicle`` process is started on mount (``url`` is then ignored) and stopped on
-    unmount (and at interpreter exit, should the app die first).
+    unmount (and at interpreter exit, should the app die first). With ``signing_key`` (32 bytes) the link signs
+    and checks (``gcs.client.signing``); a ``sim`` vehicle is started with the same key.
     """
 
     TITLE = "gcs"
@@ -33,15 +34,16 @@ class GcsApp(App[None]):
     BINDINGS = [Binding("ctrl+q", "quit", "Quit", priority=True)]
 
     def __init__(self, *, url: str = DEFAULT_URL, sim: bool = False, record: Path | None = None,
-                 sim_speed: float = 1.0, vehicle: Vehicle | None = None) -> None:
+                 sim_speed: float = 1.0, vehicle: Vehicle | None = None, signing_key: bytes | None = None) -> None:
         super().__init__()
         self.url = url
         self.vehicle = vehicle
         self.record = record
+        self.signing_key = signing_key
         self.sim: SimVehicle | None = None
         self._quit_asked_s = -math.inf
         if sim:
-            self.sim = SimVehicle(speed=sim_speed, log_path=sim_log_path(record))
+            self.sim = SimVehicle(speed=sim_speed, log_path=sim_log_path(record), signing_key=signing_key)
 
     def on_mount(self) -> None:
         url = self.url
@@ -53,7 +55,8 @@ class GcsApp(App[None]):
                 return
             url = self.sim.url
             self.sub_title = f"sim ×{self.sim.speed:g} (log {self.sim.log_path})"
-        self.push_screen(FlightScreen(url=url, record=self.record, vehicle=self.vehicle))
+        self.push_screen(FlightScreen(url=url, record=self.record, vehicle=self.vehicle,
+                                      signing_key=self.signing_key))
 
     async def action_quit(self) -> None:
         """Quit; while the vehicle is armed and in the air, only on a second ctrl+q within QUIT_CONFIRM_S."""

@@ -30,11 +30,12 @@ from textual.widgets import Footer, Header, Log, Sparkline, Static
 from gcs.client import CommandUnsupported, ConnectTimeout, GcsError, ParamNotFound, StatusText, Vehicle
 from gcs.client.state import enu, local_enu
 from gcs.client.threaded import ThreadedVehicle
+from gcs.tui.banner import SigningBanner
 from gcs.tui.forms import Field, FormScreen
 from gcs.tui.models import parse_number, parse_triple
 from gcs.tui.pacing import RedrawPacer
 from gcs.tui.session import Session
-from gcs.tui.status import hover_lines, next_law, printable, status_lines
+from gcs.tui.status import hover_lines, next_law, status_lines, statustext_lines
 from gcs.tui.track import TrackPlot, TrackView
 from link.errors import TransportError
 from link.profile import LAW_PARAM, GustCommand, law_name
@@ -53,8 +54,6 @@ GUST_PRESET = (3.0, 5.0, 225.0, 25.0)
 NO_LAW = f"control law: not available on this vehicle (it has no {LAW_PARAM} parameter)"
 NO_GUST = ("gust: not available on this vehicle (none of its components streams WIND_COV: only our vehicle and"
            " our HIL bridge take gusts)")
-#: STATUSTEXT severity names (MAV_SEVERITY 0..7).
-SEVERITY = ("EMERG", "ALERT", "CRIT", "ERROR", "WARN", "NOTICE", "INFO", "DEBUG")
 
 
 def _gust_fields(lo: float, hi: float, from_deg: float, dur: float) -> dict[str, str]:
@@ -120,9 +119,10 @@ class FlightScreen(Screen[None]):
     """
 
     def __init__(self, *, url: str, record: Path | None = None, session: Session | None = None,
-                 vehicle: Vehicle | None = None) -> None:
+                 vehicle: Vehicle | None = None, signing_key: bytes | None = None) -> None:
         super().__init__()
         self.url = url
+        self.signing_key = signing_key
         self._given_vehicle = vehicle
         self.session = session if session is not None else Session(record)
         self.record = record
@@ -135,6 +135,7 @@ class FlightScreen(Screen[None]):
 
     def compose(self) -> ComposeResult:
         yield Header()
+        yield SigningBanner(self.signing_key, id="signing")
         yield Static(f"connecting… to {self.url}", id="status", markup=False)
         with Horizontal(id="middle"):
             yield TrackPlot(id="track")
@@ -200,7 +201,8 @@ class FlightScreen(Screen[None]):
             while vehicle is None:
                 try:
                     vehicle = await ThreadedVehicle.connect(self.url, timeout_s=CONNECT_TIMEOUT_S,
-                                                           recorder=self.session.recorder)
+                                                           recorder=self.session.recorder,
+                                                           signing_key=self.signing_key)
                 except ConnectTimeout as exc:
                     self.event(f"{exc}; retrying")
             self.session.vehicle = vehicle
@@ -233,8 +235,9 @@ class FlightScreen(Screen[None]):
         v = self.vehicle
         if v is None:
             return
-        state = v.state
-        self.query_one("#status", Static).update("\n".join(status_lines(state, v.link)))
+        state, link = v.state, v.link
+        self.query_one("#status", Static).update("\n".join(status_lines(state, link)))
+        self.query_one("#signing", SigningBanner).show(link)
         self._log_statustext(state.statustext)
         hover = self.session.hover
         if hover.update() is not None:
@@ -268,18 +271,9 @@ class FlightScreen(Screen[None]):
                          [(w.e_m, w.n_m) for w in sess.plan.waypoints], wind, current)
 
     def _log_statustext(self, entries: list[StatusText]) -> None:
-        start = 0
-        if self._last_statustext is not None:
-            for i in range(len(entries) - 1, -1, -1):
-                if entries[i] is self._last_statustext:
-                    start = i + 1
-                    break
-        for st in entries[start:]:
-            sev = SEVERITY[st.severity] if 0 <= st.severity < len(SEVERITY) else str(st.severity)
-            # PX4 ends a text that it also sent as an event with a tab (QGroundControl's cue to drop one)
-            self.event(f"[{sev}] {printable(st.text.rstrip(chr(9)))}")
-        if entries:
-            self._last_statustext = entries[-1]
+        lines, self._last_statustext = statustext_lines(entries, self._last_statustext)
+        for line in lines:
+            self.event(line)
 
     # ------------------------------------------------------------------ commands
 

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from gcs.client import LinkHealth, State
+from gcs.client import LinkHealth, State, StatusText
 from gcs.tui.models import LiveHover
 from link.profile import LAW_NAMES, law_name
 
 #: The order the ``c`` key cycles through: every law of the profile, in code order.
 LAW_CYCLE: tuple[str, ...] = LAW_NAMES
 
+
+#: STATUSTEXT severity names (MAV_SEVERITY 0..7).
+SEVERITY = ("EMERG", "ALERT", "CRIT", "ERROR", "WARN", "NOTICE", "INFO", "DEBUG")
 
 _CONTROL = {c: f"\\x{c:02x}" for c in (*range(0x20), 0x7F, *range(0x80, 0xA0))}
 
@@ -102,3 +105,20 @@ def hover_lines(hover: LiveHover, recording: Path | None) -> list[str]:
                   f"win {sc.window_s[0]:.1f}–{sc.window_s[1]:.1f} s"]
     lines.append("REC " + recording.name if recording is not None else "not recording (s)")
     return [line[:28] for line in lines]
+
+
+def statustext_lines(entries: list[StatusText], last: StatusText | None) -> tuple[list[str], StatusText | None]:
+    """The event-log lines of the STATUSTEXTs in ``entries`` after ``last`` (the newest one already logged), and
+    the new newest: ``[WARN] text``, control characters made visible."""
+    start = 0
+    if last is not None:
+        for i in range(len(entries) - 1, -1, -1):
+            if entries[i] is last:
+                start = i + 1
+                break
+    lines = []
+    for st in entries[start:]:
+        sev = SEVERITY[st.severity] if 0 <= st.severity < len(SEVERITY) else str(st.severity)
+        # PX4 ends a text that it also sent as an event with a tab (QGroundControl's cue to drop one)
+        lines.append(f"[{sev}] {printable(st.text.rstrip(chr(9)))}")
+    return lines, entries[-1] if entries else last

@@ -210,9 +210,10 @@ def _check_convert(code: int, out: str, err: str) -> str:
 
 CONVERT_EXPECT = {"empty": "error", "random-bytes": "error", "magic-only": "error", "magic-then-random": "error",
                   "text-file": "error", "second-chunk-bad-opcode": "ok", "second-chunk-length-2^62": "ok",
-                  # the recorder's first chunk holds one position message only; the raw channel is defined in
-                  # the second: skipped (bad opcode) or the end of the stream (bad length): no raw frame left
-                  "second-chunk-bad-opcode-no-footer": "error", "second-chunk-length-2^62-no-footer": "error",
+                  # the recorder's first chunk holds the first frame whole (its position message and its raw
+                  # bytes: one record call is one chunk's), so the raw channel is defined there: the frames
+                  # before the damage are converted, with a warning (the rest of chunk 2 skipped, or the end)
+                  "second-chunk-bad-opcode-no-footer": "warning", "second-chunk-length-2^62-no-footer": "warning",
                   "footer-summary-offset-damaged": "ok", "protobuf-mcap": "error", "ros1-mcap": "error",
                   "json-mcap-of-another-program": "error", "unchunked-mcap-of-ours": "ok"}
 
