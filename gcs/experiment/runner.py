@@ -124,6 +124,7 @@ class LawResult:
     warnings: list[str] = field(default_factory=list)
     settled_by: str | None = None  # "radius" | "still" (gcs.experiment.settle), None if it never settled
     settled_off_m: float | None = None  # the 1-s mean position's distance to the objective when it settled
+    signing: dict[str, Any] | None = None  # the recording's signing figures (gcs.analysis.signing), scoring
 
 
 class ProgressLike(Protocol):

@@ -27,6 +27,7 @@ from gcs.experiment.settle import (
     SPEED_M_S,
     STILL_M,
 )
+from link.signing_session import key_id
 
 GUST_WINDOW_SLACK_S = 0.5  # s: a scored window further than this from --duration gets a warning
 LINK_LOSS_WARN = 0.01  # a law whose recording lost more than this fraction of the vehicle's messages gets a warning
@@ -55,6 +56,7 @@ def score_results(results: list[LawResult], duration_s: float) -> dict[str, tupl
             r.status, r.error = "failed", f"scoring: {' '.join(str(exc).split())}"
             continue
         r.hover = json_safe(report.to_dict()["hover"])
+        r.signing = None if report.signing is None else json_safe(report.signing.to_dict())
         _add_link(r, flight, report.link)
         w0, w1 = report.hover.window_s
         if abs((w1 - w0) - duration_s) > GUST_WINDOW_SLACK_S:
@@ -183,7 +185,7 @@ def document(cfg: Config, results: list[LawResult]) -> dict[str, Any]:
                        "timeline_s": {k: round(v, 3) for k, v in r.timeline.items()},  # ms, no float noise
                        "link": r.link, "warnings": list(r.warnings),
                        "settled_by": r.settled_by, "settled_off_m": r.settled_off_m,
-                       "hover": r.hover}
+                       "hover": r.hover, "signing": r.signing}
     return {
         "objective_enu_m": list(cfg.objective_enu_m),
         "gust": {"min_m_s": cfg.gust_min_m_s, "max_m_s": cfg.gust_max_m_s, "from_deg": cfg.gust_from_deg,
@@ -193,6 +195,7 @@ def document(cfg: Config, results: list[LawResult]) -> dict[str, Any]:
         "seed": None if cfg.connect else cfg.seed,
         "preset": None if cfg.connect else cfg.preset,
         "connect": cfg.connect,
+        "signing_key_id": None if cfg.signing_key is None else key_id(cfg.signing_key),
         "settle": {"radius_m": RADIUS_M, "speed_m_s": SPEED_M_S, "speed_average_s": AVERAGE_S, "hold_s": HOLD_S,
                    "timeout_s": SETTLE_TIMEOUT_S, "gust_margin_s": GUST_MARGIN_S,
                    "min_coverage": MIN_COVERAGE, "sample_span_s": SAMPLE_SPAN_S,

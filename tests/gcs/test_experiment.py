@@ -204,6 +204,11 @@ def test_plots_are_pngs(run: Run) -> None:
     ["--preset", ""],
     ["--out", "{file}/sub"],
     ["--json", "{tmp}/missing/r.json"],
+    ["--signing-key", "{tmp}/no-such-key"],
+    ["--signing-key", "{file}"],  # readable by others (and not a key)
+    ["--signing-key", "{tmp}"],
+    ["--signing-passphrase", ""],
+    ["--signing-passphrase", "x", "--signing-key", "{file}"],
 ])
 @pytest.mark.timeout(30)
 def test_bad_arguments_exit_2_with_one_line(args: list[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
