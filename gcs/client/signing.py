@@ -17,6 +17,7 @@ interface may read from any thread.
 
 from __future__ import annotations
 
+import dataclasses
 import secrets
 from dataclasses import dataclass, field
 
@@ -143,13 +144,13 @@ class SigningMonitor:
 
     def snapshot(self) -> SigningHealth:
         s = self.session
-        seen = {"signed_in": self.signed_in, "unsigned_in": self.unsigned_in}
+        seen = SigningHealth(signed_in=self.signed_in, unsigned_in=self.unsigned_in,
+                             peer_link_ids=tuple(self._link_ids), vehicle=dict(self.vehicle))
         if s is None or not s.active:
-            return SigningHealth(**seen, peer_link_ids=tuple(self._link_ids), vehicle=dict(self.vehicle))
+            return seen
         last = s.last_rejected
-        return SigningHealth(key_id=s.key_id, link_id=s.link_id, verified=s.counts["ok"],
-                             unsigned_allowed=s.counts["unsigned_allowed"],
-                             rejected={r: s.counts[r] for r in REJECT_REASONS},
-                             last_rejected=None if last is None else
-                             f"{last.reason} {last.sysid}/{last.compid} msg {last.msg_id}",
-                             **seen, peer_link_ids=tuple(self._link_ids), vehicle=dict(self.vehicle))
+        return dataclasses.replace(seen, key_id=s.key_id, link_id=s.link_id, verified=s.counts["ok"],
+                                   unsigned_allowed=s.counts["unsigned_allowed"],
+                                   rejected={r: s.counts[r] for r in REJECT_REASONS},
+                                   last_rejected=None if last is None else
+                                   f"{last.reason} {last.sysid}/{last.compid} msg {last.msg_id}")

@@ -49,7 +49,8 @@ class FastWriter(Writer):
     def release(self) -> None:
         """End a hold: close the open chunk if it is full."""
         self.hold = False
-        if self._fast and self._builder.record_writer._buffer.tell() > self._chunk_limit:
+        b = self._builder
+        if self._fast and b is not None and b.record_writer._buffer.tell() > self._chunk_limit:
             self._Writer__maybe_finalize_chunk()  # type: ignore[attr-defined]
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
