@@ -19,15 +19,16 @@ from __future__ import annotations
 
 import dataclasses
 import secrets
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from link.codec import Frame
 from link.signing import IFLAG_SIGNED, Verdict
-from link.signing_session import REJECT_REASONS, SigningSession
+from link.signing_session import COUNTER_NAMES, REJECT_REASONS, SigningSession
 
-#: the vehicle's NAMED_VALUE_INT signing counters (sim_vehicle/vehicle/core.py) and the reason each one counts
-VEHICLE_COUNTERS: dict[str, str] = {"SIGN_OK": "ok", "SIGN_UNSIG": "unsigned", "SIGN_BAD": "bad_signature",
-                                    "SIGN_RPLAY": "replay", "SIGN_STALE": "stale_stream", "SIGN_FUTUR": "future"}
+#: the vehicle's NAMED_VALUE_INT signing counters (``link.signing_session.COUNTER_NAMES``) -> the reason each counts
+VEHICLE_COUNTERS: dict[str, str] = {name: reason for reason, name in COUNTER_NAMES.items()}
 
 
 def new_link_id() -> int:
@@ -89,10 +90,11 @@ class SigningMonitor:
 
     MAX_LINK_IDS = 16
 
-    def __init__(self, key: bytes | None, link_id: int | None = None) -> None:
+    def __init__(self, key: bytes | None, link_id: int | None = None, *,
+                 clock: Callable[[], float] = time.time) -> None:
         self.session: SigningSession | None = None
         if key is not None:
-            self.session = SigningSession(key, link_id=new_link_id() if link_id is None else link_id)
+            self.session = SigningSession(key, clock=clock, link_id=new_link_id() if link_id is None else link_id)
         self.signed_in = 0
         self.unsigned_in = 0
         self._link_ids: list[int] = []

@@ -38,9 +38,7 @@ def _record(path: Path, *, client_key: bytes | None, vehicle_key: bytes | None =
     vehicle = Codec(sysid=1, compid=1, signing=None if vehicle_key is None else SigningSession(
         vehicle_key, link_id=4, clock=lambda: t_ns / 1e9))
     spoofer = Codec(sysid=1, compid=1)
-    mon = SigningMonitor(client_key, 9)
-    if mon.session is not None:
-        mon.session.clock = lambda: t_ns / 1e9
+    mon = SigningMonitor(client_key, 9, clock=lambda: t_ns / 1e9)
     client = Codec(sysid=255, compid=190, signing=mon.session)
     t_ns = T0_NS
     last = b""
@@ -123,7 +121,7 @@ def test_an_unsigned_vehicle_with_a_keyed_client_is_all_refused_and_says_so(tmp_
 
 
 def test_old_raw_records_without_signing_fields_are_read_from_their_bytes() -> None:
-    signed = Codec(sysid=1, compid=1, signing=SigningSession(KEY, link_id=42)).encode(
+    signed = Codec(sysid=1, compid=1, signing=SigningSession(KEY, clock=lambda: T0_NS / 1e9, link_id=42)).encode(
         mav.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3))
     plain = Codec(sysid=1, compid=1).encode(mav.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3))
     c = SigningCounter()

@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import hashlib
 import json
+import time
 from pathlib import Path
 
 from jsonschema import Draft202012Validator
@@ -25,7 +26,7 @@ from link.codec import Codec
 from link.dialect import MAVLinkMessage, mav
 from link.heartbeat import heartbeat_message
 from link.signing import frame_info, verify
-from link.signing_session import SigningSession
+from link.signing_session import SigningSession, key_id
 from tests.gcs.test_client_services import MemoryTransport
 
 KEY = hashlib.sha256(b"ground station test").digest()
@@ -48,7 +49,8 @@ class SignedAutopilot:
 
     def __init__(self, transport: MemoryTransport, key: bytes | None) -> None:
         self.transport = transport
-        self.codec = Codec(sysid=1, compid=1, signing=None if key is None else SigningSession(key, link_id=3))
+        session = None if key is None else SigningSession(key, clock=time.time, link_id=3)
+        self.codec = Codec(sysid=1, compid=1, signing=session)
 
     def frame(self, msg: MAVLinkMessage) -> bytes:
         return self.codec.encode(msg)
@@ -103,7 +105,8 @@ def test_signed_link_drops_refused_frames_counts_them_and_records_them_raw(tmp_p
                 await _settle()
                 ap.deliver(good)  # a replay of a captured frame
                 ap.deliver(Codec(sysid=1, compid=1).encode(_text("unsigned spoof")))
-                ap.deliver(Codec(sysid=1, compid=1, signing=SigningSession(OTHER)).encode(_text("wrong key")))
+                wrong = Codec(sysid=1, compid=1, signing=SigningSession(OTHER, clock=time.time))
+                ap.deliver(wrong.encode(_text("wrong key")))
                 await _settle()
                 v._send_heartbeat(0.0)  # one frame of ours
                 await _settle()
@@ -111,7 +114,7 @@ def test_signed_link_drops_refused_frames_counts_them_and_records_them_raw(tmp_p
                 assert texts == ["signed and good"]  # the refused ones never reached the state
                 sg = v.signing
                 assert sg == v.link.signing
-                assert sg.active and sg.key_id == SigningSession(KEY).key_id and sg.link_id == OUR_LINK_ID
+                assert sg.active and sg.key_id == key_id(KEY) and sg.link_id == OUR_LINK_ID
                 assert sg.verified == 2  # the HEARTBEAT and the good text
                 assert sg.rejected == {"unsigned": 1, "bad_signature": 1, "replay": 1, "stale_stream": 0,
                                        "future": 0}

@@ -75,7 +75,8 @@ def test_sim_with_a_key_shows_signed_then_bad_signatures() -> None:
             sim = app.sim
             assert sim is not None and sim.private_dir is not None
             key_file = sim.private_dir / "signing.key"
-            assert stat.S_IMODE(key_file.stat().st_mode) == 0o600 and stat.S_IMODE(sim.private_dir.stat().st_mode) == 0o700
+            assert stat.S_IMODE(key_file.stat().st_mode) == 0o600
+            assert stat.S_IMODE(sim.private_dir.stat().st_mode) == 0o700
             assert KEY.hex() not in " ".join(sim.argv) and str(key_file) in sim.argv
             assert _banner(app).text.startswith("SIGNING with key")  # before the first snapshot
             await _until(pilot, lambda: screen.vehicle is not None and _banner(app).level == "-signed"
