@@ -31,6 +31,7 @@ from typing import Any, TypeVar
 
 from gcs.client.health import LinkHealth
 from gcs.client.recording import RecorderLike
+from gcs.client.signing import SigningHealth
 from gcs.client.state import State
 from gcs.client.vehicle import Vehicle
 
@@ -159,6 +160,11 @@ class ThreadedVehicle:
     def link(self) -> LinkHealth:
         """The latest link health published by the link thread (at most PUBLISH_PERIOD_S old)."""
         return self._snapshot()[1]
+
+    @property
+    def signing(self) -> SigningHealth:
+        """The link's signing, from the latest published link health (``link.signing``)."""
+        return self._snapshot()[1].signing
 
     @property
     def sysid(self) -> int:

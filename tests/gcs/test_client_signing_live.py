@@ -24,8 +24,10 @@ import pytest
 from gcs.analysis import analyse_file
 from gcs.client import CommandTimeout, ConnectTimeout, Vehicle
 from gcs.recorder import Recorder, read_topics
+from gcs.sim_process import SimVehicle
 from link.codec import Codec
 from link.dialect import mav
+from link.signing_store import SigningState, default_state_path
 from tests.interop.conftest import VehicleProc, vehicle_process  # noqa: F401  (fixture)
 
 T = TypeVar("T")
@@ -139,3 +141,45 @@ def test_a_spoofed_unsigned_frame_is_dropped_counted_and_kept_raw(vehicle_proces
     assert not any("spoofed" in o["text"] for _, _, o in topics.get("/mavlink/STATUSTEXT", []))
     refused = [o for _, _, o in topics["/mavlink/raw"] if o.get("verdict") == "unsigned"]
     assert len(refused) == 3 and all(o["signed"] is False and o["msg_id"] == 253 for o in refused)
+
+
+@pytest.mark.timeout(90)
+def test_a_vehicle_gcs_starts_without_a_key_ignores_a_key_stored_by_an_earlier_session(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A key an earlier SETUP_SIGNING left in $XDG_STATE_HOME would make a plain ``sim-vehicle`` sign (and refuse
+    our unsigned commands); the vehicle ``gcs`` starts (``gcs.sim_process.SimVehicle``) uses a fresh state instead.
+    The control: the same vehicle started by hand with that environment does sign."""
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "xdg"))
+    SigningState(default_state_path(1), 1).save(KEY, 0, time.time())
+    sim = SimVehicle(speed=4.0, log_path=tmp_path / "sim.log")
+    sim.start()
+    try:
+        async def go() -> None:
+            v = await Vehicle.connect(sim.url, timeout_s=30)
+            try:
+                await _bounded(v.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION))
+                assert v.signing.signed_in == 0 and v.signing.unsigned_in > 0
+            finally:
+                await v.close()
+
+        asyncio.run(go())
+    finally:
+        sim.stop()
+    assert sim.private_dir is None and default_state_path(1).exists()  # its own state went with it; ours stayed
+
+
+@pytest.mark.timeout(60)
+def test_the_stored_key_control_signs(vehicle_process, tmp_path: Path,  # noqa: F811
+                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "xdg"))
+    SigningState(default_state_path(1), 1).save(KEY, 0, time.time())
+    vp: VehicleProc = vehicle_process()
+
+    async def go() -> None:
+        v = await Vehicle.connect(f"udpin://127.0.0.1:{vp.port}", timeout_s=30, signing_key=KEY)
+        try:
+            await _until(lambda: v.signing.verified > 10, 10, "verified frames")
+        finally:
+            await v.close()
+
+    asyncio.run(go())

@@ -531,3 +531,29 @@ def test_json_timeline_is_in_vehicle_milliseconds(tmp_path: Path) -> None:
     doc = document(cfg, [r])
     timeline = doc["laws"]["astrl"]["timeline_s"]
     assert timeline["gust_start"] == 7.2 and timeline["gust_end"] == 7.31 and math.isnan(timeline["land"])
+
+
+@pytest.mark.timeout(150)
+def test_a_signing_key_signs_the_link_and_reaches_the_vehicle(tmp_path: Path) -> None:
+    """--signing-key: the vehicle started is given the same key (it refuses what is unsigned, so the flight itself
+    shows it got it), every frame both ways is signed and verified, the JSON names the key by its id only."""
+    import hashlib
+
+    from link.signing_session import key_id
+
+    key = hashlib.sha256(b"experiment signing test").digest()
+    key_file = tmp_path / "k.key"
+    key_file.write_bytes(key)
+    key_file.chmod(0o600)
+    p = _gcs("--laws", "astrl", "--duration", "1", "--speed", "10", "--out", "o", "--json", "r.json",
+             "--signing-key", key_file, cwd=tmp_path, timeout=120)
+    assert p.returncode == 0, p.stdout + p.stderr
+    doc = json.loads((tmp_path / "r.json").read_text())
+    assert doc["signing_key_id"] == key_id(key) and key.hex() not in (tmp_path / "r.json").read_text()
+    sg = doc["laws"]["astrl"]["signing"]
+    assert sg["rx"]["signed_fraction"] == 1.0 and sg["tx"]["signed_fraction"] == 1.0
+    assert sg["verified_live"] and sg["any_failed"] is False and sg["live"]["failed"] == 0
+    log = (tmp_path / doc["laws"]["astrl"]["vehicle_log"]).read_text()
+    assert "Signing: refused" not in log
+    for pid in _started_pids(p.stderr):
+        assert not _pid_alive(pid)
