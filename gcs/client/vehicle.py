@@ -37,6 +37,7 @@ from link.heartbeat import PeerTracker, heartbeat_message
 from link.service import Output
 from link.statustext import StatusTextJoiner
 from link.transport import Transport, open_transport
+from link.transport_udp import UdpInTransport
 
 log = logging.getLogger(__name__)
 
@@ -68,6 +69,11 @@ class Vehicle(FlatApi):
     def __init__(self, transport: Transport, recorder: RecorderLike | None = None,
                  signing: SigningMonitor | None = None) -> None:
         self._transport = transport
+        #: a udpin link learns a peer only from a datagram with an accepted frame, never from any datagram: a
+        #: forged source address must not make us send to a third party (docs/security.md)
+        self._udpin = transport if isinstance(transport, UdpInTransport) else None
+        if self._udpin is not None:
+            self._udpin.learn_peers = False
         self._hook = RecordHook(recorder)
         self._loop = asyncio.get_running_loop()
         self._signing = signing if signing is not None else SigningMonitor(None)
@@ -268,7 +274,10 @@ class Vehicle(FlatApi):
             changed = False
             log_ns = time.time_ns() if self._hook.recorder is not None else 0
             signing = self._signing
-            for frame in decode(data):
+            frames = decode(data)
+            if self._udpin is not None and (frames or self._codec.unknown_frames):
+                self._udpin.admit(addr)  # a peer only once a frame of it was accepted (signed, with a key)
+            for frame in frames:
                 self._hook.rx(frame, log_ns, signing.verdict(frame))
                 try:
                     changed |= self._on_frame(frame, addr, now)

@@ -4,7 +4,8 @@
   vehicle's own SIGN_* counters), the recording analyses as wholly signed and verified live;
 * without a key: the link works (nothing is checked) but the vehicle refuses our commands, and both sides say so;
 * with another key: nothing of the vehicle's is accepted: the connection times out and says why;
-* a spoofed unsigned frame sent to our port is dropped, counted, and kept raw with its verdict.
+* a spoofed unsigned frame sent to our port is dropped, counted, and kept raw with its verdict, and its source
+  address does not become a peer we send to.
 
 Every wait is bounded; every process is stopped by the fixture.
 """
@@ -128,8 +129,11 @@ def test_a_spoofed_unsigned_frame_is_dropped_counted_and_kept_raw(vehicle_proces
                 with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
                     for _ in range(3):
                         s.sendto(spoof, ("127.0.0.1", vp.port))
-                await _until(lambda: v.signing.rejected.get("unsigned", 0) >= 3, 10, "three refused frames")
+                    spoofer = s.getsockname()
+                    await _until(lambda: v.signing.rejected.get("unsigned", 0) >= 3, 10, "three refused frames")
                 await asyncio.sleep(0.2)
+                peers = v._transport.peers  # type: ignore[attr-defined]
+                assert spoofer not in peers and len(peers) == 1  # no reflection to a forged source
                 assert not any("spoofed" in t.text for t in v.state.statustext)
                 assert v.signing.last_rejected is not None and v.signing.last_rejected.startswith("unsigned 1/1")
                 assert v.link.signing.rejected["unsigned"] >= 3
