@@ -31,6 +31,7 @@ from typing import Any, TypeVar
 
 from gcs.client.health import LinkHealth
 from gcs.client.recording import RecorderLike
+from gcs.client.signing import SigningHealth
 from gcs.client.state import State
 from gcs.client.vehicle import Vehicle
 
@@ -112,11 +113,13 @@ class ThreadedVehicle:
 
     @classmethod
     async def connect(cls, url: str = "udpin://0.0.0.0:14550", *, timeout_s: float = 10.0,
-                      recorder: RecorderLike | None = None) -> ThreadedVehicle:
-        """As ``Vehicle.connect`` (same errors), with the link on a new thread."""
+                      recorder: RecorderLike | None = None, signing_key: bytes | None = None,
+                      signing_link_id: int | None = None) -> ThreadedVehicle:
+        """As ``Vehicle.connect`` (same arguments and errors), with the link on a new thread."""
         thread = LinkThread()
         try:
-            vehicle = await thread.run(Vehicle.connect(url, timeout_s=timeout_s, recorder=recorder))
+            vehicle = await thread.run(Vehicle.connect(url, timeout_s=timeout_s, recorder=recorder,
+                                                       signing_key=signing_key, signing_link_id=signing_link_id))
         except BaseException:
             thread.stop()
             raise
@@ -157,6 +160,11 @@ class ThreadedVehicle:
     def link(self) -> LinkHealth:
         """The latest link health published by the link thread (at most PUBLISH_PERIOD_S old)."""
         return self._snapshot()[1]
+
+    @property
+    def signing(self) -> SigningHealth:
+        """The link's signing, from the latest published link health (``link.signing``)."""
+        return self._snapshot()[1].signing
 
     @property
     def sysid(self) -> int:
