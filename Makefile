@@ -2,7 +2,7 @@
 #              recording to flights/<UTC time>.mcap
 # make test  - set up .venv (if needed), run the lint gates (make lint), then the whole test suite
 # make test-fast - the same set-up, then only the pure, in-memory tests (no processes, no sockets, not slow;
-#              markers set by tests/conftest.py): < 1 min
+#              markers set by tests/conftest.py), on two pytest-xdist workers: < 1 min
 # make lint  - ruff check . and mypy (strict on link/ and controllers/, the rest within mypy-baseline.txt)
 # make test-px4 - the real-PX4 SITL flights (tests/px4), when PX4_BUILD points at a build; says SKIPPED otherwise
 # make test-jmavsim - our autopilot flies jMAVSim (tests/jmavsim), when JMAVSIM_JAR names its built jar; else SKIPPED
@@ -53,7 +53,7 @@ test: lint $(VENV)/.compiled
 	exit $$rc
 
 test-fast: $(VENV)/.compiled
-	@$(PY) -m pytest -q -m "not process and not slow" $(PYTEST_ARGS); rc=$$?; \
+	@$(PY) -m pytest -q -n 2 -m "not process and not slow" $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test-fast: pytest collected no tests (exit 5): failing" >&2; fi; \
 	exit $$rc
 
