@@ -12,13 +12,11 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import os
-import pty
 import signal
 import socket
 import subprocess
 import threading
 import time
-import tty
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +30,7 @@ from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
 from tests.interop.conftest import BIN, free_port  # noqa: E402
 from tests.interop.proc_util import stop_process
+from tests.interop.pty_pair import null_modem
 
 pytestmark = pytest.mark.timeout(150)
 UP_TIMEOUT_S = 30.0
@@ -424,31 +423,7 @@ def test_lockstep_same_seed_same_trajectory_and_sigstop_pauses_time(spawn: Calla
 
 
 def test_serial_link_over_a_pty_pair_with_gcs_routed_through_the_bridge(spawn: Callable[..., Proc]) -> None:
-    fds = []
-    try:
-        m1, s1 = pty.openpty()
-        m2, s2 = pty.openpty()
-        fds = [m1, s1, m2, s2]
-        for fd in fds:
-            tty.setraw(fd)
-        # a null-modem between the two slaves: copy master1 <-> master2 in a thread
-        stop = threading.Event()
-
-        def pump() -> None:
-            import select
-
-            while not stop.is_set():
-                r, _, _ = select.select([m1, m2], [], [], 0.1)
-                for fd in r:
-                    try:
-                        data = os.read(fd, 65536)
-                    except OSError:
-                        return
-                    os.write(m2 if fd == m1 else m1, data)
-
-        th = threading.Thread(target=pump, daemon=True)
-        th.start()
-        dev_b, dev_a = os.ttyname(s1), os.ttyname(s2)
+    with null_modem() as (dev_b, dev_a):
         g_bridge, g_ap = free_port(), free_port()
         bridge = spawn("bridge", "hil", "--autopilot", f"serial://{dev_b}:921600", "--out",
                        f"udpout://127.0.0.1:{g_bridge}", "--speed", "4")
@@ -483,12 +458,6 @@ def test_serial_link_over_a_pty_pair_with_gcs_routed_through_the_bridge(spawn: C
         finally:
             gcs.close()
         assert "lockstep: first HIL_ACTUATOR_CONTROLS" in bridge.log()
-        stop.set()
-        th.join(timeout=2)
-    finally:
-        for fd in fds:
-            with contextlib.suppress(OSError):
-                os.close(fd)
 
 
 # ---------------------------------------------------------------------------------------------- bad input

@@ -6,16 +6,11 @@ forwarded to the autopilot. Loopback only, free ports, bounded waits, every proc
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import math
 import os
-import pty
-import select
-import threading
 import time
-import tty
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 
 import pytest
 
@@ -23,43 +18,12 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from tests.interop.conftest import free_port  # noqa: E402
+from tests.interop.pty_pair import null_modem  # noqa: E402
 from tests.interop.test_hil_loop import UP_TIMEOUT_S, Proc, spawn  # noqa: E402, F401 - spawn is a fixture
 
 pytestmark = pytest.mark.timeout(150)
 PASSPHRASE = "hil signing test"
 KEY = hashlib.sha256(PASSPHRASE.encode()).digest()
-
-
-@contextlib.contextmanager
-def null_modem() -> Iterator[tuple[str, str]]:
-    """Two pty slaves joined by a thread copying between their masters: (device A, device B)."""
-    m1, s1 = pty.openpty()
-    m2, s2 = pty.openpty()
-    fds = [m1, s1, m2, s2]
-    for fd in fds:
-        tty.setraw(fd)
-    stop = threading.Event()
-
-    def pump() -> None:
-        while not stop.is_set():
-            r, _, _ = select.select([m1, m2], [], [], 0.1)
-            for fd in r:
-                try:
-                    data = os.read(fd, 65536)
-                except OSError:
-                    return
-                os.write(m2 if fd == m1 else m1, data)
-
-    th = threading.Thread(target=pump, daemon=True)
-    th.start()
-    try:
-        yield os.ttyname(s1), os.ttyname(s2)
-    finally:
-        stop.set()
-        th.join(timeout=2)
-        for fd in fds:
-            with contextlib.suppress(OSError):
-                os.close(fd)
 
 
 def ack_for(gcs: mavutil.mavfile, command: int, compid: int, timeout_s: float = 3.0) -> int | None:
