@@ -28,6 +28,8 @@ SUBCOMMANDS: tuple[str, ...] = (
     "gcs.analysis.cli",  # gcs analyse
     "gcs.convert.cli",  # gcs convert
     "gcs.experiment",  # gcs experiment
+    "gcs.files.cli_params",  # gcs params save|load|diff
+    "gcs.files.cli_mission",  # gcs mission save|load|convert
 )
 
 
@@ -59,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if args.command is None:
-        parser.error("missing command (expected: tui, analyse, convert or experiment)")
+        parser.error("missing command (expected: tui, analyse, convert, experiment, params or mission)")
     try:
         return int(args.func(args))
     except BrokenPipeError:  # `gcs analyse F | head -1`: the reader is gone; end quietly
