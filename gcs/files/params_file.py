@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gcs.files.errors import FileFormatError, read_text, write_text_atomic
+from gcs.files.plan import f32_text
 from link.dialect import mav
 from link.params import MAX_NAME_LEN, REAL32, SUPPORTED_TYPES, encode_value
 
@@ -183,10 +184,10 @@ def read_params(path: str | Path) -> ParamFile:
 
 def value_text(value: float, ptype: int | None, *, qgc: bool) -> str:
     """A value as written: integers as integers; floats at QGroundControl's full precision (``%.18f``) or,
-    for MAVProxy's format, the shortest text that reads back as the same number."""
+    for MAVProxy's format, the shortest text that reads back as the same float32 (``0.3``)."""
     if not is_float_type(ptype):
         return str(int(value))
-    return f"{value:.18f}" if qgc else repr(float(value))
+    return f"{value:.18f}" if qgc else f32_text(value)
 
 
 def format_qgc(entries: Iterable[ParamEntry], *, sysid: int = 1, stack: str = "PX4 Pro",

@@ -13,6 +13,8 @@ import functools
 import math
 from dataclasses import dataclass, replace
 
+import numpy as np
+
 from link.dialect import mav
 from link.mission import FENCE, MISSION, RALLY, MissionItem
 
@@ -93,11 +95,31 @@ def for_file(item: MissionItem) -> MissionItem:
     return replace(item, frame=FILE_FRAME.get(item.frame, item.frame))
 
 
+def f32_text(v: float) -> str:
+    """The shortest text that reads back as the same float32 (the wire's param1..4 and z): ``0.3``, not
+    ``0.30000001192092896``; ``nan`` for NaN. Raises ValueError for infinities and values beyond float32."""
+    if math.isnan(v):
+        return "nan"
+    with np.errstate(over="raise"):
+        try:
+            x = np.float32(v)
+        except FloatingPointError:
+            raise ValueError(f"{v!r} is beyond float32") from None
+    if not np.isfinite(x):
+        raise ValueError(f"{v!r} cannot be written to a plan file")
+    return str(x)
+
+
 def same_item(a: MissionItem, b: MissionItem) -> bool:
-    """Field-wise equality where NaN equals NaN (unused params are NaN on both sides)."""
+    """Equality as on the wire: float fields compared as float32, NaN equal to NaN."""
     fa, fb = vars(a), vars(b)
-    return all(x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y))
-               for x, y in ((fa[k], fb[k]) for k in fa))
+
+    def same(x: object, y: object) -> bool:
+        if isinstance(x, float) and isinstance(y, float):
+            return bool(np.float32(x) == np.float32(y)) or (math.isnan(x) and math.isnan(y))
+        return x == y
+
+    return all(same(fa[k], fb[k]) for k in fa)
 
 
 def renumber(items: list[MissionItem], mission_type: int) -> tuple[MissionItem, ...]:
@@ -107,4 +129,4 @@ def renumber(items: list[MissionItem], mission_type: int) -> tuple[MissionItem, 
 
 
 __all__ = ["CIRCLE_CMDS", "FENCE", "GLOBAL_FRAMES", "MISSION", "POLYGON_CMDS", "Plan", "RALLY", "RALLY_CMD",
-           "command_name", "file_xy", "for_file", "make_item", "renumber", "same_item", "xy_scale"]
+           "command_name", "file_xy", "for_file", "f32_text", "make_item", "renumber", "same_item", "xy_scale"]

@@ -35,6 +35,7 @@ from gcs.files.plan import (
     RALLY,
     RALLY_CMD,
     Plan,
+    f32_text,
     file_xy,
     for_file,
     make_item,
@@ -55,7 +56,7 @@ class _Bad(Exception):
 
 
 def _num(v: float) -> float | None:
-    return None if math.isnan(v) else float(v)
+    return None if math.isnan(v) else float(f32_text(v))
 
 
 def _get(obj: Any, key: str, where: str, kind: type | tuple[type, ...], *, required: bool = True) -> Any:

@@ -13,16 +13,16 @@ writing, ``"first-line"`` (default, when a home is known) writes it, ``"none"`` 
 (what MAVProxy uploads to a PX4-style vehicle unchanged).
 
 Numbers are written so they read back as the same values: lat / lon with 7 decimals (exactly the degE7 on
-the wire), the others as Python's shortest round-trip text; NaN as ``nan`` (as MAVProxy's ``%f`` does).
+the wire), the others as the shortest text that reads back as the same float32 (what the wire carries);
+NaN as ``nan`` (as MAVProxy's ``%f`` does).
 """
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 from gcs.files.errors import FileFormatError, read_text, write_text_atomic
-from gcs.files.plan import GLOBAL_FRAMES, MISSION, Plan, file_xy, for_file, make_item, renumber
+from gcs.files.plan import GLOBAL_FRAMES, MISSION, Plan, f32_text, file_xy, for_file, make_item, renumber
 from link.dialect import mav
 from link.mission import MissionItem
 
@@ -107,9 +107,7 @@ def read_wpl(path: str | Path, *, home: str = HOME_AUTO) -> Plan:
 
 
 def _num(v: float) -> str:
-    if math.isinf(v):
-        raise ValueError(f"{v!r} cannot be written to a plan file")
-    return "nan" if math.isnan(v) else repr(float(v))
+    return f32_text(v)
 
 
 def _xy(v: float, frame: int) -> str:

@@ -15,6 +15,7 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Log, Static
 
 from gcs.client import GcsError, Vehicle
+from gcs.tui import file_dialogs
 from gcs.tui.forms import Field, FormScreen
 from gcs.tui.models import MissionPlan, Waypoint, check_waypoint, parse_number
 from gcs.tui.session import Session
@@ -54,6 +55,8 @@ class MissionScreen(Screen[None]):
         Binding("f", "download", "Fetch"),
         Binding("c", "clear", "Clear"),
         Binding("S", "start", "Start"),
+        Binding("w", "save_file", "Save"),
+        Binding("o", "open_file", "Open"),
         Binding("escape,m", "back", "Back"),
     ]
 
@@ -236,6 +239,12 @@ class MissionScreen(Screen[None]):
             await v.start_mission()
 
         self._op("start mission", start)
+
+    def action_save_file(self) -> None:
+        file_dialogs.save_plan(self)
+
+    def action_open_file(self) -> None:
+        file_dialogs.open_plan(self)
 
     def action_back(self) -> None:
         self.app.pop_screen()

@@ -19,6 +19,7 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Input, Static
 
 from gcs.client import GcsError
+from gcs.tui import file_dialogs
 from gcs.tui.forms import Field, FormScreen
 from gcs.tui.models import parse_number
 from gcs.tui.session import Session
@@ -64,6 +65,9 @@ class ParamsScreen(Screen[None]):
     BINDINGS = [
         Binding("r", "reload", "Reload"),
         Binding("slash", "search", "Search", key_display="/"),
+        Binding("w", "save_file", "Save"),
+        Binding("o", "load_file", "Load"),
+        Binding("D", "diff_file", "Diff"),
         Binding("escape,p", "back", "Back"),
     ]
 
@@ -215,6 +219,15 @@ class ParamsScreen(Screen[None]):
             self.say(f"{name} = {value:g} (confirmed by the vehicle)")
 
         self.run_worker(set_it(), group="params", exclusive=True, exit_on_error=False)
+
+    def action_save_file(self) -> None:
+        file_dialogs.save_params(self)
+
+    def action_load_file(self) -> None:
+        file_dialogs.load_params_file(self)
+
+    def action_diff_file(self) -> None:
+        file_dialogs.diff_params_file(self)
 
     def action_back(self) -> None:
         self.app.pop_screen()
