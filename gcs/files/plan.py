@@ -80,8 +80,9 @@ def make_item(seq: int, frame: int, command: int, params: tuple[float, float, fl
     if current not in (0, 1) or autocontinue not in (0, 1):
         raise ValueError(f"current and autocontinue must be 0 or 1, got {current}, {autocontinue}")
     return MissionItem(seq=seq, frame=frame, command=command, current=current, autocontinue=autocontinue,
-                       param1=params[0], param2=params[1], param3=params[2], param4=params[3],
-                       x=round(x_file * scale), y=round(y_file * scale), z=z, mission_type=mission_type)
+                       param1=float(params[0]), param2=float(params[1]), param3=float(params[2]),
+                       param4=float(params[3]), x=round(x_file * scale), y=round(y_file * scale), z=float(z),
+                       mission_type=mission_type)
 
 
 def file_xy(item: MissionItem) -> tuple[float, float]:

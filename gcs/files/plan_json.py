@@ -232,7 +232,7 @@ def _fence_json(items: tuple[MissionItem, ...]) -> dict[str, Any]:
             i += n
         elif it.command in CIRCLE_CMDS:
             lat, lon = file_xy(it)
-            circles.append({"circle": {"center": [lat, lon], "radius": it.param1},
+            circles.append({"circle": {"center": [lat, lon], "radius": _num(it.param1)},
                             "inclusion": it.command == CIRCLE_CMDS[0], "version": 1})
             i += 1
         else:
@@ -244,7 +244,7 @@ def _rally_json(items: tuple[MissionItem, ...]) -> dict[str, Any]:
     for i, it in enumerate(items):
         if it.command != RALLY_CMD:
             raise ValueError(f"rally item {i}: command {it.command} is not MAV_CMD_NAV_RALLY_POINT")
-    return {"points": [[*file_xy(it), it.z] for it in items], "version": 2}
+    return {"points": [[*file_xy(it), _num(it.z)] for it in items], "version": 2}
 
 
 def format_plan_json(plan: Plan) -> str:
