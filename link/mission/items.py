@@ -109,10 +109,12 @@ class MissionSetCurrent:
 
 @dataclass(frozen=True)
 class MissionUploadFailed:
-    """An upload ended without storing anything; the previous mission of this type is kept."""
+    """An upload ended without storing anything; the previous mission of this type is kept. ``refused``: the
+    server's ``validate`` judged the items (``reason`` says why), rather than the transfer failing."""
 
     mission_type: int
     reason: str
+    refused: bool = False
 
 
 # --- events: client side -------------------------------------------------------------------------

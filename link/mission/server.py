@@ -17,11 +17,14 @@ Loss handling (what PX4's ``mavlink_mission.cpp`` does, plus answer repeats for 
 * An uploader that sends MISSION_ACK(OPERATION_CANCELLED) after we stored its upload, before it sent
   anything else (its ACK was lost and it gave up), gets the previous mission restored: the vehicle does
   not keep a mission its ground station reported as failed. Within ``rollback_window_s`` only.
+* ``validate`` (optional) judges a complete upload before it is stored: a (MAV_MISSION_RESULT, reason) ends
+  the upload with that ACK and ``MissionUploadFailed(reason)``, and the previous items of that type stay.
 """
 
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from link.codec import Frame
@@ -54,6 +57,8 @@ _Peer = tuple[int, int]
 #: s without a poll or a frame beyond which the caller was stalled: a re-request due then waits STALL_S / 2.
 STALL_S = 0.1
 _KEEPS_DONE = frozenset({"MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK"})  # the uploader has not moved on
+#: A complete upload's judge: (mission_type, items) -> None to store it, or (MAV_MISSION_RESULT, reason).
+Validator = Callable[[int, tuple[MissionItem, ...]], "tuple[int, str] | None"]
 
 
 @dataclass
@@ -74,6 +79,7 @@ class MissionServer(_Machine):
         sysid: our system id. compid: our component id.
         item_timeout_s, max_item_timeout_s, silence_timeout_s, answer_repeats, repeat_s, rollback_window_s:
             see the module docstring (seconds of the caller's ``now_s``).
+        validate: judges each complete upload before it is stored (module docstring).
     """
 
     _table = _SERVER_TABLE
@@ -81,7 +87,7 @@ class MissionServer(_Machine):
 
     def __init__(self, *, sysid: int, compid: int, item_timeout_s: float = 0.25, silence_timeout_s: float = 5.0,
                  answer_repeats: int = 2, repeat_s: float = 0.1, rollback_window_s: float = 30.0,
-                 max_item_timeout_s: float = 0.4) -> None:
+                 max_item_timeout_s: float = 0.4, validate: Validator | None = None) -> None:
         for name, value in (("item_timeout_s", item_timeout_s), ("silence_timeout_s", silence_timeout_s),
                             ("repeat_s", repeat_s), ("rollback_window_s", rollback_window_s)):
             _positive(name, value)
@@ -101,6 +107,7 @@ class MissionServer(_Machine):
         self._wait = MissionTimeouts(item_s=item_timeout_s, max_item_s=max(max_item_timeout_s, item_timeout_s))
         self._asked_s: float | None = None
         self._last_seen_s = -1e9  # now_s of the last poll or handle
+        self.validate = validate
 
     def items(self, mission_type: int = MISSION) -> tuple[MissionItem, ...]:
         """The stored items of ``mission_type`` (0 mission, 1 fence, 2 rally)."""
@@ -185,6 +192,10 @@ class MissionServer(_Machine):
         if len(self._got) < self._count:
             out.messages.append(self._request(len(self._got), now_s, fresh=True))
             return _Step.STAY
+        refused = self.validate(self._type, tuple(self._got)) if self.validate is not None else None
+        if refused is not None:
+            log.warning("upload of mission type %d refused: %s", self._type, refused[1])
+            return self._finish(out, refused[0], MissionUploadFailed(self._type, refused[1], True), now_s)
         self._done = _Stored(self._peer, self._type, self._count - 1, self._store[self._type], now_s)
         self._store[self._type] = tuple(self._got)
         return self._finish(out, mav.MAV_MISSION_ACCEPTED, MissionUploaded(self._type, tuple(self._got)), now_s)

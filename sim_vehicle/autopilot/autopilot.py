@@ -8,7 +8,8 @@ time. All positions are ENU metres around home.
 
 The autopilot is composed of parts that hold their own state: ``loop`` (``flight.ControlLoop``: set-point,
 heading, the law and its integrators, rotor commands), ``mission`` (``mission_exec.MissionExecutor``),
-``rtl`` (``flight.Rtl``), ``touchdown`` (``flight.Touchdown``) and ``gcs_failsafe`` (``flight.GcsFailsafe``).
+``rtl`` (``flight.Rtl``), ``touchdown`` (``flight.Touchdown``), ``gcs_failsafe`` (``flight.GcsFailsafe``) and
+``geofence`` (``geofence.Geofence``: the fence it enforces, the rally points RTL returns to).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from controllers.params import ControlParams
 from link.dialect import MAVLinkMessage, mav
 from link.mission import MissionItem
 from sim_vehicle.autopilot.flight import ControlLoop, GcsFailsafe, Rtl, Touchdown
+from sim_vehicle.autopilot.geofence import Geofence
 from sim_vehicle.autopilot.handover import handover_integrators
 from sim_vehicle.autopilot.mission_exec import MissionExecutor
 from sim_vehicle.autopilot.modes import LANDED_IN_AIR, LANDED_LANDING, LANDED_ON_GROUND, LANDED_TAKEOFF, Mode
@@ -64,6 +66,7 @@ class Autopilot:
         self.rtl = Rtl()
         self.touchdown = Touchdown()
         self.gcs_failsafe = GcsFailsafe()
+        self.geofence = Geofence()
         self.armed = False
         self.mode = Mode.LOITER
         self.landed_state = LANDED_ON_GROUND
@@ -118,8 +121,8 @@ class Autopilot:
 
     @property
     def failsafe(self) -> str:
-        """The active failsafe ("gcs") or ""."""
-        return self.gcs_failsafe.active
+        """The active failsafe ("gcs", "geofence") or ""."""
+        return self.gcs_failsafe.active or ("geofence" if self.geofence.active(self) else "")
 
     # ------------------------------------------------------------------ helpers
     def say(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
@@ -150,6 +153,7 @@ class Autopilot:
         self.x_meas = np.asarray(x_meas, dtype=float)
         self._battery_step()
         self.gcs_failsafe.step(self, wall_s, gcs_heartbeat_wall_s)
+        self.geofence.step(self)
         self._mode_logic()
         loop = self.loop
         if not self.armed:
@@ -303,6 +307,8 @@ class Autopilot:
             return "not landed"
         if self.failsafe:
             return f"failsafe active ({self.failsafe})"
+        if self.geofence.breached:
+            return self.geofence.reasons[0]
         if self.battery <= self.param("BAT_LOW_THR"):
             return "battery low"
         if not np.all(np.isfinite(self.x_meas)):

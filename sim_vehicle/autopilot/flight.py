@@ -102,11 +102,13 @@ class ControlLoop:
 
 
 class Rtl:
-    """Return to launch: climb to RTL_RETURN_ALT (or stay higher), fly home at that altitude, land."""
+    """Return to launch: climb to RTL_RETURN_ALT (or stay higher), fly at that altitude to the closest of home
+    and the rally points (``Geofence.rtl_destination``), land there."""
 
     def __init__(self) -> None:
         self.phase = 0
         self.alt_m = 0.0
+        self.dest_en_m = (0.0, 0.0)
 
     def restart(self) -> None:
         self.phase = 0
@@ -120,11 +122,12 @@ class Rtl:
             self.alt_m = alt
             self.phase = 1
         elif self.phase == 1 and sp.arrived(0.05):
-            sp.target = np.array([0.0, 0.0, self.alt_m])
+            self.dest_en_m = ap.geofence.rtl_destination(float(sp.pos[0]), float(sp.pos[1]))
+            sp.target = np.array([*self.dest_en_m, self.alt_m])
             self.phase = 2
         elif self.phase == 2 and sp.arrived(0.05):
             ap.landed_state = LANDED_LANDING
-            sp.target = np.array([0.0, 0.0, -1.0])
+            sp.target = np.array([*self.dest_en_m, -1.0])
             self.phase = 3
         elif self.phase == 3 and ap.landed_state == LANDED_ON_GROUND:
             return True

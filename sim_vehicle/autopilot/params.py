@@ -57,6 +57,9 @@ def base_specs() -> list[ParamSpec]:
         ParamSpec("SIM_BAT_MIN_PCT", 50.0, REAL32, 0.0, 100.0, "simulated battery never below this, % (PX4)"),
         ParamSpec("BAT_LOW_THR", 0.15, REAL32, 0.0, 0.5, "battery low threshold (fraction); arming refused below"),
         ParamSpec("SYS_AUTOSTART", 4001, INT32, 0, 9_999_999, "airframe id (PX4's generic quadrotor)"),
+        ParamSpec("GF_ACTION", 2, INT32, 0, 5, "geofence breach: 0 none 1 warn 2 hold 3 RTL 4 terminate 5 land"),
+        ParamSpec("GF_MAX_HOR_DIST", 0.0, REAL32, 0.0, 10000.0, "max horizontal distance from home, m (0 off)"),
+        ParamSpec("GF_MAX_VER_DIST", 0.0, REAL32, 0.0, 10000.0, "max height above home, m (0 off)"),
     ]
 
 

@@ -35,6 +35,7 @@ from link.service import Output, addressed_to_us
 from link.signing_session import SigningSession
 from link.statustext import StatusTextIds, statustext_messages
 from sim_vehicle.autopilot.autopilot import Autopilot
+from sim_vehicle.autopilot.geofence import apply_plan_event, plan_check
 from sim_vehicle.autopilot.modes import Mode, mode_from_px4
 from sim_vehicle.autopilot.params import apply_gain, base_specs, gain_specs, law_name, tunings_for
 from sim_vehicle.physics.airframes import MAMBO
@@ -108,7 +109,7 @@ class Vehicle:
                                    omega_max_rad_s=airframe.omega_max, wind=self.simulates_wind)
         self.commands = CommandServer(sysid=SYSID, compid=COMPID)
         self._text_ids = StatusTextIds()  # MAVLink 2 chunk ids of STATUSTEXT longer than 50 characters
-        self.missions = MissionServer(sysid=SYSID, compid=COMPID)
+        self.missions = MissionServer(sysid=SYSID, compid=COMPID, validate=plan_check)  # fence/rally: refused whole
         self.ftp = FtpResponder(sysid=SYSID, compid=COMPID)
         self.peers = PeerTracker(own_sysid=SYSID, own_compid=COMPID)
         self.gcs = GcsControl()  # whose HEARTBEAT keeps the GCS-loss failsafe quiet (the station in control)
@@ -244,6 +245,8 @@ class Vehicle:
                 self.gcs.took_control((frame.src_system, frame.src_component))
             elif isinstance(ev, MissionSetCurrent):
                 self.autopilot.set_current(ev.seq)
+            else:  # fence and rally uploads and clears (sim_vehicle.autopilot.geofence)
+                apply_plan_event(self.autopilot, ev)
 
     def _on_param(self, frame: Frame, wall_s: float, out: Output) -> None:
         res = self.params.handle(frame, wall_s)

@@ -41,7 +41,7 @@ SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCE
            | mav.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | mav.MAV_SYS_STATUS_SENSOR_GPS
            | mav.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | mav.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
            | mav.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | mav.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-           | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mav.MAV_SYS_STATUS_GEOFENCE | mav.MAV_SYS_STATUS_SENSOR_BATTERY)
+           | mav.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mav.MAV_SYS_STATUS_SENSOR_BATTERY)
 CAPABILITIES = (mav.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
@@ -168,8 +168,13 @@ class Telemetry:
         ap = self.ap
         health = SENSORS | (0 if ap.prearm_failure() else mav.MAV_SYS_STATUS_PREARM_CHECK)
         present = SENSORS | mav.MAV_SYS_STATUS_PREARM_CHECK
+        enabled = present
+        gf, fence = ap.geofence, mav.MAV_SYS_STATUS_GEOFENCE  # present: stored; enabled: enforced; healthy: inside
+        present |= fence if gf.present(ap) else 0
+        enabled |= fence if gf.present(ap) and gf.enabled(ap) else 0
+        health |= 0 if gf.breached else fence  # no fence is no breach (MAVProxy says "fence breach" otherwise)
         volt_mv, _ = self._battery()
-        return mav.MAVLink_sys_status_message(present, present, health, 100, volt_mv, -1, int(ap.battery * 100),
+        return mav.MAVLink_sys_status_message(present, enabled, health, 100, volt_mv, -1, int(ap.battery * 100),
                                               0, 0, 0, 0, 0, 0)
 
     def _att_ned(self) -> tuple[float, float, float]:
