@@ -10,7 +10,7 @@ from gcs.client.commands import Commands
 from gcs.client.missions import Missions
 from gcs.client.params import Params
 from link.command import CommandResult
-from link.mission import MissionItem, MissionTimeouts
+from link.mission import MISSION, MissionItem, MissionTimeouts
 from link.profile import GustCommand
 
 
@@ -87,15 +87,16 @@ class FlatApi:
     def param_type(self, name: str, *, component: int | None = None) -> int | None:
         return self.param.type_of(name, component=component)
 
-    async def upload_mission(self, items: Sequence[MissionItem], *,
-                             timeouts: MissionTimeouts | None = None) -> None:
-        await self.mission.upload(items, timeouts=timeouts)
+    async def upload_mission(self, items: Sequence[MissionItem], *, timeouts: MissionTimeouts | None = None,
+                             mission_type: int = MISSION) -> None:
+        await self.mission.upload(items, timeouts=timeouts, mission_type=mission_type)
 
-    async def download_mission(self, *, timeouts: MissionTimeouts | None = None) -> list[MissionItem]:
-        return await self.mission.download(timeouts=timeouts)
+    async def download_mission(self, *, timeouts: MissionTimeouts | None = None,
+                               mission_type: int = MISSION) -> list[MissionItem]:
+        return await self.mission.download(timeouts=timeouts, mission_type=mission_type)
 
-    async def clear_mission(self, *, timeouts: MissionTimeouts | None = None) -> None:
-        await self.mission.clear(timeouts=timeouts)
+    async def clear_mission(self, *, timeouts: MissionTimeouts | None = None, mission_type: int = MISSION) -> None:
+        await self.mission.clear(timeouts=timeouts, mission_type=mission_type)
 
     @property
     def mission_timeouts(self) -> MissionTimeouts:

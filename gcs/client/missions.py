@@ -1,5 +1,8 @@
-"""``Missions``: mission upload, download and clear of ``gcs.client.Vehicle`` (``vehicle.mission``), over
-``link.mission.MissionClient``. Collaborators: ``send`` for outputs and the event loop."""
+"""``Missions``: mission, fence and rally upload, download and clear of ``gcs.client.Vehicle``
+(``vehicle.mission``), over ``link.mission.MissionClient``; ``mission_type=`` picks the plan (``link.mission``
+MISSION, FENCE, RALLY), and ``upload_fence`` / ``download_fence`` / ``upload_rally`` / ``download_rally`` take
+and give regions and points (``gcs.client.geofence``), checked before anything is sent. Collaborators: ``send``
+for outputs and the event loop."""
 
 from __future__ import annotations
 
@@ -12,6 +15,9 @@ from gcs.client.errors import GcsError, MissionError
 from link.codec import Frame
 from link.dialect import mav
 from link.mission import (
+    FENCE,
+    MISSION,
+    RALLY,
     MissionClearDone,
     MissionClient,
     MissionDownloadDone,
@@ -20,12 +26,14 @@ from link.mission import (
     MissionTimeouts,
     MissionUploadDone,
 )
+from link.mission.fence import RallyPoint, Region, fence_items, parse_fence, parse_rally, rally_items
 from link.service import Output
 
 log = logging.getLogger(__name__)
 
 #: The events that end a mission operation.
 _END_EVENTS = (MissionUploadDone, MissionDownloadDone, MissionClearDone, MissionTimeout)
+_NAMES = {MISSION: "mission", FENCE: "fence", RALLY: "rally"}
 
 
 def _reason(ev: object) -> str:
@@ -59,27 +67,46 @@ class Missions:
         """The sans-IO MissionClient (its ``progress``, ``busy``); None before the vehicle is found."""
         return self._client
 
-    async def upload(self, items: Sequence[MissionItem], *, timeouts: MissionTimeouts | None = None) -> None:
-        """Upload ``items`` (seq 0..n-1). Raises MissionError if refused or unanswered.
+    async def upload(self, items: Sequence[MissionItem], *, timeouts: MissionTimeouts | None = None,
+                     mission_type: int = MISSION) -> None:
+        """Upload ``items`` (seq 0..n-1, all of ``mission_type``). Raises MissionError if refused or unanswered.
 
         An upload that fails or whose task is cancelled is cancelled on the vehicle too (MISSION_ACK
         OPERATION_CANCELLED; a vehicle that had already stored it restores its previous mission)."""
-        ev = await self._operate(lambda m, t, now: m.upload(items, now, timeouts=t), timeouts)
+        ev = await self._operate(lambda m, t, now: m.upload(items, now, mission_type, timeouts=t), timeouts)
         if not isinstance(ev, MissionUploadDone) or ev.result != mav.MAV_MISSION_ACCEPTED:
-            raise MissionError(f"mission upload failed: {_reason(ev)}")
+            raise MissionError(f"{_NAMES.get(mission_type, 'mission')} upload failed: {_reason(ev)}")
 
-    async def download(self, *, timeouts: MissionTimeouts | None = None) -> list[MissionItem]:
-        """The vehicle's mission items. Raises MissionError if refused or unanswered."""
-        ev = await self._operate(lambda m, t, now: m.download(now, timeouts=t), timeouts)
+    async def download(self, *, timeouts: MissionTimeouts | None = None,
+                       mission_type: int = MISSION) -> list[MissionItem]:
+        """The vehicle's items of ``mission_type``. Raises MissionError if refused or unanswered."""
+        ev = await self._operate(lambda m, t, now: m.download(now, mission_type, timeouts=t), timeouts)
         if not isinstance(ev, MissionDownloadDone) or ev.result != mav.MAV_MISSION_ACCEPTED:
-            raise MissionError(f"mission download failed: {_reason(ev)}")
+            raise MissionError(f"{_NAMES.get(mission_type, 'mission')} download failed: {_reason(ev)}")
         return list(ev.items)
 
-    async def clear(self, *, timeouts: MissionTimeouts | None = None) -> None:
-        """MISSION_CLEAR_ALL. Raises MissionError if refused or unanswered."""
-        ev = await self._operate(lambda m, t, now: m.clear(now, timeouts=t), timeouts)
+    async def clear(self, *, timeouts: MissionTimeouts | None = None, mission_type: int = MISSION) -> None:
+        """MISSION_CLEAR_ALL of ``mission_type``. Raises MissionError if refused or unanswered."""
+        ev = await self._operate(lambda m, t, now: m.clear(now, mission_type, timeouts=t), timeouts)
         if not isinstance(ev, MissionClearDone) or ev.result != mav.MAV_MISSION_ACCEPTED:
-            raise MissionError(f"mission clear failed: {_reason(ev)}")
+            raise MissionError(f"{_NAMES.get(mission_type, 'mission')} clear failed: {_reason(ev)}")
+
+    async def upload_fence(self, regions: Sequence[Region], *, timeouts: MissionTimeouts | None = None) -> None:
+        """Upload fence regions (an empty list clears). Raises ``FenceError`` (a ValueError: nothing sent) for a
+        bad region, MissionError if the vehicle refuses or does not answer."""
+        await self.upload(fence_items(regions), timeouts=timeouts, mission_type=FENCE)
+
+    async def download_fence(self, *, timeouts: MissionTimeouts | None = None) -> list[Region]:
+        """The vehicle's fence regions. Raises MissionError, or ``FenceError`` for items that are no fence."""
+        return parse_fence(await self.download(timeouts=timeouts, mission_type=FENCE))
+
+    async def upload_rally(self, points: Sequence[RallyPoint], *, timeouts: MissionTimeouts | None = None) -> None:
+        """Upload rally points (as ``upload_fence``)."""
+        await self.upload(rally_items(points), timeouts=timeouts, mission_type=RALLY)
+
+    async def download_rally(self, *, timeouts: MissionTimeouts | None = None) -> list[RallyPoint]:
+        """The vehicle's rally points (as ``download_fence``)."""
+        return parse_rally(await self.download(timeouts=timeouts, mission_type=RALLY))
 
     # ------------------------------------------------------------------ driven by the Vehicle's tasks
 
