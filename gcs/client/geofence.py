@@ -30,11 +30,12 @@ from link.mission.fence import (
     fence_items,
     parse_fence,
     parse_rally,
+    rally_items,
 )
 
 __all__ = ["Circle", "FenceError", "FenceShape", "LocalRegion", "Polygon", "RallyPoint", "Region", "allowed",
            "check_items", "circle_enu", "fence_items", "parse_fence", "parse_rally", "polygon_enu", "rally_enu",
-           "rally_point_enu", "region_enu", "shape_outline"]
+           "rally_items", "rally_point_enu", "region_enu", "shape_outline"]
 
 
 def _latlon(home: Home, e_m: float, n_m: float) -> tuple[float, float]:

@@ -267,8 +267,8 @@ class FlightScreen(Screen[None]):
                 wind = enu(v.state.wind.ned)[:2]
             if v.state.mission is not None and v.state.mission.total > 0:
                 current = v.state.mission.seq
-        return TrackView(east, north, sess.objective_enu_m[:2],
-                         [(w.e_m, w.n_m) for w in sess.plan.waypoints], wind, current)
+        return TrackView(east, north, sess.objective_enu_m[:2], [(w.e_m, w.n_m) for w in sess.plan.waypoints],
+                         wind, current, sess.fence.shapes, [(p[0], p[1]) for p in sess.rally.points])
 
     def _log_statustext(self, entries: list[StatusText]) -> None:
         lines, self._last_statustext = statustext_lines(entries, self._last_statustext)

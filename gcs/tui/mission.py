@@ -54,6 +54,7 @@ class MissionScreen(Screen[None]):
         Binding("f", "download", "Fetch"),
         Binding("c", "clear", "Clear"),
         Binding("S", "start", "Start"),
+        Binding("v", "next_view", "View"),  # Mission -> Fence -> Rally (gcs.tui.fence_screen)
         Binding("escape,m", "back", "Back"),
     ]
 
@@ -236,6 +237,11 @@ class MissionScreen(Screen[None]):
             await v.start_mission()
 
         self._op("start mission", start)
+
+    def action_next_view(self) -> None:
+        from gcs.tui.fence_screen import FenceScreen
+
+        self.app.switch_screen(FenceScreen(self.session))
 
     def action_back(self) -> None:
         self.app.pop_screen()

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from gcs.client import ThreadedVehicle, Vehicle
 from gcs.recorder import Recorder
+from gcs.tui.fence_models import FencePlan, RallyPlan
 from gcs.tui.models import DEFAULT_OBJECTIVE, LiveHover, MissionPlan, TrackHistory
 
 #: Where ``s`` records when no ``--record`` path was given (relative to the working directory).
@@ -30,6 +31,7 @@ class Session:
         self._first_record = record
         self._recordings = 0
         self.plan = MissionPlan()
+        self.fence, self.rally = FencePlan(), RallyPlan()  # the mission screen's Fence and Rally views
         self.hover = LiveHover()
         self.track = TrackHistory()
         self.objective_enu_m: tuple[float, float, float] = DEFAULT_OBJECTIVE

@@ -1,5 +1,6 @@
 """Top-down track plot (plotext braille canvas with axes): the last 30 s of track, the objective point,
-the mission's waypoints and the wind arrow. East right, north up, metres, equal scale on both axes.
+the mission's waypoints, the fence (inclusion outlines green, exclusion red), the rally points (``R``) and
+the wind arrow. East right, north up, metres, equal scale on both axes.
 
 ``TrackPlot.show(view)`` takes a :class:`TrackView` (plain data); ``plot_limits`` is the pure part.
 """
@@ -11,6 +12,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from textual_plotext import PlotextPlot
+
+from gcs.client.geofence import FenceShape, shape_outline
 
 #: Smallest half-span of the axes, m.
 MIN_HALF_SPAN_M = 1.5
@@ -30,7 +33,8 @@ def finite_points(points: Sequence[tuple[float, float]]) -> list[tuple[float, fl
 @dataclass(frozen=True)
 class TrackView:
     """What the plot shows: track (east, north lists, m), the vehicle now, objective, waypoints (E, N),
-    wind toward (east, north) m/s and the mission's current waypoint index."""
+    wind toward (east, north) m/s, the mission's current waypoint index, the fence's shapes and the rally
+    points (E, N)."""
 
     east_m: Sequence[float]
     north_m: Sequence[float]
@@ -38,6 +42,8 @@ class TrackView:
     waypoints_en_m: Sequence[tuple[float, float]] = ()
     wind_toward_en_m_s: tuple[float, float] | None = None
     current_waypoint: int | None = None
+    fence: Sequence[FenceShape] = ()
+    rally_en_m: Sequence[tuple[float, float]] = ()
 
 
 def nice_ticks(lo: float, hi: float, count: int = 4) -> list[float]:
@@ -96,7 +102,10 @@ class TrackPlot(PlotextPlot):
         track = finite_points(list(zip(view.east_m, view.north_m, strict=True)))
         waypoints = finite_points(view.waypoints_en_m)
         objective = view.objective_en_m if view.objective_en_m is not None and _ok(*view.objective_en_m) else None
-        pts = track + waypoints + ([objective] if objective is not None else [])
+        outlines = [(s.inclusion, finite_points(shape_outline(s))) for s in view.fence]
+        rally = finite_points(view.rally_en_m)
+        pts = track + waypoints + ([objective] if objective is not None else []) + rally
+        pts += [p for _, line in outlines for p in line]
         (x0, x1), (y0, y1) = plot_limits(pts, self.size.width, self.size.height)
         plt.xlim(x0, x1)
         plt.ylim(y0, y1)
@@ -115,6 +124,12 @@ class TrackPlot(PlotextPlot):
                     continue
                 style = "bold" if i == view.current_waypoint else "default"
                 plt.text(str(i + 1), x, y, color="yellow", style=style)
+        for inclusion, line in outlines:
+            if len(line) >= 2:
+                plt.plot([p[0] for p in line], [p[1] for p in line], marker="braille",
+                         color="green" if inclusion else "red")
+        for x, y in rally:
+            plt.text("R", x, y, color="magenta")
         dot = (x1 - x0) / max(2 * (self.size.width - 6), 2)  # m per braille dot
         if track:
             plt.plot([p[0] for p in track], [p[1] for p in track], marker="braille", color="cyan")
