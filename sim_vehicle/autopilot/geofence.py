@@ -9,7 +9,8 @@
 * Every ``CHECK_S`` of simulation time the measured position is checked; a breach is announced (CRITICAL,
   PX4's texts) and GF_ACTION taken once when it begins while armed: 1 warning only, 2 hold (loiter where
   it is), 3 return, 4 terminate (motors off), 5 land. Hold and return are not taken during a landing or a
-  return, land not during a landing. It clears when the vehicle is back inside; the next breach acts again.
+  return, land not during a landing. It clears once the vehicle has been back inside for ``CLEAR_S``; the next
+  breach acts again.
 * RTL flies to the closest of home and the rally points (PX4's default RTL_TYPE 0).
 """
 
@@ -31,6 +32,9 @@ if TYPE_CHECKING:
 
 #: s of simulation time between two checks (PX4's GEOFENCE_CHECK_INTERVAL_US, 200 ms).
 CHECK_S = 0.2
+#: s back inside before a breach counts as over: position noise at the boundary is not a new breach each time
+#: (PX4 latches the breach while it loiters after one; this holds for every action).
+CLEAR_S = 1.0
 __all__ = ["Geofence", "apply_plan_event", "plan_check"]
 GF_NONE, GF_WARN, GF_HOLD, GF_RTL, GF_TERMINATE, GF_LAND = range(6)
 #: What each GF_ACTION does, as PX4's failsafe announces it ("Failsafe activated: switching to {action}").
@@ -51,6 +55,7 @@ class Geofence:
         self.reasons: list[str] = []  # what it found
         self._acted_mode: Mode | None = None  # the mode this breach's action switched to
         self._next_check_s = 0.0
+        self._inside_since_s: float | None = None  # during a breach: since when the checks find it inside
 
     # ------------------------------------------------------------------ plans (stored uploads)
     def set_fence(self, ap: Autopilot, items: Sequence[MissionItem]) -> None:
@@ -131,8 +136,15 @@ class Geofence:
             return
         self._next_check_s = ap.t_s + CHECK_S
         action = self.action(ap)
-        self.reasons = self.violations(ap) if action != GF_NONE else []
-        was, self.breached = self.breached, bool(self.reasons)
+        reasons = self.violations(ap) if action != GF_NONE else []
+        was = self.breached
+        if not reasons and was and action != GF_NONE:  # inside again: over once inside for CLEAR_S
+            if self._inside_since_s is None:
+                self._inside_since_s = ap.t_s
+            if ap.t_s - self._inside_since_s < CLEAR_S - 1e-9:
+                return
+        self._inside_since_s = None
+        self.reasons, self.breached = reasons, bool(reasons)
         if not self.breached:
             self._acted_mode = None
             return

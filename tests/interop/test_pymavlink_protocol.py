@@ -127,10 +127,13 @@ class TestOnGround:
             f"SYS_STATUS gaps {gaps_s(stamped)}"
         )
         st = stamped[-1][0]
-        want = {"GPS": 32, "3D_GYRO": 1, "3D_ACCEL": 2, "3D_MAG": 4, "GEOFENCE": 0x100000}  # B-5, F-32
+        want = {"GPS": 32, "3D_GYRO": 1, "3D_ACCEL": 2, "3D_MAG": 4}  # B-5
         for name, bit in want.items():
             assert st.onboard_control_sensors_present & bit, f"{name} not present"
             assert st.onboard_control_sensors_health & bit, f"{name} not healthy"
+        # F-32: no fence stored, so no geofence present or enabled, but healthy (no breach: MAVProxy stays quiet)
+        assert not st.onboard_control_sensors_present & 0x100000 and not st.onboard_control_sensors_enabled & 0x100000
+        assert st.onboard_control_sensors_health & 0x100000
         assert st.onboard_control_sensors_health & 0x10000000, "PREARM_CHECK not in health (not armable)"
 
     def test_b6_home_position_streamed_and_on_request(self, ground: Client) -> None:
@@ -356,7 +359,7 @@ class TestOnGround:
         assert len(set(names)) == count, "duplicate names"
         for needed in ("MIS_TAKEOFF_ALT", "RTL_RETURN_ALT", "SYS_AUTOSTART", "CTL_LAW", "COM_DL_LOSS_T"):
             assert needed in names  # E-27: MAVSDK's PX4 path needs the first two
-        ints = {"CTL_LAW", "SYS_AUTOSTART"}
+        ints = {"CTL_LAW", "SYS_AUTOSTART", "GF_ACTION"}
         for v in values.values():  # E-29: floats REAL32, integers INT32
             assert v.param_type == (INT32 if v.param_id in ints else REAL32), v
 
