@@ -228,21 +228,24 @@ def save_plan(screen: Any) -> None:
     if home is None:
         screen.say("save: no HOME_POSITION from the vehicle yet: cannot place the waypoints")
         return
-    if not screen.plan.waypoints:
-        screen.say("save: the plan is empty (n adds a waypoint)")
+    session = screen.session
+    if not screen.plan.waypoints and not session.fence.shapes and not session.rally.points:
+        screen.say("save: the plan is empty (n adds a waypoint; v shows the fence and rally views)")
         return
 
     def done(result: tuple[str, Any] | None) -> None:
         if result is None:
             return
         path, fmt = result[1]
-        plan = Plan(mission=tuple(screen.plan.to_items(home)), home=(home.lat_deg, home.lon_deg, home.alt_m))
+        plan = Plan(mission=tuple(screen.plan.to_items(home)), fence=tuple(session.fence.to_items(home)),
+                    rally=tuple(session.rally.to_items(home)), home=(home.lat_deg, home.lon_deg, home.alt_m))
         try:
             write_text_atomic(path, format_plan(plan, fmt))
         except (OSError, ValueError) as exc:
             screen.say(f"save: {exc}")
             return
-        screen.say(f"save: {len(plan.mission)} items to {path} ({fmt})")
+        screen.say(f"save: {len(plan.mission)} mission, {len(plan.fence)} fence and {len(plan.rally)} rally"
+                   f" items to {path} ({fmt})")
 
     screen.app.push_screen(plan_save_form(), done)
 
@@ -263,9 +266,18 @@ def open_plan(screen: Any) -> None:
         if home is None:
             screen.say("open: neither the vehicle's HOME_POSITION nor a home in the file: cannot place the items")
             return
+        from gcs.tui.fence_models import FencePlan, RallyPlan
+
+        try:
+            fence = FencePlan.from_items(list(plan.fence), home)
+            rally = RallyPlan.from_items(list(plan.rally), home)
+        except ValueError as exc:
+            screen.say(f"open: {exc}")
+            return
         screen.session.plan = MissionPlan.from_items(list(plan.mission), home)
+        screen.session.fence, screen.session.rally = fence, rally
         screen.redraw(select=0)
-        extra = f"; {len(plan.fence)} fence and {len(plan.rally)} rally items not shown here" \
+        extra = f"; {len(fence.shapes)} fence shapes and {len(rally.points)} rally points (v shows them)" \
             if plan.fence or plan.rally else ""
         screen.say(f"open: {len(plan.mission)} items into the editor (u uploads){extra}")
 

@@ -55,6 +55,7 @@ class MissionScreen(Screen[None]):
         Binding("f", "download", "Fetch"),
         Binding("c", "clear", "Clear"),
         Binding("S", "start", "Start"),
+        Binding("v", "next_view", "View"),  # Mission -> Fence -> Rally (gcs.tui.fence_screen)
         Binding("w", "save_file", "Save"),
         Binding("o", "open_file", "Open"),
         Binding("escape,m", "back", "Back"),
@@ -245,6 +246,11 @@ class MissionScreen(Screen[None]):
 
     def action_open_file(self) -> None:
         file_dialogs.open_plan(self)
+
+    def action_next_view(self) -> None:
+        from gcs.tui.fence_screen import FenceScreen
+
+        self.app.switch_screen(FenceScreen(self.session))
 
     def action_back(self) -> None:
         self.app.pop_screen()
