@@ -7,6 +7,7 @@ from __future__ import annotations
 import asyncio
 from pathlib import Path
 
+import pytest
 from textual.app import App
 
 from gcs.tui.forms import FormScreen
@@ -50,9 +51,42 @@ def test_mission_screen_open_and_save_keys(tmp_path: Path) -> None:
             assert len(app.session.plan.waypoints) == 4
             assert [w.command for w in app.session.plan.waypoints] == [22, 16, 178, 21]
             assert abs(app.session.plan.waypoints[1].n_m - 2.22) < 0.05  # 0.00002 deg north of home
+            # the file's geofence (an inclusion circle, an exclusion polygon) and rally point: the v views
+            shapes = app.session.fence.shapes
+            assert sorted((s.inclusion, len(s.vertices_en_m), s.radius_m) for s in shapes) == \
+                [(False, 4, 0.0), (True, 0, 30.0)]
+            assert len(app.session.rally.points) == 1 and app.session.rally.points[0][2] == 5
             await pilot.press("w")
             await pilot.pause()
             assert isinstance(app.screen, MissionScreen)  # no HOME_POSITION: no form, a message instead
             assert not list(tmp_path.glob("*.plan"))
 
     asyncio.run(go())
+
+
+def test_mission_screen_save_keeps_fence_and_rally(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``w`` writes the editor's mission with the session's fence and rally, and ``o`` reads all three back."""
+    from gcs.client.state import Home
+    from gcs.files import read_any_plan as read_plan
+    from gcs.tui import file_dialogs
+
+    plan = read_plan(FIX / "qgc_sample.plan")
+    assert plan.home is not None
+    monkeypatch.setattr(file_dialogs, "_home", lambda screen: Home(*plan.home))  # as the vehicle's HOME_POSITION
+    out = tmp_path / "out.plan"
+
+    async def go() -> None:
+        app = _App()
+        async with app.run_test(size=(80, 24)) as pilot:
+            for key, path in (("o", FIX / "qgc_sample.plan"), ("w", out)):
+                await pilot.press(key)
+                await pilot.pause()
+                app.screen.query_one("#field-path").value = str(path)
+                await pilot.press("enter")
+                await pilot.pause()
+            assert isinstance(app.screen, MissionScreen)
+
+    asyncio.run(go())
+    back = read_plan(out)
+    assert (len(back.mission), len(back.fence), len(back.rally)) == (4, len(plan.fence), 1)
+    assert [i.command for i in back.fence] == [i.command for i in plan.fence]
