@@ -25,7 +25,7 @@ import inspect
 import logging
 import threading
 from collections import deque
-from collections.abc import AsyncIterator, Awaitable, Callable, Coroutine
+from collections.abc import AsyncIterator, Awaitable, Callable, Coroutine, Sequence
 from types import TracebackType
 from typing import Any, TypeVar
 
@@ -114,12 +114,19 @@ class ThreadedVehicle:
     @classmethod
     async def connect(cls, url: str = "udpin://0.0.0.0:14550", *, timeout_s: float = 10.0,
                       recorder: RecorderLike | None = None, signing_key: bytes | None = None,
-                      signing_link_id: int | None = None) -> ThreadedVehicle:
+                      signing_link_id: int | None = None, forward: Sequence[str] = ()) -> ThreadedVehicle:
         """As ``Vehicle.connect`` (same arguments and errors), with the link on a new thread."""
+        return await cls.start(lambda: Vehicle.connect(url, timeout_s=timeout_s, recorder=recorder,
+                                                       signing_key=signing_key, signing_link_id=signing_link_id,
+                                                       forward=forward))
+
+    @classmethod
+    async def start(cls, connect: Callable[[], Coroutine[Any, Any, Vehicle]]) -> ThreadedVehicle:
+        """Run ``connect()`` (any coroutine that returns a connected ``Vehicle``, e.g. ``gcs.client.replay``'s) on a
+        new link thread and wrap its vehicle."""
         thread = LinkThread()
         try:
-            vehicle = await thread.run(Vehicle.connect(url, timeout_s=timeout_s, recorder=recorder,
-                                                       signing_key=signing_key, signing_link_id=signing_link_id))
+            vehicle = await thread.run(connect())
         except BaseException:
             thread.stop()
             raise

@@ -16,7 +16,7 @@ import asyncio
 import contextlib
 import logging
 import time
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Callable, Sequence
 from types import TracebackType
 from typing import Any
 
@@ -24,6 +24,7 @@ from gcs.client.actions import Actions
 from gcs.client.commands import GCS_COMPID, GCS_SYSID, Commands
 from gcs.client.errors import ConnectTimeout, GcsError
 from gcs.client.flat import FlatApi
+from gcs.client.forward import Forwarder, ForwardHealth
 from gcs.client.health import HealthMonitor, LinkHealth
 from gcs.client.missions import Missions
 from gcs.client.params import Params
@@ -95,6 +96,9 @@ class Vehicle(FlatApi):
         self._tasks: list[asyncio.Task[None]] = []
         self._closed = False
         self._next_heartbeat_s = 0.0  # loop time of our next HEARTBEAT
+        self._forward: Forwarder | None = None  # the forward outputs (gcs.client.forward), if any
+        #: the clock of the link's health and timers, s (a replay's is the recording's: gcs.client.replay)
+        self._now: Callable[[], float] = self._loop.time
         #: per message name, a hook run before the services; False stops the frame there.
         self._texts = StatusTextJoiner()  # MAVLink 2 chunks of a long STATUSTEXT, joined
         self._frame_hooks: dict[str, Callable[[Frame, float], bool]] = {
@@ -106,7 +110,7 @@ class Vehicle(FlatApi):
     @classmethod
     async def connect(cls, url: str = "udpin://0.0.0.0:14550", *, timeout_s: float = 10.0,
                       recorder: RecorderLike | None = None, signing_key: bytes | None = None,
-                      signing_link_id: int | None = None) -> Vehicle:
+                      signing_link_id: int | None = None, forward: Sequence[str] = ()) -> Vehicle:
         """Open ``url`` and wait for an autopilot HEARTBEAT (compid 1, not a GCS).
 
         With ``recorder`` (a ``gcs.recorder.Recorder``), every frame received and sent is recorded, and
@@ -117,13 +121,22 @@ class Vehicle(FlatApi):
         ``signing_link_id``, random 0..255 by default) and every received frame the signing policy refuses is
         dropped, counted in ``link.signing`` by reason and recorded raw with its verdict (``gcs.client.signing``).
 
+        With ``forward`` (URLs), every frame accepted from the vehicle goes to each of them unchanged and every
+        valid frame their peers send goes to the vehicle (``gcs.client.forward``; counters in ``forwarding``).
+
         Raises:
             ConnectTimeout: none within ``timeout_s`` (s, wall).
-            link.errors.TransportError: the URL is malformed or cannot be opened.
+            link.errors.TransportError: the URL (or a forward URL) is malformed or cannot be opened.
         """
         signing = SigningMonitor(signing_key, signing_link_id)  # a bad key raises before anything opens
         transport = await open_transport(url)
+        try:
+            fwd = await Forwarder.open(forward, transport.send) if forward else None
+        except BaseException:
+            await transport.close()
+            raise
         v = cls(transport, recorder, signing)
+        v._forward = fwd
         v._tasks = [asyncio.create_task(v._receive_loop(), name="gcs-rx"),
                     asyncio.create_task(v._timer_loop(), name="gcs-timer")]
         try:
@@ -149,6 +162,8 @@ class Vehicle(FlatApi):
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await t
         await self._transport.close()
+        if self._forward is not None:
+            await self._forward.close()
         for ev in self._state_events:
             ev.set()
         for queues in self._message_queues.values():
@@ -199,7 +214,12 @@ class Vehicle(FlatApi):
     def link(self) -> LinkHealth:
         """Link health of this vehicle's system, computed now."""
         peers = [p for (sysid, _), p in self._peers.peers.items() if sysid == self.sysid]
-        return self._health.snapshot(peers, self._loop.time(), self._codec.stats, self._signing.snapshot())
+        return self._health.snapshot(peers, self._now(), self._codec.stats, self._signing.snapshot())
+
+    @property
+    def forwarding(self) -> tuple[ForwardHealth, ...]:
+        """Counters of each forward output (``connect(forward=...)``); empty without any."""
+        return () if self._forward is None else self._forward.health
 
     @property
     def signing(self) -> SigningHealth:
@@ -259,7 +279,7 @@ class Vehicle(FlatApi):
             svc.attach(sysid)
         # our HEARTBEAT before connect() returns: a command sent at once must not overtake it (the vehicle's
         # GCS-loss failsafe would judge the link by an earlier station's HEARTBEAT and hold a takeoff)
-        self._send_heartbeat(self._loop.time())
+        self._send_heartbeat(self._now())
         self._found.set_result(sysid)
 
     async def _receive_loop(self) -> None:
@@ -268,13 +288,15 @@ class Vehicle(FlatApi):
                 data, addr = await self._transport.recv()
             except TransportError:
                 return
-            now = self._loop.time()
+            now = self._now()
             self._health.on_datagram(len(data), now)
             decode = self._codec.decode_datagram if self._transport.datagram else self._codec.decode
             changed = False
             log_ns = time.time_ns() if self._hook.recorder is not None else 0
             signing = self._signing
             frames = decode(data)
+            if self._forward is not None:
+                self._forward.from_vehicle(frames)  # as received: CRC-valid, known ids, signing-accepted
             if self._udpin is not None and (frames or self._codec.unknown_frames):
                 self._udpin.admit(addr)  # a peer only once a frame of it was accepted (signed, with a key)
             for frame in frames:
@@ -334,7 +356,7 @@ class Vehicle(FlatApi):
 
     async def _timer_loop(self) -> None:
         while True:
-            now = self._loop.time()
+            now = self._now()
             if now >= self._next_heartbeat_s:
                 self._send_heartbeat(now)
             for svc in self._services:

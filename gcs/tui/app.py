@@ -34,9 +34,11 @@ class GcsApp(App[None]):
     BINDINGS = [Binding("ctrl+q", "quit", "Quit", priority=True)]
 
     def __init__(self, *, url: str = DEFAULT_URL, sim: bool = False, record: Path | None = None,
-                 sim_speed: float = 1.0, vehicle: Vehicle | None = None, signing_key: bytes | None = None) -> None:
+                 sim_speed: float = 1.0, vehicle: Vehicle | None = None, signing_key: bytes | None = None,
+                 forward: tuple[str, ...] = ()) -> None:
         super().__init__()
         self.url = url
+        self.forward = forward  # the link is shared with these URLs (gcs.client.forward)
         self.vehicle = vehicle
         self.record = record
         self.signing_key = signing_key
@@ -56,7 +58,7 @@ class GcsApp(App[None]):
             url = self.sim.url
             self.sub_title = f"sim ×{self.sim.speed:g} (log {self.sim.log_path})"
         self.push_screen(FlightScreen(url=url, record=self.record, vehicle=self.vehicle,
-                                      signing_key=self.signing_key))
+                                      signing_key=self.signing_key, forward=self.forward))
 
     async def action_quit(self) -> None:
         """Quit; while the vehicle is armed and in the air, only on a second ctrl+q within QUIT_CONFIRM_S."""

@@ -119,9 +119,10 @@ class FlightScreen(Screen[None]):
     """
 
     def __init__(self, *, url: str, record: Path | None = None, session: Session | None = None,
-                 vehicle: Vehicle | None = None, signing_key: bytes | None = None) -> None:
+                 vehicle: Vehicle | None = None, signing_key: bytes | None = None,
+                 forward: tuple[str, ...] = ()) -> None:
         super().__init__()
-        self.url = url
+        self.url, self.forward = url, forward  # forward: URLs the link is shared with (gcs.client.forward)
         self.signing_key = signing_key
         self._given_vehicle = vehicle
         self.session = session if session is not None else Session(record)
@@ -202,13 +203,13 @@ class FlightScreen(Screen[None]):
                 try:
                     vehicle = await ThreadedVehicle.connect(self.url, timeout_s=CONNECT_TIMEOUT_S,
                                                            recorder=self.session.recorder,
-                                                           signing_key=self.signing_key)
+                                                           signing_key=self.signing_key, forward=self.forward)
                 except ConnectTimeout as exc:
                     self.event(f"{exc}; retrying")
             self.session.vehicle = vehicle
             self.session.law_available = None  # this vehicle's, found out when first needed
             self.session.attach_recorder()
-            self.event(f"connected to system {vehicle.sysid}")
+            self.event(f"connected to system {vehicle.sysid}" + "".join(f"; forwarding to {u}" for u in self.forward))
             await asyncio.gather(self._feed_positions(vehicle), self._feed_wind(vehicle))
         except (GcsError, TransportError, OSError) as exc:
             self.event(f"connection failed: {exc}")
