@@ -1,5 +1,5 @@
 """Command line of ``gcs``: ``gcs tui [--connect URL] [--sim] [--record PATH] [--signing-key FILE |
---signing-passphrase TEXT]`` and the subcommands of
+--signing-passphrase TEXT] [--forward URL ...] [--replay FILE.mcap [--rate X]]`` and the subcommands of
 ``SUBCOMMANDS``.
 
 Each module in ``SUBCOMMANDS`` has ``register(sub)``: it adds its parser to the subparsers ``sub`` (built
@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 from typing import NoReturn
 
+from gcs.share_cli import add_share_args, check_forward, check_replay
 from gcs.signing_cli import SigningError, add_signing_args, key_from_args
 from link.errors import TransportError
 from link.transport import parse_url
@@ -49,6 +50,7 @@ def _parser() -> argparse.ArgumentParser:
     tui.add_argument("--record", metavar="PATH", type=Path, default=None, help="record the session to MCAP")
     tui.add_argument("--sim-speed", type=float, default=1.0, help=argparse.SUPPRESS)
     add_signing_args(tui, what="sign what we send and drop what fails the check (--sim: the vehicle gets it too)")
+    add_share_args(tui)
     tui.set_defaults(func=_run_tui, parser=tui)
     for name in SUBCOMMANDS:
         importlib.import_module(name).register(sub)
@@ -83,6 +85,7 @@ def _run_tui(args: argparse.Namespace) -> int:
     parser = args.parser
     if args.sim and args.connect is not None:
         parser.error("--sim and --connect exclude each other")
+    replay, rate = check_replay(args, parser)
     url = DEFAULT_URL if args.connect is None else args.connect
     try:
         parse_url(url)
@@ -96,10 +99,12 @@ def _run_tui(args: argparse.Namespace) -> int:
         key = key_from_args(args)
     except SigningError as exc:
         parser.error(str(exc))
+    forward = check_forward(args, parser)
 
     from gcs.tui import GcsApp
 
-    app = GcsApp(url=url, sim=args.sim, record=args.record, sim_speed=args.sim_speed, signing_key=key)
+    app = GcsApp(url=url, sim=args.sim, record=args.record, sim_speed=args.sim_speed, signing_key=key,
+                 forward=forward, replay=replay, replay_rate=rate)  # type: ignore[arg-type]
     try:
         app.run()
     finally:

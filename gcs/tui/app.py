@@ -12,6 +12,7 @@ from textual.binding import Binding
 from textual.screen import Screen
 
 from gcs.client import Vehicle
+from gcs.client.replay import ReplaySource
 from gcs.tui.flight import FlightScreen
 from gcs.tui.sim import SimVehicle, sim_log_path
 
@@ -35,8 +36,9 @@ class GcsApp(App[None]):
 
     def __init__(self, *, url: str = DEFAULT_URL, sim: bool = False, record: Path | None = None,
                  sim_speed: float = 1.0, vehicle: Vehicle | None = None, signing_key: bytes | None = None,
-                 forward: tuple[str, ...] = ()) -> None:
+                 forward: tuple[str, ...] = (), replay: ReplaySource | None = None, replay_rate: float = 1.0) -> None:
         super().__init__()
+        self.replay, self.replay_rate = replay, replay_rate  # a recording to replay instead of a link
         self.url = url
         self.forward = forward  # the link is shared with these URLs (gcs.client.forward)
         self.vehicle = vehicle
@@ -49,6 +51,12 @@ class GcsApp(App[None]):
 
     def on_mount(self) -> None:
         url = self.url
+        if self.replay is not None:
+            from gcs.tui.replay import ReplayFlightScreen
+
+            self.sub_title = f"replay of {self.replay.path}"
+            self.push_screen(ReplayFlightScreen(self.replay, self.replay_rate))
+            return
         if self.sim is not None:
             try:
                 self.sim.start()
@@ -64,7 +72,8 @@ class GcsApp(App[None]):
         """Quit; while the vehicle is armed and in the air, only on a second ctrl+q within QUIT_CONFIRM_S."""
         flight = next((s for s in self.screen_stack if isinstance(s, FlightScreen)), None)
         v = flight.vehicle if flight is not None else None
-        flying = v is not None and v.state.armed and v.state.landed_state not in (None, "ON_GROUND")
+        flying = (self.replay is None and v is not None and v.state.armed
+                  and v.state.landed_state not in (None, "ON_GROUND"))
         now = time.monotonic()
         if flying and now - self._quit_asked_s > QUIT_CONFIRM_S:
             self._quit_asked_s = now
