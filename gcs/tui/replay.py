@@ -15,7 +15,7 @@ from __future__ import annotations
 import asyncio
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 from textual import work
 from textual.binding import Binding, BindingType
@@ -60,7 +60,7 @@ def event_text(log_time_s: float, kind: str, data: dict[str, Any]) -> str:
 class ReplayFlightScreen(FlightScreen):
     """``FlightScreen`` over a replay of ``source`` at ``rate``."""
 
-    BINDINGS: list[BindingType] = [
+    BINDINGS: ClassVar[list[BindingType]] = [
         Binding("space", "replay_pause", "Pause"),
         Binding("comma", "replay_seek(-1)", "-10 s", key_display=","),
         Binding("full_stop", "replay_seek(1)", "+10 s", key_display="."),
