@@ -91,6 +91,7 @@ def test_clock_pauses_seeks_and_clamps() -> None:
         ReplayClock(0, 1, rate=float("nan"))
 
 
+@pytest.mark.slow  # about 10 s of replay through the Textual pilot
 @pytest.mark.timeout(120)
 def test_replay_drives_the_flight_screen_with_pause_seek_and_rate(flight: Path) -> None:
     source = ReplaySource.load(flight)
@@ -162,6 +163,7 @@ def test_replay_drives_the_flight_screen_with_pause_seek_and_rate(flight: Path) 
     asyncio.run(main())
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(60)
 def test_truncated_recording_replays_what_was_recovered(flight: Path, tmp_path: Path) -> None:
     data = flight.read_bytes()
