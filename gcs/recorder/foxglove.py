@@ -8,6 +8,9 @@
   of one system: translation = NED position turned into ENU, rotation = quaternion (x, y, z, w) of FLU in
   ENU from :func:`link.frames.euler_ned_to_enu` and :func:`link.frames.quaternion_from_euler` (which
   returns (w, x, y, z)).
+* ``foxglove.Log`` (Foxglove's Log panel) from STATUSTEXT, a chunked text once whole: ``level`` from the MAVLink
+  severity by :data:`LOG_LEVELS`, ``message`` the text, ``name`` its source ``sysid<S>/compid<C>``, ``file`` ""
+  and ``line`` 0 (the schema requires both; a vehicle's text has neither).
 
 Every ``timestamp`` is the log time (Unix epoch, wall clock of the ground station) of the message that
 produced it. Non-finite inputs produce no Foxglove message (the schemas do not allow ``null``).
@@ -28,18 +31,24 @@ import numpy as np
 
 from link.dialect import MAVLinkMessage
 from link.frames import euler_ned_to_enu, ned_to_enu, quaternion_from_euler
+from link.statustext import StatusTextJoiner
 
 SCHEMA_DIR = Path(__file__).resolve().parent.parent / "schemas" / "foxglove"
 
 LOCATION_FIX = "foxglove.LocationFix"
 FRAME_TRANSFORM = "foxglove.FrameTransform"
 POSE_IN_FRAME = "foxglove.PoseInFrame"
+LOG = "foxglove.Log"
 
 WORLD_FRAME = "world"  # ENU
 BODY_FRAME = "base_link"  # FLU
 
 _SCHEMA_FILES = {LOCATION_FIX: "LocationFix.json", FRAME_TRANSFORM: "FrameTransform.json",
-                 POSE_IN_FRAME: "PoseInFrame.json"}
+                 POSE_IN_FRAME: "PoseInFrame.json", LOG: "Log.json"}
+
+#: MAV_SEVERITY (index) -> foxglove.LogLevel: EMERGENCY, ALERT, CRITICAL -> FATAL 5; ERROR -> ERROR 4;
+#: WARNING -> WARNING 3; NOTICE, INFO -> INFO 2; DEBUG -> DEBUG 1. Any other value -> UNKNOWN 0.
+LOG_LEVELS = (5, 5, 5, 4, 3, 2, 2, 1)
 
 
 @cache
@@ -144,3 +153,30 @@ class PoseTracker:
         if lpos is None or att is None:
             return None
         return body_pose(lpos, att)
+
+
+def log_level(severity: int) -> int:
+    """The ``foxglove.LogLevel`` of a MAVLink severity (:data:`LOG_LEVELS`; UNKNOWN 0 outside 0..7)."""
+    return LOG_LEVELS[severity] if 0 <= severity < len(LOG_LEVELS) else 0
+
+
+def log_message(severity: int, text: str, sysid: int, compid: int, log_time_ns: int) -> dict[str, Any]:
+    """``foxglove.Log`` of one (whole) STATUSTEXT from ``sysid``/``compid``, stamped with its log time."""
+    return {"timestamp": timestamp(log_time_ns), "level": log_level(severity), "message": text,
+            "name": f"sysid{sysid}/compid{compid}", "file": "", "line": 0}
+
+
+class LogTracker:
+    """STATUSTEXT -> ``foxglove.Log``: a single text at once, a chunked one (MAVLink 2 ``id`` != 0) when its
+    last chunk arrives (``link.statustext.StatusTextJoiner``, per sender and id)."""
+
+    def __init__(self) -> None:
+        self._joiner = StatusTextJoiner()
+
+    def update(self, sysid: int, compid: int, msg: MAVLinkMessage, log_time_ns: int) -> dict[str, Any] | None:
+        if msg.get_type() != "STATUSTEXT":
+            return None
+        text = self._joiner.feed(msg, (sysid, compid))
+        if text is None:
+            return None
+        return log_message(int(msg.severity), text, sysid, compid, log_time_ns)

@@ -12,6 +12,7 @@ topic                     schema                      content
 ``/gcs/location``         ``foxglove.LocationFix``    from GLOBAL_POSITION_INT
 ``/gcs/tf``               ``foxglove.FrameTransform`` world (ENU) -> base_link (FLU)
 ``/gcs/pose``             ``foxglove.PoseInFrame``    base_link in world
+``/gcs/log``              ``foxglove.Log``            every STATUSTEXT (chunks joined), for the Log panel
 ``/gcs/events``           ``gcs.Event``               ``{"kind": str, "data": {...}}``
 ``/gcs/hover_score``      ``gcs.HoverScore``          the hover score's dict
 ========================  ==========================  ==================================================
@@ -89,6 +90,7 @@ HOVER_SCORE_TOPIC = "/gcs/hover_score"
 LOCATION_TOPIC = "/gcs/location"
 TF_TOPIC = "/gcs/tf"
 POSE_TOPIC = "/gcs/pose"
+LOG_TOPIC = "/gcs/log"
 RX_PREFIX = "/mavlink/"
 TX_PREFIX = "/gcs/tx/"
 
@@ -210,7 +212,7 @@ class Recorder:
             (not closed by the recorder).
         chunk_size: MCAP chunk size in bytes.
         flush_interval_ns: log time between forced chunk ends + flushes.
-        foxglove: also publish the Foxglove LocationFix / FrameTransform / PoseInFrame topics.
+        foxglove: also publish the Foxglove LocationFix / FrameTransform / PoseInFrame / Log topics.
     """
 
     def __init__(self, path_or_stream: str | os.PathLike[str] | IO[bytes], *,
@@ -233,6 +235,7 @@ class Recorder:
         self._last_flush_ns: int | None = None
         self._foxglove = foxglove
         self._poses = fg.PoseTracker()
+        self._logs = fg.LogTracker()
         self._closed = False
         self._written_ns: int | None = None  # log time of the latest message of the record call in progress
         self.messages_written = 0
@@ -296,7 +299,7 @@ class Recorder:
         self._write_raw("rx", frame.raw, (frame.src_system, frame.src_component, frame.seq, frame.msg_id),
                         log_time_ns, verdict)
         if self._foxglove:
-            self._write_foxglove(frame.src_system, msg, log_time_ns)
+            self._write_foxglove(frame.src_system, frame.src_component, msg, log_time_ns)
 
     @_locked
     def record_tx(self, msg: MAVLinkMessage, raw: bytes, log_time_ns: int,
@@ -375,8 +378,14 @@ class Recorder:
                 + ("" if verdict is None else f',"verdict":"{_verdict(verdict)}"') + "}").encode()
         self._write(ch, log_time_ns, log_time_ns, data)
 
-    def _write_foxglove(self, sysid: int, msg: MAVLinkMessage, log_time_ns: int) -> None:
+    def _write_foxglove(self, sysid: int, compid: int, msg: MAVLinkMessage, log_time_ns: int) -> None:
         name = msg.msgname
+        if name == "STATUSTEXT":
+            entry = self._logs.update(sysid, compid, msg, log_time_ns)
+            if entry is not None:
+                self._write(self._channel(LOG_TOPIC, fg.LOG, fg.schema_bytes(fg.LOG)), log_time_ns, log_time_ns,
+                            dumps(entry))
+            return
         if name == "GLOBAL_POSITION_INT":
             fix = fg.location_fix(msg, log_time_ns)
             if fix is not None:

@@ -161,7 +161,7 @@ def test_tlog_to_mcap_layout_directions_clocks_and_schemas(tmp_path: Path) -> No
     assert by_topic == {**{f"/mavlink/{n}": f"mavlink.{n}" for n in rx},
                         "/gcs/tx/HEARTBEAT": "mavlink.HEARTBEAT", "/mavlink/raw": "mavlink.RawFrame",
                         "/gcs/location": "foxglove.LocationFix", "/gcs/tf": "foxglove.FrameTransform",
-                        "/gcs/pose": "foxglove.PoseInFrame"}
+                        "/gcs/pose": "foxglove.PoseInFrame", "/gcs/log": "foxglove.Log"}
     counts: dict[str, int] = {}
     validators: dict[int, Draft202012Validator] = {}
     for sc, ch, m in msgs:

@@ -94,7 +94,7 @@ def test_topics_and_schema_names_are_exact(session: dict[str, object]) -> None:
     expected |= {"/gcs/tx/HEARTBEAT": "mavlink.HEARTBEAT", "/gcs/tx/COMMAND_LONG": "mavlink.COMMAND_LONG",
                  "/mavlink/raw": "mavlink.RawFrame", "/gcs/location": "foxglove.LocationFix",
                  "/gcs/tf": "foxglove.FrameTransform", "/gcs/pose": "foxglove.PoseInFrame",
-                 "/gcs/events": "gcs.Event", "/gcs/hover_score": "gcs.HoverScore"}
+                 "/gcs/log": "foxglove.Log", "/gcs/events": "gcs.Event", "/gcs/hover_score": "gcs.HoverScore"}
     assert {t: v[0] for t, v in by_topic.items()} == expected
     assert {v[1:] for v in by_topic.values()} == {("jsonschema", "json")}
     with open(session["path"], "rb") as f:
@@ -117,13 +117,13 @@ def test_every_message_validates_against_its_channel_schema(session: dict[str, o
         validators[schema.id].validate(json.loads(m.data))
         assert b"NaN" not in m.data and b"Infinity" not in m.data
         count += 1
-    # rx + raw, tx + raw, tf + pose (at LPOS), fix, event, score
-    assert count == 9 * 2 + 2 * 2 + 2 + 1 + 1 + 1
+    # rx + raw, tx + raw, tf + pose (at LPOS), fix, log (the STATUSTEXT), event, score
+    assert count == 9 * 2 + 2 * 2 + 2 + 1 + 1 + 1 + 1
 
 
 def test_foxglove_messages_validate_against_vendored_npm_schemas(session: dict[str, object]) -> None:
     vendored = {f"foxglove.{n}": (VENDORED / f"{n}.json").read_bytes()
-                for n in ("LocationFix", "FrameTransform", "PoseInFrame")}
+                for n in ("LocationFix", "FrameTransform", "PoseInFrame", "Log")}
     seen = set()
     for schema, _ch, m in read_mcap(session["path"]):
         if schema.name in vendored:
