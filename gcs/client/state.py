@@ -86,6 +86,11 @@ class State:
     #: the vehicle's pre-arm checks (SYS_STATUS bit MAV_SYS_STATUS_PREARM_CHECK, as MAVSDK's is_armable reads
     #: it): True passing, False failing, None when the vehicle does not report the bit (or before SYS_STATUS)
     prearm_ok: bool | None = None
+    #: SYS_STATUS ``onboard_control_sensors_present`` / ``_enabled`` / ``_health`` (MAV_SYS_STATUS_SENSOR bits),
+    #: None before the first SYS_STATUS
+    sensors: tuple[int, int, int] | None = None
+    #: HEARTBEAT ``system_status`` (MAV_STATE: 3 STANDBY, 4 ACTIVE, 5 CRITICAL = a failsafe, 6 EMERGENCY)
+    system_status: int | None = None
     wind: Wind | None = None
     law: int | None = None
     ctl: tuple[float, ...] | None = None
@@ -155,6 +160,7 @@ def _finite(s: State, m: MAVLinkMessage, *values: float) -> bool:
 
 def _heartbeat(s: State, m: MAVLinkMessage) -> None:
     s.armed = bool(m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+    s.system_status = int(m.system_status)
     if m.base_mode & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         s.mode = px4_mode_name(int(m.custom_mode))
 
@@ -191,6 +197,8 @@ _PREARM = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK
 
 def _sys_status(s: State, m: MAVLinkMessage) -> None:
     _battery(s, m)
+    s.sensors = (int(m.onboard_control_sensors_present), int(m.onboard_control_sensors_enabled),
+                 int(m.onboard_control_sensors_health))
     if int(m.onboard_control_sensors_present) & _PREARM:
         s.prearm_ok = bool(int(m.onboard_control_sensors_health) & _PREARM)
     else:

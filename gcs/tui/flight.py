@@ -30,12 +30,13 @@ from textual.widgets import Footer, Header, Log, Sparkline, Static
 from gcs.client import CommandUnsupported, ConnectTimeout, GcsError, ParamNotFound, StatusText, Vehicle
 from gcs.client.state import enu, local_enu
 from gcs.client.threaded import ThreadedVehicle
+from gcs.tui.alerts import EventLog, ReadyIndicator, notify_alerts
 from gcs.tui.banner import SigningBanner
 from gcs.tui.forms import Field, FormScreen
 from gcs.tui.models import parse_number, parse_triple
 from gcs.tui.pacing import RedrawPacer
 from gcs.tui.session import Session
-from gcs.tui.status import hover_lines, next_law, status_lines, statustext_lines
+from gcs.tui.status import hover_lines, new_statustexts, next_law, status_lines, statustext_line
 from gcs.tui.track import TrackPlot, TrackView
 from link.errors import TransportError
 from link.profile import LAW_PARAM, GustCommand, law_name
@@ -136,13 +137,14 @@ class FlightScreen(Screen[None]):
     def compose(self) -> ComposeResult:
         yield Header()
         yield SigningBanner(self.signing_key, id="signing")
+        yield ReadyIndicator(id="ready")
         yield Static(f"connecting… to {self.url}", id="status", markup=False)
         with Horizontal(id="middle"):
             yield TrackPlot(id="track")
             with Vertical(id="side"):
                 yield Static("", id="hover", markup=False)
                 yield Sparkline([], id="spark")
-        yield Log(id="events", max_lines=500)
+        yield EventLog(id="events", max_lines=500)
         yield Footer(compact=True, show_command_palette=False)
 
     def on_mount(self) -> None:
@@ -238,6 +240,7 @@ class FlightScreen(Screen[None]):
         state, link = v.state, v.link
         self.query_one("#status", Static).update("\n".join(status_lines(state, link)))
         self.query_one("#signing", SigningBanner).show(link)
+        self.query_one("#ready", ReadyIndicator).show(state, link)
         self._log_statustext(state.statustext)
         hover = self.session.hover
         if hover.update() is not None:
@@ -271,9 +274,10 @@ class FlightScreen(Screen[None]):
                          [(w.e_m, w.n_m) for w in sess.plan.waypoints], wind, current)
 
     def _log_statustext(self, entries: list[StatusText]) -> None:
-        lines, self._last_statustext = statustext_lines(entries, self._last_statustext)
-        for line in lines:
-            self.event(line)
+        new, self._last_statustext = new_statustexts(entries, self._last_statustext)
+        for st in new:
+            self.event(statustext_line(st))
+        notify_alerts(self.app, new)
 
     # ------------------------------------------------------------------ commands
 

@@ -107,18 +107,26 @@ def hover_lines(hover: LiveHover, recording: Path | None) -> list[str]:
     return [line[:28] for line in lines]
 
 
-def statustext_lines(entries: list[StatusText], last: StatusText | None) -> tuple[list[str], StatusText | None]:
-    """The event-log lines of the STATUSTEXTs in ``entries`` after ``last`` (the newest one already logged), and
-    the new newest: ``[WARN] text``, control characters made visible."""
+def new_statustexts(entries: list[StatusText], last: StatusText | None) -> tuple[list[StatusText], StatusText | None]:
+    """The STATUSTEXTs in ``entries`` after ``last`` (the newest one already shown), and the new newest."""
     start = 0
     if last is not None:
         for i in range(len(entries) - 1, -1, -1):
             if entries[i] is last:
                 start = i + 1
                 break
-    lines = []
-    for st in entries[start:]:
-        sev = SEVERITY[st.severity] if 0 <= st.severity < len(SEVERITY) else str(st.severity)
-        # PX4 ends a text that it also sent as an event with a tab (QGroundControl's cue to drop one)
-        lines.append(f"[{sev}] {printable(st.text.rstrip(chr(9)))}")
-    return lines, entries[-1] if entries else last
+    return entries[start:], entries[-1] if entries else last
+
+
+def statustext_line(st: StatusText) -> str:
+    """``[WARN] text``, control characters made visible (the level word first: ``gcs.tui.alerts`` colours by it)."""
+    sev = SEVERITY[st.severity] if 0 <= st.severity < len(SEVERITY) else str(st.severity)
+    # PX4 ends a text that it also sent as an event with a tab (QGroundControl's cue to drop one)
+    return f"[{sev}] {printable(st.text.rstrip(chr(9)))}"
+
+
+def statustext_lines(entries: list[StatusText], last: StatusText | None) -> tuple[list[str], StatusText | None]:
+    """The event-log lines of the STATUSTEXTs in ``entries`` after ``last`` (the newest one already logged), and
+    the new newest: ``[WARN] text``, control characters made visible."""
+    new, newest = new_statustexts(entries, last)
+    return [statustext_line(st) for st in new], newest
