@@ -14,7 +14,8 @@ from typing import Any
 
 LAYOUT = Path(__file__).resolve().parents[2] / "docs" / "foxglove" / "astrl-layout.json"
 
-_PATH = re.compile(r"^(?P<topic>/[A-Za-z0-9_/]+)(?P<filters>(?:\{[^}]*\})*)(?P<fields>(?:\.[A-Za-z_]\w*(?:\[\d+\])*)*)$")
+_PATH = re.compile(r"^(?P<topic>/[A-Za-z0-9_/]+)(?P<filters>(?:\{[^}]*\})*)"
+                   r"(?P<fields>(?:\.[A-Za-z_]\w*(?:\[\d+\])*)*)$")
 _FILTER = re.compile(r'^\{(?P<field>[A-Za-z_]\w*)==(?:"(?P<text>[^"]*)"|(?P<number>-?\d+(?:\.\d+)?))\}$')
 _STEP = re.compile(r"\.([A-Za-z_]\w*)|\[(\d+)\]")
 
