@@ -10,8 +10,11 @@ log, a Textual notification for CRITICAL and worse, and the one-line ready indic
 * :func:`readiness` / :class:`ReadyIndicator` — pure text and level from the latest state and link health:
   link lost (the vehicle's HEARTBEAT silent, ``gcs.client.health``), a failsafe (HEARTBEAT ``system_status``
   CRITICAL or EMERGENCY, with the newest CRITICAL-or-worse text), armed, or on the ground whether the vehicle
-  is ready to arm: SYS_STATUS's MAV_SYS_STATUS_PREARM_CHECK bit (present and enabled; healthy = checks pass) and
-  the sensors that are present and enabled but not healthy, by name; a lossy link is added as a warning.
+  is ready to arm: SYS_STATUS's MAV_SYS_STATUS_PREARM_CHECK bit (healthy = checks pass) and the sensors that are
+  present and enabled but not healthy, by name; a lossy link is added as a warning. The bit's two conventions:
+  present and enabled, then healthy or not (the MAVLink spec; our vehicle); or only in ``health``, never present
+  (PX4 v1.18: set while its checks pass, cleared while one fails). A vehicle whose health has shown the bit
+  (``prearm_seen``) and whose present mask lacks it is read the PX4 way.
 
 Everything here is redrawn by the flight screen's status timer, so a failsafe the vehicle announces is on
 screen at the first redraw after its STATUSTEXT or HEARTBEAT arrived.
@@ -39,6 +42,8 @@ LOSSY_LINK = 0.05
 #: MAV_STATE values that mean a failsafe or worse.
 FAILSAFE_STATES = {mav.MAV_STATE_CRITICAL: "CRITICAL", mav.MAV_STATE_EMERGENCY: "EMERGENCY"}
 PREARM = mav.MAV_SYS_STATUS_PREARM_CHECK
+#: STATUSTEXTs looked back through for a ``Preflight Fail`` reason.
+RECENT_TEXTS = 10
 
 #: line styles by the level word the event log writes first.
 LINE_STYLES = {"EMERG": "bold white on red", "ALERT": "bold white on red", "CRIT": "bold white on red",
@@ -103,15 +108,26 @@ def failing_sensors(sensors: tuple[int, int, int] | None) -> list[str]:
     return [sensor_name(1 << i) for i in range(31) if bad >> i & 1]
 
 
-def _last_alert(state: State, worst: int) -> str | None:
-    for st in reversed(state.statustext):
-        if 0 <= st.severity <= worst:
-            return printable(st.text.rstrip("\t"))
-    return None
+def _last_alert(state: State, worst: int, prefer: str = "") -> str | None:
+    """The newest STATUSTEXT at ``worst`` or worse; with ``prefer``, the newest of the last RECENT_TEXTS that
+    starts with it first (PX4 says why in ``Preflight Fail: …`` and then only ``Arming denied: Resolve system
+    health failures first``)."""
+    alerts = [st for st in state.statustext if 0 <= st.severity <= worst]
+    if prefer:
+        for st in reversed(state.statustext[-RECENT_TEXTS:]):
+            if st in alerts and st.text.startswith(prefer):
+                return printable(st.text.rstrip("\t"))
+    return printable(alerts[-1].text.rstrip("\t")) if alerts else None
 
 
-def readiness(state: State | None, link: LinkHealth | None) -> tuple[str, str]:
-    """(the ready line, its level: ``-ok``, ``-warn``, ``-bad``, ``-unknown``) of the latest state."""
+def prearm_reported(state: State | None) -> bool:
+    """Whether SYS_STATUS's health shows the pre-arm bit now (PX4 reports it there alone)."""
+    return state is not None and state.sensors is not None and bool(state.sensors[2] & PREARM)
+
+
+def readiness(state: State | None, link: LinkHealth | None, prearm_seen: bool = False) -> tuple[str, str]:
+    """(the ready line, its level: ``-ok``, ``-warn``, ``-bad``, ``-unknown``) of the latest state;
+    ``prearm_seen``: the vehicle's health has shown the pre-arm bit before (:func:`prearm_reported`)."""
     if state is None or link is None:
         return "Ready --  not connected", "-unknown"
     if link.lost:
@@ -129,10 +145,11 @@ def readiness(state: State | None, link: LinkHealth | None) -> tuple[str, str]:
     if state.sensors is None:
         return f"Ready --  no SYS_STATUS yet{lossy}", "-unknown"
     present, enabled, health = state.sensors
-    if not present & enabled & PREARM:
+    health_only = not present & PREARM and (prearm_seen or health & PREARM)  # PX4's way
+    if not present & enabled & PREARM and not health_only:
         return f"Ready ?  the vehicle reports no pre-arm check{unhealthy}{lossy}", "-bad" if sick else "-unknown"
     if not health & PREARM:
-        why = _last_alert(state, mav.MAV_SEVERITY_WARNING)
+        why = _last_alert(state, mav.MAV_SEVERITY_WARNING, prefer="Preflight Fail")
         return f"NOT READY  pre-arm checks fail{unhealthy}" + (f"  last: {why}" if why else "") + lossy, "-bad"
     if sick:
         return f"NOT READY{unhealthy}{lossy}", "-bad"
@@ -160,10 +177,12 @@ class ReadyIndicator(Static):
         text, level = readiness(None, None)
         super().__init__(text, markup=False, **kwargs)  # type: ignore[arg-type]
         self._shown = (text, level)
+        self._prearm_seen = False
         self.add_class(level)
 
     def show(self, state: State | None, link: LinkHealth | None) -> None:
-        text, level = readiness(state, link)
+        self._prearm_seen = (self._prearm_seen or prearm_reported(state)) and state is not None
+        text, level = readiness(state, link, self._prearm_seen)
         if (text, level) == self._shown:
             return
         if level != self._shown[1]:

@@ -13,6 +13,7 @@ from gcs.client.state import apply
 from gcs.tui.alerts import (
     LINE_STYLES,
     EventLog,
+    ReadyIndicator,
     SeverityHighlighter,
     failing_sensors,
     notify_alerts,
@@ -71,7 +72,7 @@ def test_not_ready_names_the_failing_sensors_and_the_last_reason() -> None:
 
 
 def test_without_the_prearm_bit_or_sys_status_the_line_says_it_does_not_know() -> None:
-    assert readiness(_state(present=ALL & ~PREARM), _link())[1] == "-unknown"
+    assert readiness(_state(present=ALL & ~PREARM, health=ALL & ~PREARM), _link())[1] == "-unknown"
     s = State()
     apply(s, mav.MAVLink_heartbeat_message(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, 0, 0, 3, 3))
     assert readiness(s, _link()) == ("Ready --  no SYS_STATUS yet", "-unknown")
@@ -149,4 +150,42 @@ def test_critical_and_worse_notify_and_the_log_renders_them_in_colour() -> None:
             assert not any("on red" in s or "yellow" in s for s in styles[0])
             assert any("yellow" in s for s in styles[1])
             assert any("on red" in s for s in styles[2]) and any("on red" in s for s in styles[3])
+    asyncio.run(run())
+
+
+def test_px4_reports_the_prearm_bit_in_health_alone() -> None:
+    # PX4 v1.18 SIH, measured: present 0x300c02f, enabled 0x301c02f (no PREARM bit); health 0x1320c83f while its
+    # checks pass, 0x320c83f while one fails (COM_CPU_MAX 1: "Preflight Fail: CPU load too high: 11.5%")
+    present, enabled = 0x300C02F, 0x301C02F
+    passing = _state(present, enabled, 0x1320C83F)
+    assert readiness(passing, _link()) == ("READY to arm", "-ok")
+    failing = _state(present, enabled, 0x320C83F,
+                     texts=((mav.MAV_SEVERITY_CRITICAL, "Preflight Fail: CPU load too high: 11.5%"),
+                            (mav.MAV_SEVERITY_CRITICAL, "Arming denied: Resolve system health failures first\t")))
+    # before the bit was ever seen the line cannot tell (a PX4 that just booted, or a vehicle without the bit)
+    assert readiness(failing, _link())[1] == "-unknown"
+    # once seen, its absence means failing; the reason is PX4's Preflight Fail line, not the generic refusal
+    assert readiness(failing, _link(), prearm_seen=True) == (
+        "NOT READY  pre-arm checks fail  last: Preflight Fail: CPU load too high: 11.5%", "-bad")
+
+
+def test_the_indicator_remembers_that_the_vehicle_reports_the_bit() -> None:
+    async def run() -> None:
+        class _App(App[None]):
+            def compose(self) -> ComposeResult:
+                yield ReadyIndicator(id="ready")
+
+        app = _App()
+        async with app.run_test(size=(80, 24)):
+            ready = app.query_one(ReadyIndicator)
+            failing = _state(0x300C02F, 0x301C02F, 0x320C83F)
+            ready.show(failing, _link())
+            assert ready.level == "-unknown"
+            ready.show(_state(0x300C02F, 0x301C02F, 0x1320C83F), _link())
+            assert (ready.text, ready.level) == ("READY to arm", "-ok") and ready.has_class("-ok")
+            ready.show(failing, _link())
+            assert ready.text.startswith("NOT READY") and ready.has_class("-bad") and not ready.has_class("-ok")
+            ready.show(None, None)  # disconnected: forgotten
+            ready.show(failing, _link())
+            assert ready.level == "-unknown"
     asyncio.run(run())
