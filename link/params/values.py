@@ -117,10 +117,13 @@ def _error_name(error: int) -> str:
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter: name (≤ 16 ASCII chars), default, MAV_PARAM_TYPE, inclusive [min, max].
+    """One parameter: name (≤ 16 ASCII chars), default, MAV_PARAM_TYPE, inclusive [min, max], and what a ground
+    station shows of it (``link.component_metadata``): a one-line description, its unit, for an enumeration the
+    (value, name) pairs it takes, a group and a longer text.
 
     Raises:
-        ValueError: bad name, unsupported type, min > max, or a default the parameter itself would reject.
+        ValueError: bad name, unsupported type, min > max, a default the parameter itself would reject, or
+            enumeration values it would reject or that repeat.
     """
 
     name: str
@@ -129,6 +132,10 @@ class ParamSpec:
     min: float = -math.inf
     max: float = math.inf
     description: str = ""
+    units: str = ""
+    values: tuple[tuple[int, str], ...] = ()  # an enumeration: (value, name)
+    group: str = ""
+    long_desc: str = ""
 
     def __post_init__(self) -> None:
         _check_name(self.name)
@@ -139,6 +146,11 @@ class ParamSpec:
         _, reason = _check(self, self.default)
         if reason:
             raise ValueError(f"{self.name}: default {self.default!r} {reason}")
+        for value, _ in self.values:
+            if _check(self, value)[1]:
+                raise ValueError(f"{self.name}: enumeration value {value!r} {_check(self, value)[1]}")
+        if len({v for v, _ in self.values}) != len(self.values):
+            raise ValueError(f"{self.name}: enumeration values repeat")
 
 
 def _check(spec: ParamSpec, value: float) -> tuple[float, str]:

@@ -30,33 +30,59 @@ _GAIN_FIELDS = {  # param prefix -> (law-set, ControlParams field)
     "PID_KI": ("pid", "pid_ki"),
     "PID_KD": ("pid", "pid_kd"),
 }
+_GAIN_TEXT = {"CSMC_C": "CSMC sliding-surface slope c", "CSMC_K": "CSMC switching gain K",
+              "STA_C": "TSTA/ASTRL sliding-surface slope c", "STA_K1": "TSTA/ASTRL super-twisting gain k1",
+              "STA_K2": "TSTA/ASTRL super-twisting gain k2", "PID_KP": "PID proportional gain",
+              "PID_KI": "PID integral gain", "PID_KD": "PID derivative gain"}
+_GAIN_GROUP = {"csmc": "CSMC", "sta": "TSTA and ASTRL", "pid": "PID"}
+_CHANNEL_TEXT = {"X": "x (east)", "Y": "y (north)", "Z": "z (up)", "ROLL": "roll", "PTCH": "pitch", "YAW": "yaw"}
 _POSITIVE = 1e-9  # gains and slopes must be > 0; PID gains may be 0
 #: CTL_LAW's codes are our MAVLink profile's (``link.profile.LAW_CODES``), not the kernel's index
 _CTL_LAW_DOC = "control law: " + ", ".join(f"{code} {name.upper()}" for code, name in enumerate(LAW_NAMES))
 
 
 def base_specs() -> list[ParamSpec]:
-    """Everything but the gains."""
+    """Everything but the gains, with the description, unit and group a ground station shows
+    (``link.component_metadata``; PX4's wording where the name is PX4's)."""
+    law_values = tuple((code, name.upper()) for code, name in enumerate(LAW_NAMES))
     return [
-        ParamSpec("MIS_TAKEOFF_ALT", 2.5, REAL32, 0.3, 100.0, "takeoff height above home, m"),
-        ParamSpec("RTL_RETURN_ALT", 10.0, REAL32, 0.5, 150.0, "return altitude above home, m"),
-        ParamSpec("CTL_LAW", LAW_CODES["astrl"], INT32, 0, len(LAW_NAMES) - 1, _CTL_LAW_DOC),
-        ParamSpec("SIM_WIND_SPD", 0.0, REAL32, 0.0, 30.0, "steady wind speed, m/s"),
-        ParamSpec("SIM_WIND_DIR", 0.0, REAL32, 0.0, 360.0, "steady wind from, deg clockwise from north"),
-        ParamSpec("SIM_WIND_TURB", 0.0, REAL32, 0.0, 10.0, "turbulence std dev per axis, m/s"),
-        ParamSpec("COM_DL_LOSS_T", 10.0, REAL32, 1.0, 300.0, "GCS heartbeat loss before hold, s (wall)"),
-        ParamSpec("COM_DLL_LAND_T", 10.0, REAL32, 0.0, 300.0, "time in hold after GCS loss before landing, s"),
-        ParamSpec("COM_OF_LOSS_T", 1.0, REAL32, 0.1, 60.0, "offboard set-point loss before hold, s (wall)"),
-        ParamSpec("COM_DISARM_LAND", 2.0, REAL32, -1.0, 20.0, "auto-disarm after landing, s (<0 off)"),
-        ParamSpec("MPC_XY_CRUISE", 2.0, REAL32, 0.1, 10.0, "horizontal cruise speed, m/s"),
-        ParamSpec("MPC_Z_VEL_MAX_UP", 1.0, REAL32, 0.1, 5.0, "climb speed, m/s"),
-        ParamSpec("MPC_Z_VEL_MAX_DN", 0.7, REAL32, 0.1, 5.0, "descent speed, m/s"),
-        ParamSpec("MPC_LAND_SPEED", 0.5, REAL32, 0.1, 3.0, "landing speed, m/s"),
-        ParamSpec("NAV_ACC_RAD", 0.3, REAL32, 0.05, 10.0, "default waypoint acceptance radius, m"),
-        ParamSpec("SIM_BAT_DRAIN", 600.0, REAL32, 1.0, 86400.0, "simulated battery: full to empty armed, s (PX4)"),
-        ParamSpec("SIM_BAT_MIN_PCT", 50.0, REAL32, 0.0, 100.0, "simulated battery never below this, % (PX4)"),
-        ParamSpec("BAT_LOW_THR", 0.15, REAL32, 0.0, 0.5, "battery low threshold (fraction); arming refused below"),
-        ParamSpec("SYS_AUTOSTART", 4001, INT32, 0, 9_999_999, "airframe id (PX4's generic quadrotor)"),
+        ParamSpec("MIS_TAKEOFF_ALT", 2.5, REAL32, 0.3, 100.0, "Takeoff height above home", "m", group="Mission"),
+        ParamSpec("RTL_RETURN_ALT", 10.0, REAL32, 0.5, 150.0, "Return altitude above home", "m",
+                  group="Return Mode"),
+        ParamSpec("CTL_LAW", LAW_CODES["astrl"], INT32, 0, len(LAW_NAMES) - 1, "Control law", values=law_values,
+                  group="Control Law", long_desc=_CTL_LAW_DOC + "; switchable in flight (bumpless hand-over)"),
+        ParamSpec("SIM_WIND_SPD", 0.0, REAL32, 0.0, 30.0, "Steady wind speed", "m/s", group="Simulator"),
+        ParamSpec("SIM_WIND_DIR", 0.0, REAL32, 0.0, 360.0, "Steady wind direction (from)", "deg",
+                  group="Simulator", long_desc="Where the wind blows from, clockwise from north"),
+        ParamSpec("SIM_WIND_TURB", 0.0, REAL32, 0.0, 10.0, "Turbulence standard deviation per axis", "m/s",
+                  group="Simulator"),
+        ParamSpec("COM_DL_LOSS_T", 10.0, REAL32, 1.0, 300.0, "GCS heartbeat loss time before hold", "s",
+                  group="Commander", long_desc="Wall-clock time without the controlling ground station's "
+                  "HEARTBEAT before the vehicle holds"),
+        ParamSpec("COM_DLL_LAND_T", 10.0, REAL32, 0.0, 300.0, "Time in hold after GCS loss before landing", "s",
+                  group="Commander"),
+        ParamSpec("COM_OF_LOSS_T", 1.0, REAL32, 0.1, 60.0, "Offboard set-point loss time before hold", "s",
+                  group="Commander", long_desc="Wall-clock time without SET_POSITION_TARGET_LOCAL_NED in offboard"),
+        ParamSpec("COM_DISARM_LAND", 2.0, REAL32, -1.0, 20.0, "Auto-disarm time after landing", "s",
+                  group="Commander", long_desc="A negative value disables auto-disarm"),
+        ParamSpec("MPC_XY_CRUISE", 2.0, REAL32, 0.1, 10.0, "Horizontal cruise speed", "m/s",
+                  group="Multicopter Position Control"),
+        ParamSpec("MPC_Z_VEL_MAX_UP", 1.0, REAL32, 0.1, 5.0, "Climb speed", "m/s",
+                  group="Multicopter Position Control"),
+        ParamSpec("MPC_Z_VEL_MAX_DN", 0.7, REAL32, 0.1, 5.0, "Descent speed", "m/s",
+                  group="Multicopter Position Control"),
+        ParamSpec("MPC_LAND_SPEED", 0.5, REAL32, 0.1, 3.0, "Landing speed", "m/s",
+                  group="Multicopter Position Control"),
+        ParamSpec("NAV_ACC_RAD", 0.3, REAL32, 0.05, 10.0, "Default waypoint acceptance radius", "m",
+                  group="Mission"),
+        ParamSpec("SIM_BAT_DRAIN", 600.0, REAL32, 1.0, 86400.0, "Simulated battery drain time, full to empty armed",
+                  "s", group="Simulator"),
+        ParamSpec("SIM_BAT_MIN_PCT", 50.0, REAL32, 0.0, 100.0, "Simulated battery minimum charge", "%",
+                  group="Simulator", long_desc="The simulated battery never drains below this"),
+        ParamSpec("BAT_LOW_THR", 0.15, REAL32, 0.0, 0.5, "Battery low threshold", "norm", group="Battery",
+                  long_desc="Fraction of full charge; arming is refused below it"),
+        ParamSpec("SYS_AUTOSTART", 4001, INT32, 0, 9_999_999, "Airframe id", group="System",
+                  long_desc="PX4's generic quadrotor (4001); informative only"),
     ]
 
 
@@ -67,10 +93,33 @@ def gain_specs(tunings: dict[str, ControlParams]) -> list[ParamSpec]:
         src = tunings["astrl" if which == "sta" else which]
         lo = 0.0 if which == "pid" else _POSITIVE
         for ch, value in zip(CHANNELS, getattr(src, fld), strict=True):
-            specs.append(ParamSpec(f"{prefix}_{ch}", float(value), REAL32, lo, 1e4, f"{fld} of {which}, {ch}"))
-    specs.append(ParamSpec("ASTRL_ALPHA", tunings["astrl"].alpha, REAL32, 1e-6, 1.0 - 1e-6, "ASTRL alpha in (0, 1)"))
-    specs.append(ParamSpec("ASTRL_BETA", tunings["astrl"].beta, REAL32, 1e-6, 100.0, "ASTRL beta > 0"))
+            specs.append(ParamSpec(f"{prefix}_{ch}", float(value), REAL32, lo, 1e4,
+                                   f"{_GAIN_TEXT[prefix]}, {_CHANNEL_TEXT[ch]}", _gain_unit(prefix, src, ch),
+                                   group=_GAIN_GROUP[which], long_desc=_gain_long(prefix, which, src, ch)))
+    specs.append(ParamSpec("ASTRL_ALPHA", tunings["astrl"].alpha, REAL32, 1e-6, 1.0 - 1e-6,
+                           "ASTRL adaptive-gain exponent alpha", group="ASTRL",
+                           long_desc="alpha in (0, 1) of the adaptive gain L(sigma) (docs/paper.md)"))
+    specs.append(ParamSpec("ASTRL_BETA", tunings["astrl"].beta, REAL32, 1e-6, 100.0,
+                           "ASTRL adaptive-gain rate beta", group="ASTRL",
+                           long_desc="beta > 0 of the adaptive gain L(sigma) (docs/paper.md)"))
     return specs
+
+
+def _gain_unit(prefix: str, p: ControlParams, ch: str) -> str:
+    """The slope c of s = de/dt + c e is 1/s; the other gains' units depend on the channel's frame and the
+    preset's degree setting (docs/paper.md §2.4), so they are said in words (``_gain_long``), not as a unit."""
+    return "1/s" if prefix.endswith("_C") else ""
+
+
+def _gain_long(prefix: str, which: str, p: ControlParams, ch: str) -> str:
+    i = CHANNELS.index(ch)
+    if which == "pid":
+        return f"Default from the preset; the {ch} channel's PID, in the preset's units"
+    frame = p.frame[i]
+    where = ("accelerations (added before the inverse input matrix)" if frame == "accel"
+             else "input units, N or N m (added after the inverse input matrix)")
+    deg = ", errors in degrees" if p.degrees and i >= 3 else ""
+    return f"Default from the preset; channel {ch} works in the {frame!r} frame: {where}{deg} (docs/paper.md 2.4)"
 
 
 def apply_gain(tunings: dict[str, ControlParams], name: str, value: float) -> dict[str, ControlParams] | None:

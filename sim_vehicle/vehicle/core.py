@@ -17,7 +17,7 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -28,9 +28,10 @@ from link.dialect import MAVLinkMessage, mav
 from link.frames import DEFAULT_HOME, geodetic_to_enu, ned_to_enu, yaw_ned_to_enu
 from link.ftp import FtpResponder
 from link.heartbeat import PeerTracker
+from link.metadata_server import MetadataServer
 from link.mission import MissionServer, MissionSetCurrent, MissionUploaded
 from link.params import ParamChanged, ParamServer
-from link.profile import LAW_CODES, MAV_CMD_GUST, VEHICLE_COMPID, VEHICLE_SYSID
+from link.profile import LAW_CODES, LAW_PARAM, MAV_CMD_GUST, VEHICLE_COMPID, VEHICLE_SYSID
 from link.service import Output, addressed_to_us
 from link.signing_session import SigningSession
 from link.statustext import StatusTextIds, statustext_messages
@@ -93,8 +94,9 @@ class Vehicle:
         self._signing_counters = SigningCounters(self.signing)
         self._rx_trusted = False  # the link the frame being handled came over may send SETUP_SIGNING
         self.accepted_last = 0  # frames the last receive() accepted
+        specs = [replace(s, default=LAW_CODES[config.law]) if s.name == LAW_PARAM else s for s in specs]
         self.params = ParamServer(specs + gain_specs(tunings), sysid=SYSID, compid=COMPID)
-        self.params.set("CTL_LAW", float(LAW_CODES[config.law]))
+        self.metadata = MetadataServer(specs + gain_specs(tunings))  # COMPONENT_METADATA + its files over FTP
         if plant is None:
             rng = np.random.default_rng(config.seed)
             plant = PlantSim(plant=Plant(wind_model="linear+quadratic", drag=tunings[config.law].model.drag),
@@ -109,7 +111,7 @@ class Vehicle:
         self.commands = CommandServer(sysid=SYSID, compid=COMPID)
         self._text_ids = StatusTextIds()  # MAVLink 2 chunk ids of STATUSTEXT longer than 50 characters
         self.missions = MissionServer(sysid=SYSID, compid=COMPID)
-        self.ftp = FtpResponder(sysid=SYSID, compid=COMPID)
+        self.ftp = FtpResponder(sysid=SYSID, compid=COMPID, files=self.metadata.files)
         self.peers = PeerTracker(own_sysid=SYSID, own_compid=COMPID)
         self.gcs = GcsControl()  # whose HEARTBEAT keeps the GCS-loss failsafe quiet (the station in control)
         self.autopilot.x_meas = self.plant.measure()
@@ -394,6 +396,9 @@ class Vehicle:
 
     def _cmd_request_message(self, req: CommandRequest) -> CommandResult:
         p = req.params
+        meta = self.metadata.answer(int(p[0]), int(self.plant.t_s * 1000)) if _finite(p[0]) else None
+        if meta is not None:
+            return mav.MAV_RESULT_ACCEPTED, meta
         if not _finite(p[0]) or int(p[0]) not in self.telemetry.builders:
             return mav.MAV_RESULT_UNSUPPORTED, []
         return mav.MAV_RESULT_ACCEPTED, self.telemetry.builders[int(p[0])]()

@@ -1,4 +1,4 @@
-"""The MAVFTP refuser: NAK/ACK at once, seq + 1, addressed back to the requester."""
+"""The MAVFTP responder without files: NAK/ACK at once, seq + 1, addressed back to the requester."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from link.codec import Codec
 from link.dialect import mav
 from link.ftp import (
     ERR_FILE_NOT_FOUND,
+    ERR_INVALID_SESSION,
     ERR_UNKNOWN_COMMAND,
     OP_ACK,
     OP_LIST_DIRECTORY,
@@ -56,13 +57,20 @@ def test_open_file_ro_gets_nak_file_not_found() -> None:
     assert list(msg.payload[:13]) == [42, 0, 0, 129, 1, 4, 0, 0, 0, 0, 0, 0, 10]
 
 
-@pytest.mark.parametrize("opcode", [0, OP_LIST_DIRECTORY, OP_READ_FILE, 6, 14, 15, 42])
+@pytest.mark.parametrize("opcode", [0, OP_LIST_DIRECTORY, 6, 14, 42])
 def test_other_requests_get_nak_unknown_command(opcode: int) -> None:
     rx, _ = exchange(request(opcode, seq=7, session=3))
     rep = parse_payload(rx[0].msg.payload)
     assert (rep.seq, rep.session, rep.opcode, rep.req_opcode, rep.size, rep.data) == (
         8, 3, OP_NAK, opcode, 1, bytes([ERR_UNKNOWN_COMMAND]))
     assert ERR_UNKNOWN_COMMAND == 7
+
+
+@pytest.mark.parametrize("opcode", [OP_READ_FILE, 15])
+def test_reads_without_an_open_session_get_nak_invalid_session(opcode: int) -> None:
+    rx, _ = exchange(request(opcode, seq=7, session=3))
+    rep = parse_payload(rx[0].msg.payload)
+    assert (rep.seq, rep.opcode, rep.req_opcode, rep.data) == (8, OP_NAK, opcode, bytes([ERR_INVALID_SESSION]))
 
 
 @pytest.mark.parametrize("opcode", [OP_TERMINATE_SESSION, OP_RESET_SESSIONS])

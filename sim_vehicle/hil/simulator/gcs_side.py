@@ -1,5 +1,5 @@
 """The HIL bridge's own MAVLink component toward ground stations (compid 25), sans-IO: identity, signing, its
-services (the gust command, ``SIM_WIND_*``, MAVFTP refusals), and what serial routing lets through to the board.
+services (the gust command, ``SIM_WIND_*``, their metadata: COMPONENT_METADATA and its files over MAVFTP), and what serial routing lets through to the board.
 
 Signing (docs/security.md): with a key (``--signing-key``/``--signing-passphrase``, or one set by SETUP_SIGNING over
 a trusted link and kept in the bridge's own state file) everything the bridge sends to ground stations is signed,
@@ -23,6 +23,7 @@ from link.codec import Codec, Frame
 from link.command import CommandRequest, CommandServer
 from link.dialect import MAVLinkMessage, mav
 from link.ftp import FtpResponder
+from link.metadata_server import MetadataServer
 from link.params import ParamChanged, ParamServer
 from link.profile import BRIDGE_COMPID, MAV_CMD_GUST, VEHICLE_SYSID
 from link.service import addressed_to_us
@@ -49,7 +50,9 @@ class GcsSide:
         self._rx: dict[object, Codec] = {}
         self.commands = CommandServer(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID)
         self.params = ParamServer(wind_param_specs(), sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID)
-        self.ftp = FtpResponder(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID)  # NAKs: MAVProxy falls back at once
+        self.metadata = MetadataServer(wind_param_specs())  # COMPONENT_METADATA and its files over FTP
+        # everything else NAKed at once: MAVProxy falls back to PARAM_REQUEST_LIST
+        self.ftp = FtpResponder(sysid=VEHICLE_SYSID, compid=BRIDGE_COMPID, files=self.metadata.files)
         self._counters = SigningCounters(self.signing)
         self._text_ids = StatusTextIds()
         self._next_heartbeat_s = -math.inf
@@ -150,7 +153,11 @@ class GcsSide:
 
     def _command(self, req: CommandRequest, wall_s: float) -> list[MAVLinkMessage]:
         extra: list[MAVLinkMessage] = []
-        if req.command != MAV_CMD_GUST:
+        meta = (self.metadata.answer(int(req.params[0]), int(self.plant.t_s * 1000))
+                if req.command == mav.MAV_CMD_REQUEST_MESSAGE and math.isfinite(req.params[0]) else None)
+        if meta is not None:
+            result, extra = mav.MAV_RESULT_ACCEPTED, meta
+        elif req.command != MAV_CMD_GUST:
             result = mav.MAV_RESULT_UNSUPPORTED
         elif any(math.isinf(v) for v in req.params):
             result = mav.MAV_RESULT_DENIED
