@@ -25,6 +25,7 @@ from gcs.client.commands import GCS_COMPID, GCS_SYSID, Commands
 from gcs.client.errors import ConnectTimeout, GcsError
 from gcs.client.flat import FlatApi
 from gcs.client.health import HealthMonitor, LinkHealth
+from gcs.client.metadata import Metadata
 from gcs.client.missions import Missions
 from gcs.client.params import Params
 from gcs.client.recording import RecorderLike, RecordHook
@@ -64,7 +65,7 @@ class Vehicle(FlatApi):
     """
 
     #: The service attributes (``ThreadedVehicle`` forwards their coroutine methods to its link thread).
-    SERVICES = ("action", "param", "mission", "commands")
+    SERVICES = ("action", "param", "mission", "commands", "metadata")
 
     def __init__(self, transport: Transport, recorder: RecorderLike | None = None,
                  signing: SigningMonitor | None = None) -> None:
@@ -89,7 +90,9 @@ class Vehicle(FlatApi):
         self.mission = Missions(self._send, self._loop)
         self.action = Actions(self.commands, self.param, self._state, record_event=self.record_event,
                               wind_component=lambda: self._wind_compid)
-        self._services: tuple[Commands | Params | Missions, ...] = (self.commands, self.param, self.mission)
+        self.metadata = Metadata(self._send, self._loop, self.commands)  # parameter metadata (component information)
+        self._services: tuple[Commands | Params | Missions | Metadata, ...] = (self.commands, self.param, self.mission,
+                                                                               self.metadata)
         self._state_events: list[asyncio.Event] = []
         self._message_queues: dict[str, list[asyncio.Queue[object]]] = {}
         self._tasks: list[asyncio.Task[None]] = []
