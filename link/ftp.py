@@ -166,7 +166,8 @@ class FtpResponder:
         return self._ack(req, struct.pack("<I", len(self.files[path])), session=free)
 
     def _burst(self, req: FtpHeader, data: bytes) -> list[FtpHeader]:
-        out, offset = [], req.offset
+        out: list[FtpHeader] = []
+        offset = req.offset
         end = min(len(data), req.offset + BURST_BYTES)
         while offset < end:
             chunk = data[offset: offset + DATA_LEN]

@@ -19,13 +19,13 @@ from link.codec import Frame
 from link.dialect import mav
 from link.ftp import (
     DATA_LEN,
+    ERR_EOF,
     ERROR_NAMES,
     OP_ACK,
     OP_BURST_READ_FILE,
     OP_NAK,
     OP_OPEN_FILE_RO,
     OP_TERMINATE_SESSION,
-    ERR_EOF,
     FtpHeader,
     build_payload,
     parse_payload,

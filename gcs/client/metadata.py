@@ -90,6 +90,8 @@ class Metadata:
         answers; ``GcsError`` only when the connection closes meanwhile."""
         comp = mav.MAV_COMP_ID_AUTOPILOT1 if component is None else component
         cache = default_cache_dir() if cache_dir is _DEFAULT else cache_dir
+        if not (cache is None or isinstance(cache, Path)):
+            raise TypeError(f"cache_dir must be a Path or None, got {cache_dir!r}")
         started = time.monotonic()
         self._ftp_bytes, self._from_cache, uri = 0, True, ""
         async with self._lock:
@@ -177,9 +179,9 @@ class Metadata:
 
     # ------------------------------------------------------------------ driven by the Vehicle's tasks
     def handle(self, frame: Frame, now_s: float) -> None:
-        for msg_id, comp, fut in self._messages:
-            if frame.msg_id == msg_id and frame.src_component == comp and not fut.done():
-                fut.set_result(frame.msg)
+        for msg_id, comp, mfut in self._messages:
+            if frame.msg_id == msg_id and frame.src_component == comp and not mfut.done():
+                mfut.set_result(frame.msg)
         if frame.name == "FILE_TRANSFER_PROTOCOL":
             for dl, fut in list(self._downloads):
                 self._run(dl, fut, dl.handle(frame, now_s))

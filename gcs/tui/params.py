@@ -4,9 +4,15 @@ with their component in the `comp` column, and set there.
 
 The list comes from PARAM_REQUEST_LIST when the screen opens (``r`` reloads); while it downloads the message
 line counts ``received / total`` (PX4 SIH has about 950 parameters), and says how long the download took.
+Then each component's parameter metadata is fetched (``gcs.client.metadata``: COMPONENT_METADATA + MAVLink FTP,
+as QGroundControl does): the table's unit, range and default columns, a `*` after a value that differs from
+its default, an enumeration's name beside its value, and the details line under the table (description, unit,
+range, default, values, long text) for the highlighted row; a vehicle without metadata says why there.
 Nothing here knows a parameter's name: any vehicle's set is listed. Enter on a row opens a form;
-the value is checked here (a finite number; an integer for integer types) and then by the vehicle, whose
-refusal (PARAM_ERROR, or the old value echoed back) is shown in the message line.
+the value is checked here (a finite number; an integer for integer types; with metadata within [min, max]
+and, for an enumeration, one of its values, typed as the number or the name) and a refusal is one line in the
+form and the message line, with nothing sent; then the vehicle checks it, and its refusal (PARAM_ERROR, or the
+old value echoed back) is shown in the message line.
 """
 
 from __future__ import annotations
@@ -19,9 +25,11 @@ from textual.screen import Screen
 from textual.widgets import DataTable, Footer, Header, Input, Static
 
 from gcs.client import GcsError
+from gcs.tui import param_meta_view as pmv
 from gcs.tui.forms import Field, FormScreen
 from gcs.tui.models import parse_number
 from gcs.tui.session import Session
+from link.component_metadata import ParamMeta
 from link.dialect import mav
 from link.profile import LAW_PARAM
 
@@ -77,6 +85,11 @@ class ParamsScreen(Screen[None]):
         height: 1fr;
         border: round $primary;
     }
+    ParamsScreen #details {
+        height: 2;
+        padding: 0 1;
+        color: $text-muted;
+    }
     ParamsScreen #message {
         height: 2;
         padding: 0 1;
@@ -88,18 +101,21 @@ class ParamsScreen(Screen[None]):
         self.session = session
         self.values: dict[str, float] = {}
         self.component_of: dict[str, int] = {}  # name -> the component that owns it (1 autopilot, 25 HIL bridge)
+        self.metadata: dict[int, dict[str, ParamMeta]] = {}  # component -> its parameters' metadata
+        self.metadata_reason: dict[int, str] = {}  # component -> why it has none
 
     def compose(self) -> ComposeResult:
         yield Header()
         yield Input(placeholder="search (/): any part of a name, any case", id="search")
         yield DataTable(id="params", cursor_type="row", zebra_stripes=True)
+        yield Static("", id="details", markup=False)
         yield Static("", id="message", markup=False)
         yield Footer(compact=True, show_command_palette=False)
 
     def on_mount(self) -> None:
         self.sub_title = "params"
         table = self.query_one("#params", DataTable)
-        table.add_columns("name", "value", "type", "comp")
+        table.add_columns("name", "value", "type", "comp", "unit", "range", "default")
         table.border_title = "Parameters (Enter: edit)"
         table.focus()
         self.action_reload()
@@ -150,6 +166,8 @@ class ParamsScreen(Screen[None]):
             self.values, self.component_of = values, owner
             self.redraw()
             self.say(f"{len(self.values)} parameters{note}, downloaded in {elapsed_s:.1f} s")
+            self.run_worker(self._load_metadata(sorted(set(owner.values()))), group="metadata", exclusive=True,
+                            exit_on_error=False)
 
         async def load_then_stop() -> None:
             try:
@@ -158,6 +176,30 @@ class ParamsScreen(Screen[None]):
                 ticker.stop()
 
         self.run_worker(load_then_stop(), group="params", exclusive=True, exit_on_error=False)
+
+    async def _load_metadata(self, components: list[int]) -> None:
+        v = self.session.vehicle
+        if v is None:
+            return
+        for comp in components:
+            self.query_one("#details", Static).update(f"fetching component {comp}'s parameter metadata…")
+            try:
+                res = await v.metadata.parameters(component=comp)
+            except GcsError as exc:
+                self.metadata_reason[comp] = str(exc)
+                continue
+            if res.params is None:
+                self.metadata_reason[comp] = res.reason
+            else:
+                self.metadata[comp] = res.params
+        self.redraw()
+        parts = [f"component {c}: {len(self.metadata[c])} described" if c in self.metadata
+                 else f"component {c}: no metadata ({self.metadata_reason.get(c, '?')})" for c in components]
+        self.query_one("#details", Static).update("metadata: " + "; ".join(parts))
+
+    def meta(self, name: str) -> ParamMeta | None:
+        """The metadata of a listed parameter, from its own component's file; None without one."""
+        return self.metadata.get(self.component_of.get(name, AUTOPILOT_COMPID), {}).get(name)
 
     def redraw(self) -> None:
         table = self.query_one("#params", DataTable)
@@ -168,7 +210,20 @@ class ParamsScreen(Screen[None]):
             if matches(name, query):
                 comp = self.component_of.get(name, AUTOPILOT_COMPID)
                 ptype = v.param_type(name, component=comp) if v is not None else None
-                table.add_row(name, format_value(self.values[name], ptype), type_name(ptype), str(comp), key=name)
+                meta, value = self.meta(name), self.values[name]
+                text = pmv.value_text(value, ptype, meta) if meta is not None else format_value(value, ptype)
+                if pmv.differs(value, ptype, meta):
+                    text += " " + pmv.CHANGED
+                table.add_row(name, text, type_name(ptype), str(comp), meta.units if meta else "",
+                              pmv.range_text(meta), pmv.default_text(ptype, meta), key=name)
+
+    def on_data_table_row_highlighted(self, event: DataTable.RowHighlighted) -> None:
+        if event.row_key is None or event.row_key.value is None or not self.metadata:
+            return
+        name = str(event.row_key.value)
+        comp = self.component_of.get(name, AUTOPILOT_COMPID)
+        self.query_one("#details", Static).update(pmv.details(name, self.meta(name),
+                                                              self.metadata_reason.get(comp, "")))
 
     def on_input_changed(self, event: Input.Changed) -> None:
         if event.input.id == "search":
@@ -189,9 +244,19 @@ class ParamsScreen(Screen[None]):
         name = str(event.row_key.value)
         v = self.session.vehicle
         ptype = v.param_type(name, component=self.component_of.get(name)) if v is not None else None
-        form = FormScreen(f"{name} ({type_name(ptype)})",
+        meta = self.meta(name)
+        about = "".join(f", {x}" for x in (meta.units, pmv.range_text(meta)) if x) if meta is not None else ""
+
+        def parse(texts: dict[str, str]) -> float:
+            try:
+                return pmv.parse_value(texts["value"], ptype, meta, name)
+            except ValueError as exc:
+                self.say(f"not sent: {exc}")
+                raise
+
+        form = FormScreen(f"{name} ({type_name(ptype)}{about})",
                           [Field("value", "value", format_value(self.values.get(name, 0.0), ptype))],
-                          lambda texts: parse_param_value(texts["value"], ptype), buttons=[("set", "Set")])
+                          parse, buttons=[("set", "Set")])
         self.app.push_screen(form, lambda result: self._set(name, result))
 
     def _set(self, name: str, result: tuple[str, object] | None) -> None:

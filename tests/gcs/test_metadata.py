@@ -27,7 +27,7 @@ from link.component_metadata import (
 )
 from link.dialect import mav
 from link.ftp import FtpResponder
-from link.metadata_server import MetadataServer, spec_meta
+from link.metadata_server import spec_meta
 from link.params import INT32, ParamSpec
 from sim_vehicle.vehicle.core import Vehicle as SimVehicle
 from sim_vehicle.vehicle.core import VehicleConfig

@@ -300,15 +300,31 @@ def test_params_screen_and_record_toggle(tmp_path: Path, monkeypatch: pytest.Mon
             await pilot.press("escape")
             await _until(pilot, lambda: app.screen is params, 5.0, "form cancelled")
 
-            await edit("500")  # a number, but out of the vehicle's range [0.3, 100]: the vehicle refuses
-            await _until(pilot, lambda: message().startswith("FAILED"), 10.0, "refusal shown")
-            assert "MIS_TAKEOFF_ALT" in message()
-            assert await asyncio.wait_for(v.get_param("MIS_TAKEOFF_ALT"), 5.0) == pytest.approx(2.5)
+            # the vehicle's metadata (COMPONENT_METADATA + FTP): unit, range, default, checked before sending
+            await _until(pilot, lambda: 1 in params.metadata, 20.0, "parameter metadata")
+            assert [str(c) for c in table.get_row_at(0)] == ["MIS_TAKEOFF_ALT", "2.500", "REAL32", "1", "m",
+                                                            "0.3..100", "2.500"]
+            details = lambda: str(params.query_one("#details", Static).render())  # noqa: E731
+            assert "Takeoff height above home" in details() and "range 0.3..100" in details()
+            form = await edit("500")  # a number, but above the metadata's maximum: refused here, nothing sent
+            await _until(pilot, lambda: "above its maximum 100" in str(form.query_one("#error", Static).render()),
+                         5.0, "refused by the metadata")
+            assert app.screen is form and message() == "not sent: MIS_TAKEOFF_ALT: 500 is above its maximum 100"
+            await pilot.press("escape")
+            await _until(pilot, lambda: app.screen is params, 5.0, "form cancelled")
 
             await edit("3.5")
             await _until(pilot, lambda: "confirmed" in message(), 10.0, "set confirmed")
             assert await asyncio.wait_for(v.get_param("MIS_TAKEOFF_ALT"), 5.0) == pytest.approx(3.5)
-            assert table.get_row_at(0)[1] == "3.5"
+            assert table.get_row_at(0)[1] == "3.500 *"  # differs from its default
+
+            params.query_one("#search", Input).value = "ctl_law"  # an enumeration: set by its name
+            await _until(pilot, lambda: table.row_count == 1 and table.get_row_at(0)[0] == "CTL_LAW", 5.0,
+                         "CTL_LAW row")
+            assert str(table.get_row_at(0)[1]) == "2 ASTRL" and str(table.get_row_at(0)[5]) == "4 values"
+            await edit("tsta")
+            await _until(pilot, lambda: "CTL_LAW = 1 (confirmed" in message(), 10.0, "law set by name")
+            assert str(table.get_row_at(0)[1]) == "1 TSTA *"
 
             await pilot.press("escape")
             await _until(pilot, lambda: app.screen is screen, 5.0, "back to flight")
@@ -327,7 +343,7 @@ def test_params_screen_and_record_toggle(tmp_path: Path, monkeypatch: pytest.Mon
     topics = read_topics(files[0])
     sets = [m for _, _, m in topics["/gcs/tx/PARAM_SET"]]
     assert [(m["param_id"], m["param_value"]) for m in sets if m["param_id"] == "MIS_TAKEOFF_ALT"] == [
-        ("MIS_TAKEOFF_ALT", 500.0), ("MIS_TAKEOFF_ALT", 3.5)]
+        ("MIS_TAKEOFF_ALT", 3.5)]  # 500 was refused before sending
     objective = [m for _, _, m in topics["/gcs/events"] if m["kind"] == "objective"]
     assert objective == [{"kind": "objective", "data": {"enu_m": [1.0, 1.0, 1.0]}}]
     assert len(topics.get("/gcs/hover_score", [])) > 0

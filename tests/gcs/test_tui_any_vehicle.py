@@ -123,7 +123,7 @@ def test_px4_like_vehicle_params_progress_modes_and_no_law_or_gust() -> None:
                 assert table.row_count == N_PARAMS
                 assert sorted(str(table.get_row_at(i)[0]) for i in range(N_PARAMS)) == sorted(pv.server.names)
                 row = table.get_row_at(3)  # GRP00_P003: index 3, an INT32 holding 3 % 7
-                assert [str(c) for c in row] == ["GRP00_P003", "3", "INT32", "1"]
+                assert [str(c) for c in row] == ["GRP00_P003", "3", "INT32", "1", "", "", ""]  # no metadata
                 assert flight.session.law_available is False
                 await pilot.press("escape")
                 await pilot.press("ctrl+q")

@@ -1,5 +1,6 @@
 """The HIL bridge's own MAVLink component toward ground stations (compid 25), sans-IO: identity, signing, its
-services (the gust command, ``SIM_WIND_*``, their metadata: COMPONENT_METADATA and its files over MAVFTP), and what serial routing lets through to the board.
+services (the gust command, ``SIM_WIND_*``, their metadata: COMPONENT_METADATA and its files over MAVFTP), and
+what serial routing lets through to the board.
 
 Signing (docs/security.md): with a key (``--signing-key``/``--signing-passphrase``, or one set by SETUP_SIGNING over
 a trusted link and kept in the bridge's own state file) everything the bridge sends to ground stations is signed,
