@@ -28,7 +28,7 @@ from link.component_metadata import (
     parameters_json,
 )
 from link.dialect import MAVLinkMessage, mav
-from link.params import REAL32, ParamSpec
+from link.params import ParamSpec
 
 #: the message ids a REQUEST_MESSAGE may ask for
 METADATA_MESSAGE_IDS = (mav.MAVLINK_MSG_ID_COMPONENT_METADATA, mav.MAVLINK_MSG_ID_COMPONENT_INFORMATION)
@@ -36,12 +36,10 @@ METADATA_MESSAGE_IDS = (mav.MAVLINK_MSG_ID_COMPONENT_METADATA, mav.MAVLINK_MSG_I
 
 def spec_meta(spec: ParamSpec) -> ParamMeta:
     """A parameter's spec as its metadata entry."""
-    is_float = spec.type == REAL32
     return ParamMeta(name=spec.name, type=TYPE_NAMES[spec.type], short_desc=spec.description,
                      long_desc=spec.long_desc, units=spec.units, default=spec.default,
                      min=spec.min if spec.min > float("-inf") else None,
                      max=spec.max if spec.max < float("inf") else None,
-                     decimal_places=(3 if is_float else None),
                      values=tuple((float(v), d) for v, d in spec.values), group=spec.group)
 
 

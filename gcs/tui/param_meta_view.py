@@ -45,7 +45,9 @@ def number_text(value: float, ptype: int | None, meta: ParamMeta | None = None) 
     if not is_float(ptype, meta):
         return str(int(value))
     if meta is not None and meta.decimal_places is not None and math.isfinite(value):
-        return f"{value:.{min(meta.decimal_places, 7)}f}"
+        text = f"{value:.{min(meta.decimal_places, 7)}f}"  # the file's decimal places, unless they hide the value
+        if abs(float(text) - value) <= 1e-6 * max(1.0, abs(value)):
+            return text
     return f"{value:g}"
 
 

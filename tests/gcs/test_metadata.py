@@ -114,13 +114,13 @@ def test_cache_by_crc_second_fetch_without_ftp(tmp_path: Path) -> None:
     async def body(v: Vehicle, r: Responder) -> None:
         first = await v.metadata.parameters(cache_dir=tmp_path)
         assert first.params is not None and not first.from_cache and first.ftp_bytes > 0
-        names = sorted(p.name for p in tmp_path.iterdir())
-        assert names == [f"{sim.metadata.general_crc:08x}-component_general.json.xz",
-                         f"{sim.metadata.parameters_crc:08x}-parameters.json.xz"]
+        names = {p.name for p in tmp_path.iterdir()}
+        params_file = f"{sim.metadata.parameters_crc:08x}-parameters.json.xz"
+        assert names == {f"{sim.metadata.general_crc:08x}-component_general.json.xz", params_file}
         second = await v.metadata.parameters(cache_dir=tmp_path)
         assert second.params == first.params and second.from_cache and second.ftp_bytes == 0
         # a cached file that no longer matches its CRC is not used: downloaded again
-        (tmp_path / names[1]).write_bytes(b"spoiled")
+        (tmp_path / params_file).write_bytes(b"spoiled")
         third = await v.metadata.parameters(cache_dir=tmp_path)
         assert third.params == first.params and not third.from_cache and third.ftp_bytes > 0
 

@@ -302,8 +302,8 @@ def test_params_screen_and_record_toggle(tmp_path: Path, monkeypatch: pytest.Mon
 
             # the vehicle's metadata (COMPONENT_METADATA + FTP): unit, range, default, checked before sending
             await _until(pilot, lambda: 1 in params.metadata, 20.0, "parameter metadata")
-            assert [str(c) for c in table.get_row_at(0)] == ["MIS_TAKEOFF_ALT", "2.500", "REAL32", "1", "m",
-                                                            "0.3..100", "2.500"]
+            assert [str(c) for c in table.get_row_at(0)] == ["MIS_TAKEOFF_ALT", "2.5", "REAL32", "1", "m",
+                                                            "0.3..100", "2.5"]
             details = lambda: str(params.query_one("#details", Static).render())  # noqa: E731
             assert "Takeoff height above home" in details() and "range 0.3..100" in details()
             form = await edit("500")  # a number, but above the metadata's maximum: refused here, nothing sent
@@ -316,7 +316,7 @@ def test_params_screen_and_record_toggle(tmp_path: Path, monkeypatch: pytest.Mon
             await edit("3.5")
             await _until(pilot, lambda: "confirmed" in message(), 10.0, "set confirmed")
             assert await asyncio.wait_for(v.get_param("MIS_TAKEOFF_ALT"), 5.0) == pytest.approx(3.5)
-            assert table.get_row_at(0)[1] == "3.500 *"  # differs from its default
+            assert table.get_row_at(0)[1] == "3.5 *"  # differs from its default
 
             params.query_one("#search", Input).value = "ctl_law"  # an enumeration: set by its name
             await _until(pilot, lambda: table.row_count == 1 and table.get_row_at(0)[0] == "CTL_LAW", 5.0,
