@@ -214,7 +214,7 @@ class ParamMeta:
         exact = [v for v, d in self.values if d.lower() == low]
         hits = exact or [v for v, d in self.values if d.lower().startswith(low)] if low else []
         if len(hits) == 1:
-            return hits[0]
+            return float(hits[0])
         names = ", ".join(d for _, d in self.values)
         why = "matches several of" if hits else "is none of"
         raise ValueError(f"{self.name}: {t!r} {why} its values ({names})")
