@@ -6,8 +6,10 @@ enumeration, group) into PX4's two files (``link.component_metadata``): ``etc/ex
 ``etc/extras/component_general.json.xz``, whose type-1 entry names the first by ``mftp://`` URI and CRC. A
 MAV_CMD_REQUEST_MESSAGE for COMPONENT_METADATA (397) or the older COMPONENT_INFORMATION (395) is answered with
 ``mftp://etc/extras/component_general.json.xz`` and the general file's CRC (over its uncompressed JSON, as PX4).
-``files`` is what a ``link.ftp.FtpResponder`` serves: the two ``.xz`` files and their uncompressed ``.json``.
-The files are built once, from the specs as given: the defaults are the table's defaults.
+``files`` is what a ``link.ftp.FtpResponder`` serves: the two ``.xz`` files only, as PX4 (2.3 kB for the
+vehicle's 69 parameters; their uncompressed JSON, 20 kB, would let two small frames draw ten times more: it is in
+``json`` for tests and tools, not served). The files are built once, from the specs as given: the defaults are the
+table's defaults.
 """
 
 from __future__ import annotations
@@ -52,10 +54,8 @@ class MetadataServer:
         self.parameters_crc = crc32(params_xz)  # PX4: the fileCrc of a type is the CRC of the file served
         general = general_json([MetadataType(TYPE_PARAMETER, MFTP + PARAMETER_PATH, self.parameters_crc)])
         self.general_crc = crc32(general)  # PX4: the general file's CRC is over its uncompressed JSON
-        self.files: dict[str, bytes] = {
-            PARAMETER_PATH: params_xz, PARAMETER_PATH.removesuffix(".xz"): params_json,
-            GENERAL_PATH: compress(general), GENERAL_PATH.removesuffix(".xz"): general,
-        }
+        self.files: dict[str, bytes] = {PARAMETER_PATH: params_xz, GENERAL_PATH: compress(general)}
+        self.json: dict[str, bytes] = {PARAMETER_PATH: params_json, GENERAL_PATH: general}
 
     @property
     def uri(self) -> str:

@@ -114,11 +114,11 @@ def test_our_metadata_files_validate_against_mavlinks_schemas() -> None:
 
     schemas = Path(PX4_BUILD).parents[1] / "src" / "modules" / "mavlink" / "mavlink" / "component_metadata"
     sim = SimVehicle(VehicleConfig())
-    general = json.loads(sim.metadata.files["etc/extras/component_general.json"])
+    general = json.loads(sim.metadata.json["etc/extras/component_general.json.xz"])
     jsonschema.validate(general, json.loads((schemas / "general.schema.json").read_text()))
     param_schema = json.loads((schemas / "parameter.schema.json").read_text())
     param_schema["properties"]["version"]["minimum"] = 1
-    jsonschema.validate(json.loads(sim.metadata.files["etc/extras/parameters.json"]), param_schema)
+    jsonschema.validate(json.loads(sim.metadata.json["etc/extras/parameters.json.xz"]), param_schema)
 
     px4_general = parse_general(decode_file(_px4_file("component_general.json.xz"), "x.xz"))
     (ptype,) = [t for t in px4_general if t.type == 1]

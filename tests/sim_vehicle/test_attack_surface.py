@@ -33,6 +33,7 @@ def ftp_request(opcode: int, target: tuple[int, int], data: bytes = b"/fs/micros
 
 @pytest.mark.parametrize("opcode", WRITE_OPCODES.values(), ids=WRITE_OPCODES.keys())
 def test_mavftp_writes_are_refused_by_the_vehicle_and_the_bridge(opcode: int) -> None:
+    """Writes stay refused now that the metadata files are served (read only, .xz only)."""
     link = GroundLink()
     link.step(1)
     replies = link.send(ftp_request(opcode, (1, 1)))
@@ -45,6 +46,13 @@ def test_mavftp_writes_are_refused_by_the_vehicle_and_the_bridge(opcode: int) ->
     out = bridge.receive_gcs(gcs.encode(ftp_request(opcode, (1, BRIDGE_COMPID))), 0.0)
     (frame,) = [f for d in out.to_gcs for f in gcs.decode_datagram(d)]
     assert parse_payload(frame.msg.payload).opcode == OP_NAK and out.to_fc == []
+
+
+def test_only_the_two_compressed_metadata_files_are_served() -> None:
+    link = GroundLink()
+    assert sorted(link.vehicle.ftp.files) == ["etc/extras/component_general.json.xz", "etc/extras/parameters.json.xz"]
+    assert sum(len(b) for b in link.vehicle.ftp.files.values()) < 4096  # what a burst can draw, bounded
+    assert sorted(Bridge(BridgeConfig()).gcs.ftp.files) == sorted(link.vehicle.ftp.files)
 
 
 def _int_wire(v: int) -> float:
@@ -92,8 +100,9 @@ def test_param_set_outside_the_table_changes_nothing(case: str, name: bytes, wir
 
 
 def test_a_stranger_without_the_key_gets_nothing_back() -> None:
-    """With a key, the vehicle answers no unsigned PING (whatever source it names), REQUEST_MESSAGE,
-    SET_MESSAGE_INTERVAL, PARAM_REQUEST_LIST or MISSION_REQUEST_LIST: no reflection, no stream changes."""
+    """With a key, the vehicle answers no unsigned PING (whatever source it names), REQUEST_MESSAGE (COMPONENT_METADATA
+    included), SET_MESSAGE_INTERVAL, PARAM_REQUEST_LIST, MISSION_REQUEST_LIST or MAVFTP open of its metadata: no
+    reflection, no stream changes."""
     key = hashlib.sha256(b"surface").digest()
     v = Vehicle(VehicleConfig(), signing=SigningSession(key, clock=lambda: 1_800_000_000.0))
     v.tick(0.0)
@@ -105,7 +114,10 @@ def test_a_stranger_without_the_key_gets_nothing_back() -> None:
               mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
                                                mav.MAVLINK_MSG_ID_ATTITUDE, 1.0, *[nan] * 5),
               mav.MAVLink_param_request_list_message(1, 1),
-              mav.MAVLink_mission_request_list_message(1, 1, 0)]
+              mav.MAVLink_mission_request_list_message(1, 1, 0),
+              mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0,
+                                               mav.MAVLINK_MSG_ID_COMPONENT_METADATA, *[nan] * 6),
+              ftp_request(4, (1, 1), b"etc/extras/parameters.json.xz\0")]  # the metadata a keyed vehicle serves
     for i, msg in enumerate(probes):
         assert v.receive(stranger.encode(msg), 0.01 * (i + 1)) == []
     assert v.telemetry.intervals_s == intervals
