@@ -28,6 +28,7 @@ from gcs.client.errors import (
                                ParamNotFound,
 )
 from gcs.client.health import LinkHealth
+from gcs.client.metadata import Metadata, MetadataResult
 from gcs.client.missions import Missions
 from gcs.client.params import Params
 from gcs.client.state import Geodetic, Home, MissionProgress, State, StatusText, Wind
@@ -38,5 +39,6 @@ from link.profile import GustCommand, GustError
 
 __all__ = ["LAWS", "Actions", "CommandDenied", "CommandError", "CommandFailed", "CommandTimeout",
            "CommandUnsupported", "Commands", "ConnectTimeout", "Geodetic", "GcsError", "GustCommand",
-           "GustError", "Home", "LinkHealth", "MissionError", "MissionItem", "MissionProgress", "Missions",
+           "GustError", "Home", "LinkHealth", "Metadata", "MetadataResult", "MissionError", "MissionItem",
+           "MissionProgress", "Missions",
            "ParamError", "ParamNotFound", "Params", "State", "StatusText", "ThreadedVehicle", "Vehicle", "Wind"]

@@ -241,3 +241,17 @@ def test_a_silent_vehicle_gives_none_within_the_bound() -> None:
         assert res.params is None and "did not answer" in res.reason
 
     asyncio.run(_with(BadServer({}, 0, silent=True), body))
+
+
+def test_the_recorder_keeps_the_added_messages_under_their_schemas() -> None:
+    """COMPONENT_METADATA / COMPONENT_INFORMATION (added to the dialect by link.dialect) record like any message."""
+    jsonschema = pytest.importorskip("jsonschema")
+    from gcs.recorder.schemas import message_schema, message_to_dict
+
+    tx, rx = Codec(sysid=1, compid=1), Codec(sysid=255, compid=190)
+    for msg in (mav.MAVLink_component_metadata_message(5, 123, b"mftp://etc/x.json.xz"),
+                mav.MAVLink_component_information_message(5, 1, b"mftp://etc/x.json.xz", 0, b"")):
+        (f,) = rx.decode(tx.encode(msg))
+        obj = message_to_dict(f.msg, 1, 1, f.seq)
+        jsonschema.validate(obj, message_schema(type(f.msg)))
+        assert "mftp://etc/x.json.xz" in obj.values()
