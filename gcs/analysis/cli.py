@@ -264,10 +264,16 @@ def print_reports(args: argparse.Namespace, reports: list[Any]) -> None:
 
 
 def _outputs(args: argparse.Namespace, done: list[Any]) -> None:
+    from gcs.analysis.compare import comparison, render_comparison
+
     info = sys.stderr if args.json == "-" else sys.stdout
-    print_reports(args, [r for _f, r in done])
+    reports = [r for _f, r in done]
+    print_reports(args, reports)
+    table = comparison(reports)
+    if table is not None:
+        print(("\n" if info is sys.stdout else "") + render_comparison(table), file=info)
     if args.json is not None:
-        write_json(args.json, [r for _f, r in done])
+        write_json(args.json, reports, None if table is None else {"comparison": table})
     if args.plot is not None:
         from gcs.analysis.plots import write_plots
 

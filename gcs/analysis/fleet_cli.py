@@ -88,8 +88,14 @@ def _outputs(args: argparse.Namespace, reports: list[Any], table: dict[str, Any]
     elif out:  # the files left out may be why there is no table
         print(gap + "no per-law table (it needs two or more laws among the files that count):\n"
               + render_left_out(out), file=info)
+    from gcs.analysis.compare import comparison, render_comparison
+
+    segs = comparison(reports)  # the law segments' comparison, as without Dask
+    if segs is not None:
+        print(gap + render_comparison(segs), file=info)
     if args.json is not None:
         extra = {} if table is None else {"laws": table}
-        write_json(args.json, reports, {**extra, "laws_left_out": out} if table is not None or out else None)
+        extra = {**extra, "laws_left_out": out} if table is not None or out else extra
+        write_json(args.json, reports, {**extra, **({} if segs is None else {"comparison": segs})} or None)
     for png in pngs:
         print(f"wrote {png}", file=info)

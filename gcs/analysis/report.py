@@ -13,6 +13,7 @@ from gcs.analysis.controller import CHANNELS, ControllerReport, analyse_controll
 from gcs.analysis.hover import score
 from gcs.analysis.link import LinkReport, link_report
 from gcs.analysis.load import Flight, load_flight
+from gcs.analysis.segments import LawSegment, law_segments
 from gcs.analysis.signing import SigningReport, render_signing
 from gcs.analysis.summary import Summary, summary
 from gcs.analysis.tracking import Leg, legs
@@ -38,6 +39,7 @@ class FileReport:
     bogus_timestamps: int = 0
     t0_boot_s: float | None = None  # vehicle time 0 on the vehicle's boot clock (the first position sample)
     signing: SigningReport | None = None
+    segments: list[LawSegment] | None = None  # the law segments, each scored (gcs.analysis.segments)
 
     def to_dict(self) -> dict[str, Any]:
         """One element of the JSON ``files`` list (NaN/±inf are left to the JSON writer)."""
@@ -48,7 +50,8 @@ class FileReport:
                 "tracking": tracking_dict(self.tracking), "link": self.link.to_dict(),
                 "summary": self.summary.to_dict(), "skipped_messages": dict(self.skipped_messages or {}),
                 "bogus_timestamps": self.bogus_timestamps, "t0_boot_s": self.t0_boot_s,
-                "signing": None if self.signing is None else self.signing.to_dict()}
+                "signing": None if self.signing is None else self.signing.to_dict(),
+                "segments": [seg.to_dict() for seg in self.segments or ()]}
 
 
 def tracking_dict(flown: list[Leg]) -> dict[str, Any] | None:
@@ -70,7 +73,7 @@ def analyse_flight(flight: Flight, *, objective: Sequence[float] | None = None,
                       controller=analyse_controller(flight, w), tracking=legs(flight), link=link_report(flight),
                       summary=summary(flight), clock_restarts=flight.clock_restarts,
                       skipped_messages=dict(flight.skipped), bogus_timestamps=flight.bogus_timestamps,
-                      t0_boot_s=flight.t0_boot_s, signing=flight.signing)
+                      t0_boot_s=flight.t0_boot_s, signing=flight.signing, segments=law_segments(flight, hs))
 
 
 def analyse_file(path: str | PathLike[str], *, objective: Sequence[float] | None = None,
@@ -163,6 +166,26 @@ def _text_controller(c: ControllerReport | None) -> list[str]:
     return lines
 
 
+def _text_segments(segs: list[LawSegment] | None) -> list[str]:
+    """One line per law segment (none without a law in the log)."""
+    if not segs:
+        return []
+    lines = [f"law segments ({len(segs)}, from {segs[0].source}; scored over each one's part of the hover window):"]
+    for s in segs:
+        head = (f"  {s.law:<5} {s.t_s[0]:.2f}-{s.t_s[1]:.2f} s ({s.duration_s:.2f} s; log {s.log_s[0]:.2f}-"
+                f"{s.log_s[1]:.2f} s)")
+        if s.hover is None:
+            lines += [head + ":", f"        not scored: {s.unscored}"]
+            continue
+        h = s.hover
+        settle = "never within 0.1 m for good" if h.time_to_within_0p1_s is None else \
+            f"within 0.1 m for good after {h.time_to_within_0p1_s:.2f} s"
+        lines += [f"{head}: rms_3d {h.rms_3d_m:.3f} m  max {h.max_abs_m:.3f} m  fraction within 0.1 m "
+                  f"{h.fraction_within_0p1:.2f}",
+                  f"        scored {h.window_s[0]:.2f}:{h.window_s[1]:.2f} s ({s.samples} samples), {settle}"]
+    return lines
+
+
 def _text_tracking(flown: list[Leg]) -> list[str]:
     if not flown:
         return []
@@ -212,7 +235,8 @@ def _text_summary(s: Summary) -> list[str]:
 
 def render_text(r: FileReport) -> str:
     """The human-readable report of one file (several lines, no trailing newline)."""
-    parts = (_text_header(r) + _text_hover(r.hover) + _text_controller(r.controller) + _text_tracking(r.tracking)
+    parts = (_text_header(r) + _text_hover(r.hover) + _text_controller(r.controller) + _text_segments(r.segments)
+             + _text_tracking(r.tracking)
              + _text_link(r.link) + (render_signing(r.signing) if r.signing is not None else [])
              + _text_summary(r.summary))
     return "\n".join(parts)

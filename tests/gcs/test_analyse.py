@@ -253,7 +253,8 @@ def test_json_structure_matches_the_api(offset_log: Path, tmp_path: Path) -> Non
     f = doc["files"][0]
     assert list(f) == ["path", "recovered", "clock_restarts", "messages", "bytes_read", "file_bytes", "hover",
                        "controller", "tracking", "link", "summary",
-                       "skipped_messages", "bogus_timestamps", "t0_boot_s", "signing"]  # new keys after the old ones
+                       "skipped_messages", "bogus_timestamps", "t0_boot_s", "signing",
+                       "segments"]  # new keys after the old ones
     assert set(f["hover"]) == {"objective_enu_m", "window_s", "rms_3d_m", "rms_m", "mean_abs_m", "max_abs_m",
                                "steady_state_m", "time_to_within_0p1_s", "fraction_within_0p1", "window_source"}
     assert f["path"] == str(offset_log) and f["recovered"] is False and f["controller"] is None
