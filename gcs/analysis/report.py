@@ -235,7 +235,9 @@ def _text_summary(s: Summary) -> list[str]:
 
 def render_text(r: FileReport) -> str:
     """The human-readable report of one file (several lines, no trailing newline)."""
-    parts = (_text_header(r) + _text_hover(r.hover) + _text_controller(r.controller) + _text_segments(r.segments)
+    mixed = len({s.law for s in r.segments or () if s.window_s is not None}) > 1
+    note = ["  the law changed inside the window: these figures mix laws (law segments below)"] if mixed else []
+    parts = (_text_header(r) + _text_hover(r.hover) + _text_controller(r.controller) + note + _text_segments(r.segments)
              + _text_tracking(r.tracking)
              + _text_link(r.link) + (render_signing(r.signing) if r.signing is not None else [])
              + _text_summary(r.summary))

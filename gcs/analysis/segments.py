@@ -7,7 +7,8 @@ from what the vehicle says it flew, never from what the ground station asked for
   50 Hz sample, on the vehicle clock. A segment is a run of samples with the same law; a sample whose value is
   not a law code is skipped. A segment starts at its first sample and ends where the next one starts (the last
   at the last CTL sample), so segments tile the record without overlap.
-* ``"param_value"`` (a log without CTL): the vehicle's PARAM_VALUE of ``CTL_LAW``, placed by receive time; a
+* ``"param_value"`` (a log without CTL): the vehicle's PARAM_VALUE of ``CTL_LAW`` (an INT32, bytewise as PX4's:
+  ``link.params.values.decode_value``), placed by receive time; a
   segment runs from one echo that changes the law to the next (the last to the end of the position record).
   Before the first echo the law is not known: no segment.
 
@@ -37,6 +38,7 @@ import numpy as np
 from controllers.metrics import HoverScore, MetricsError, chatter_index, hover_score
 from gcs.analysis.load import Flight, ctl_columns
 from gcs.recorder.writer import EVENTS_TOPIC
+from link.params.values import decode_value
 from link.profile import LAW_PARAM, Ctl, law_name
 
 #: s of a segment's part in the hover window below which it is not scored (the settle rule's hold).
@@ -103,8 +105,7 @@ def param_runs(flight: Flight) -> list[tuple[str, float, float, int]]:
     t = flight.to_vehicle_time([m[0] for m in msgs])
     runs: list[list[Any]] = []
     for ts, (_log, _pub, obj) in sorted(zip(t.tolist(), msgs, strict=True), key=lambda x: x[0]):
-        value = obj.get("param_value")
-        law = law_name(float(value)) if isinstance(value, int | float) and math.isfinite(value) else None
+        law = law_name(_param_number(obj))
         if law is None or (runs and runs[-1][0] == law):
             continue
         if runs:
@@ -113,6 +114,18 @@ def param_runs(flight: Flight) -> list[tuple[str, float, float, int]]:
     if runs:
         runs[-1][2] = max(float(runs[-1][1]), flight.span_s[1])
     return [(str(r[0]), float(r[1]), float(r[2]), 0) for r in runs]
+
+
+def _param_number(obj: dict[str, Any]) -> float | None:
+    """A PARAM_VALUE's value: integers travel bytewise (PX4, ``link.params.values``); None if unreadable."""
+    value, ptype = obj.get("param_value"), obj.get("param_type")
+    if not isinstance(value, int | float) or not isinstance(ptype, int):
+        return None
+    try:
+        out = decode_value(float(value), ptype)
+    except ValueError:
+        return None
+    return out if math.isfinite(out) else None
 
 
 def law_requests(flight: Flight) -> list[tuple[float, str]]:

@@ -11,6 +11,7 @@ import numpy as np
 from gcs.recorder import Recorder
 from link.codec import Codec
 from link.dialect import MAVLinkMessage, mav
+from link.params.values import encode_value
 
 T0_NS = 1_765_000_000_000_000_000
 BOOT0_MS = 5_000  # the vehicle had been up 5 s when the file starts: t = 0 there
@@ -29,6 +30,7 @@ class SynthFlight:
     objectives: list[tuple[float, float, float]] = field(default_factory=list)
     ctl: Callable[[float], list[float]] | None = None
     params: dict[str, float] = field(default_factory=dict)
+    param_types: dict[str, int] = field(default_factory=dict)  # name -> MAV_PARAM_TYPE (default REAL32)
     drop_every: int = 0  # drop every n-th vehicle frame after encoding (seq gap of 1)
     modes: Callable[[float], tuple[int, bool]] = lambda t: (LOITER, True)
     mission_local_ned: list[tuple[float, float, float]] = field(default_factory=list)  # ENU points
@@ -85,7 +87,8 @@ def write_flight(path: Path, f: SynthFlight) -> Path:
         if f.mission_local_ned:
             _mission(rec, gcs, f.mission_local_ned)
         for name, value in f.params.items():
-            pv = mav.MAVLink_param_value_message(name.encode(), value, mav.MAV_PARAM_TYPE_REAL32, 100, 0)
+            ptype = f.param_types.get(name, mav.MAV_PARAM_TYPE_REAL32)
+            pv = mav.MAVLink_param_value_message(name.encode(), encode_value(value, ptype), ptype, 100, 0)
             for fr in gcs.decode(vehicle.encode(pv)):
                 rec.record_rx(fr, T0_NS + 3000)
         for i, obj in enumerate(f.objectives):

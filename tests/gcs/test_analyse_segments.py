@@ -18,6 +18,7 @@ from gcs.analysis.compare import comparison, render_comparison
 from gcs.analysis.report import render_text
 from gcs.analysis.segments import MIN_SCORED_S, ctl_runs
 from gcs.cli import main as gcs_main
+from link.dialect import mav
 from tests.cli_main import call_main
 from tests.gcs.analyse_logs import SynthFlight, constant, write_flight
 
@@ -147,7 +148,8 @@ def test_values_that_are_no_law_are_skipped() -> None:
 
 
 def test_without_ctl_the_vehicles_param_value_makes_the_segment(tmp_path: Path) -> None:
-    f = write_flight(tmp_path / "param.mcap", SynthFlight(pos=constant((0.03, 0.0, 0.0)), params={"CTL_LAW": 1.0}))
+    f = write_flight(tmp_path / "param.mcap", SynthFlight(pos=constant((0.03, 0.0, 0.0)), params={"CTL_LAW": 1.0},
+                                                        param_types={"CTL_LAW": mav.MAV_PARAM_TYPE_INT32}))
     r = analyse_file(f)
     (seg,) = r.segments or []
     assert seg.law == "tsta" and seg.source == "param_value" and seg.ctl_samples == 0
