@@ -43,6 +43,7 @@ SLOW: frozenset[str] = frozenset({
     "tests/controllers/test_reaching_time.py::test_r1_closed_form_matches_quadrature",
     "tests/fuzz/test_peer_cap.py::test_spoofed_sources_stay_within_the_cap_and_the_vehicle_stays_tracked",
     "tests/gcs/test_analyse.py::test_a_clock_restart_mid_file_scores_the_part_after_it",
+    "tests/gcs/test_analyse_segments.py::test_the_new_figures_are_written_only_with_ctl",  # seven PNGs
     "tests/gcs/test_analyse.py::test_controller_chatter_and_slopes",
     "tests/gcs/test_analyse.py::test_read_recording_reports_recovery",
     "tests/gcs/test_analyse.py::test_sinusoid_rms_mean_and_band",

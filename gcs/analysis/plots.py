@@ -6,7 +6,9 @@
   against vehicle time, the hover window shaded;
 * ``<prefix>_phase_plane.png`` — per channel the error phase plane (e, ė) from ``CTL`` over the window with
   the sliding line σ = c·e + ė = 0 (cf. the paper's Fig. 5B), when the log has a CTL array; a slope not in
-  the log is named in the subplot's title and no line is drawn.
+  the log is named in the subplot's title and no line is drawn;
+* ``<prefix>_attitude_setpoint.png`` and ``<prefix>_input_psd.png`` (``gcs.analysis.plots_law``): the attitude
+  set-point against measured, and the PSD of U1..U4 per law segment, when the log has a CTL array.
 """
 
 from __future__ import annotations
@@ -76,13 +78,18 @@ def plot_position_attitude(flight: Flight, report: FileReport, path: Path) -> Pa
         else:
             ax.text(0.5, 0.5, "no ATTITUDE in the log", transform=ax.transAxes, ha="center")
         ax.set_ylabel(f"{name} [deg]")
+    from gcs.analysis.plots_law import shade
+
     for ax in axes.flat:
         ax.axvspan(h.window_s[0], h.window_s[1], color="tab:orange", alpha=0.12, lw=0)
+        shade(ax, report)
         ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="best", fontsize=8)
     axes[2, 0].set_xlabel("vehicle time [s]")
     axes[2, 1].set_xlabel("vehicle time [s]")
-    fig.suptitle(f"{Path(report.path).name}: position (ENU) and attitude — shaded: hover window")
+    fig.suptitle(f"{Path(report.path).name}: position (ENU) and attitude — orange: hover window\ntop strips: law "
+                 "segments (red ASTRL, blue TSTA, green CSMC, purple PID); dotted: mode changes; dashed: events",
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -143,5 +150,9 @@ def write_plots(flight: Flight, report: FileReport, out_dir: Path, *, prefix: st
     stem = prefix or Path(report.path).stem
     out = [plot_track(flight, report, out_dir / f"{stem}_track_xy.png"),
            plot_position_attitude(flight, report, out_dir / f"{stem}_position_attitude.png")]
-    phase = plot_phase_plane(flight, report, out_dir / f"{stem}_phase_plane.png")
-    return out + ([phase] if phase is not None else [])
+    from gcs.analysis.plots_law import plot_attitude_setpoint, plot_input_psd
+
+    more = [plot_phase_plane(flight, report, out_dir / f"{stem}_phase_plane.png"),
+            plot_attitude_setpoint(flight, report, out_dir / f"{stem}_attitude_setpoint.png"),
+            plot_input_psd(flight, report, out_dir / f"{stem}_input_psd.png")]
+    return out + [p for p in more if p is not None]

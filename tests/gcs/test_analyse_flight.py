@@ -117,7 +117,8 @@ def test_plots_are_written(recording: Path, tmp_path: Path) -> None:
     r = _analyse(recording, "--plot", tmp_path / "png")
     assert r.returncode == 0, r.stderr
     names = sorted(p.name for p in (tmp_path / "png").iterdir())
-    assert names == ["flight_phase_plane.png", "flight_position_attitude.png", "flight_track_xy.png"]
+    assert names == ["flight_attitude_setpoint.png", "flight_input_psd.png", "flight_phase_plane.png",
+                     "flight_position_attitude.png", "flight_track_xy.png"]  # the first two: issue 17 item 9
     for p in (tmp_path / "png").iterdir():
         head = p.read_bytes()[:24]
         assert head[:8] == b"\x89PNG\r\n\x1a\n" and int.from_bytes(head[16:20], "big") >= 600

@@ -85,9 +85,12 @@ def test_the_comparison_pools_the_segments(switch_log: Path) -> None:
 
 
 def test_two_files_of_one_law_each_are_compared(tmp_path: Path) -> None:
-    f1 = write_flight(tmp_path / "a.mcap", SynthFlight(pos=constant((0.02, 0.0, 0.0)), ctl=_ctl(lambda t: 2.0)))
-    f2 = write_flight(tmp_path / "b.mcap", SynthFlight(pos=constant((0.0, 0.06, 0.0)), ctl=_ctl(lambda t: 1.0)))
-    f3 = write_flight(tmp_path / "c.mcap", SynthFlight(pos=constant((0.0, 0.0, 0.04)), ctl=_ctl(lambda t: 1.0)))
+    def short(name: str, off: tuple[float, float, float], code: float) -> Path:
+        return write_flight(tmp_path / name, SynthFlight(pos=constant(off), duration_s=12.0, gust_s=(2.0, 10.0),
+                                                         ctl=_ctl(lambda t: code)))
+
+    f1, f2, f3 = short("a.mcap", (0.02, 0.0, 0.0), 2.0), short("b.mcap", (0.0, 0.06, 0.0), 1.0), \
+        short("c.mcap", (0.0, 0.0, 0.04), 1.0)
     reports = [analyse_file(f) for f in (f1, f2, f3)]
     assert comparison(reports[:1]) is None and comparison(reports[1:]) is None  # one law: nothing to compare
     table = comparison(reports)
@@ -100,7 +103,8 @@ def test_two_files_of_one_law_each_are_compared(tmp_path: Path) -> None:
 
 
 def test_one_law_has_no_comparison_in_text_or_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    f = write_flight(tmp_path / "one.mcap", SynthFlight(pos=constant((0.02, 0.0, 0.0)), ctl=_ctl(lambda t: 2.0)))
+    f = write_flight(tmp_path / "one.mcap", SynthFlight(pos=constant((0.02, 0.0, 0.0)), duration_s=12.0,
+                                                        gust_s=(2.0, 10.0), ctl=_ctl(lambda t: 2.0)))
     code, out, _err = call_main(gcs_main, ["analyse", f], capsys)
     assert code == 0 and "law segments (1, from ctl" in out and "law comparison" not in out
     code, out, _err = call_main(gcs_main, ["analyse", f, "--json", "-"], capsys)
@@ -112,13 +116,14 @@ def test_one_law_has_no_comparison_in_text_or_json(tmp_path: Path, capsys: pytes
 
 def test_a_segment_too_short_is_said_never_scored(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """PID for 1.5 s inside the gust: its duration is reported and no number."""
-    law = lambda t: 3.0 if 15.0 <= t < 16.5 else 2.0  # noqa: E731
-    f = write_flight(tmp_path / "short.mcap", SynthFlight(pos=constant((0.03, 0.0, 0.0)), ctl=_ctl(law)))
+    law = lambda t: 3.0 if 8.0 <= t < 9.5 else 2.0  # noqa: E731
+    f = write_flight(tmp_path / "short.mcap", SynthFlight(pos=constant((0.03, 0.0, 0.0)), duration_s=20.0,
+                                                          gust_s=(2.0, 18.0), ctl=_ctl(law)))
     r = analyse_file(f)
     segs = r.segments or []
     assert [s.law for s in segs] == ["astrl", "pid", "astrl"]
     pid = segs[1]
-    assert pid.t_s == pytest.approx([15.0, 16.5]) and pid.duration_s < MIN_SCORED_S
+    assert pid.t_s == pytest.approx([8.0, 9.5]) and pid.duration_s < MIN_SCORED_S
     assert pid.hover is None and pid.unscored is not None and pid.unscored.startswith("too short: 1.50 s")
     assert segs[0].hover is not None and segs[2].hover is not None
     text = render_text(r)
@@ -134,8 +139,9 @@ def test_a_segment_too_short_is_said_never_scored(tmp_path: Path, capsys: pytest
 
 
 def test_a_segment_outside_the_window_is_not_scored(tmp_path: Path) -> None:
-    law = lambda t: 0.0 if t >= 35.0 else 2.0  # noqa: E731  # CSMC after the gust (10-30 s)
-    r = analyse_file(write_flight(tmp_path / "late.mcap", SynthFlight(pos=constant((0.03, 0.0, 0.0)), ctl=_ctl(law))))
+    law = lambda t: 0.0 if t >= 11.0 else 2.0  # noqa: E731  # CSMC after the gust (2-10 s)
+    r = analyse_file(write_flight(tmp_path / "late.mcap", SynthFlight(pos=constant((0.03, 0.0, 0.0)), duration_s=12.0,
+                                                                      gust_s=(2.0, 10.0), ctl=_ctl(law))))
     late = (r.segments or [])[-1]
     assert late.law == "csmc" and late.hover is None and late.window_s is None
     assert late.unscored is not None and late.unscored.startswith("outside the hover window")
@@ -173,3 +179,69 @@ def test_json_keys_of_a_segment_and_the_comparison(switch_log: Path, capsys: pyt
                                                         "chatter_index", "window_sources"]
     code, out, _err = call_main(gcs_main, ["analyse", switch_log], capsys)
     assert "law comparison over the law segments" in out and "law segments (2, from ctl" in out
+
+
+# ------------------------------------------------------------------ the figures' numbers
+
+def _tone_flight(path: Path, drop_every: int = 0) -> Path:
+    """U1 a 5 Hz tone of amplitude 0.2 N under ASTRL and 12 Hz under TSTA; attitude set-point 0.1, 0.2, 0.3 rad."""
+    law = lambda t: 2.0 if t < 12.0 else 1.0  # noqa: E731
+    ctl = lambda t: ([0.2 * np.sin(2 * np.pi * (5.0 if t < 12.0 else 12.0) * t), 0.0, 0.0, 0.0]  # noqa: E731
+                     + [0.0] * 30 + [0.1, 0.2, 0.3] + [law(t)])
+    return write_flight(path, SynthFlight(pos=constant((0.0, 0.0, 0.0)), duration_s=24.0, gust_s=(2.0, 22.0),
+                                          ctl=ctl, drop_every=drop_every))
+
+
+@pytest.fixture(scope="module")
+def tone_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return _tone_flight(tmp_path_factory.mktemp("tone") / "tone.mcap")
+
+
+@pytest.mark.parametrize("drop_every", [0, 7])
+def test_the_input_psd_finds_each_laws_tone_and_its_power(tone_log: Path, tmp_path: Path, drop_every: int) -> None:
+    """Welch's PSD integrates to the tone's power (A²/2) and peaks at its frequency. With lost CTL samples (every
+    7th frame dropped: 1 in 7 CTL samples, each bridged by linear interpolation and counted as a gap) the power reads
+    low by what interpolation takes: a bridged sample of a tone f keeps cos(2π·f·Δt) of its amplitude, so the
+    power is (1 − q·(1 − cos²(2π·f·Δt))) of the truth for a fraction q of bridged samples (README: 5 % at 5 Hz,
+    15 % at 12 Hz)."""
+    from gcs.analysis.plots_law import input_psd
+
+    f = _tone_flight(tmp_path / "lossy.mcap", drop_every) if drop_every else tone_log
+    spectra = input_psd(load_flight(f), analyse_file(f))
+    assert [s["law"] for s in spectra] == ["astrl", "tsta"]
+    for s, tone in zip(spectra, (5.0, 12.0), strict=True):
+        fr, p = s["f_hz"], s["psd"][:, 0]
+        assert fr[-1] == pytest.approx(25.0) and fr[int(np.argmax(p))] == pytest.approx(tone, abs=0.4)
+        q = s["gaps"] / ((s["window_s"][1] - s["window_s"][0]) * 50.0)
+        kept = 1.0 - q * (1.0 - np.cos(2 * np.pi * tone * 0.02) ** 2)
+        assert float(np.sum(p) * (fr[1] - fr[0])) == pytest.approx(0.2**2 / 2 * kept, rel=0.02)
+        assert float(np.max(s["psd"][:, 1])) < 1e-20  # U2 is constant: nothing after the mean is removed
+        assert (s["gaps"] > 0) == (drop_every > 0)
+
+
+def test_the_attitude_error_is_measured_minus_set_point(tone_log: Path) -> None:
+    """The synthetic ATTITUDE is roll 0.1, pitch −0.2 (NED: 0.2 FLU), yaw 0.3 rad NED (ENU π/2 − 0.3); the set-point
+    0.1, 0.2, 0.3 rad: roll and pitch match, yaw is off by π/2 − 0.6 rad."""
+    from gcs.analysis.plots_law import attitude_errors
+
+    f = tone_log
+    errs = attitude_errors(load_flight(f), analyse_file(f))
+    assert errs is not None and [law for law, _v in errs] == ["astrl", "tsta"]
+    for _law, (roll, pitch, yaw) in errs:
+        assert roll == pytest.approx(0.0, abs=1e-4) and pitch == pytest.approx(0.0, abs=1e-4)
+        assert yaw == pytest.approx(np.degrees(np.pi / 2 - 0.6), rel=1e-4)
+
+
+def test_the_new_figures_are_written_only_with_ctl(tone_log: Path, tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    f = tone_log
+    code, _out, err = call_main(gcs_main, ["analyse", f, "--plot", tmp_path / "png"], capsys)
+    assert code == 0, err
+    assert sorted(p.name for p in (tmp_path / "png").iterdir()) == [
+        "tone_attitude_setpoint.png", "tone_input_psd.png", "tone_phase_plane.png", "tone_position_attitude.png",
+        "tone_track_xy.png"]
+    bare = write_flight(tmp_path / "bare.mcap", SynthFlight(pos=constant((0.0, 0.0, 0.0)), duration_s=12.0,
+                                                            gust_s=(2.0, 10.0)))
+    code, _out, err = call_main(gcs_main, ["analyse", bare, "--plot", tmp_path / "png2"], capsys)
+    assert code == 0, err
+    assert sorted(p.name for p in (tmp_path / "png2").iterdir()) == ["bare_position_attitude.png", "bare_track_xy.png"]

@@ -70,7 +70,6 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
             with contextlib.suppress(subprocess.TimeoutExpired):
                 proc.wait(timeout=3)
     yield out / "switch.mcap"
-    import shutil; shutil.copy(out / "switch.mcap", "/tmp/cmp_switch.mcap")  # TEMP
 
 
 @pytest.mark.timeout(180)
