@@ -9,8 +9,11 @@ score").
 * :mod:`gcs.analysis.clock` — restarts vs bogus samples of the vehicle clock; :mod:`gcs.analysis.validate` — the
   per-message check that skips malformed messages.
 * :mod:`gcs.analysis.summary` — duration, mode timeline, events.
+* :mod:`gcs.analysis.segments` — the control-law segments of a flight, each scored; :mod:`gcs.analysis.compare` —
+  the laws compared over the segments of all files.
 * :mod:`gcs.analysis.report` — :class:`FileReport` (``to_dict()`` = one JSON ``files`` element), text.
-* :mod:`gcs.analysis.plots` — PNGs (matplotlib, Agg). :mod:`gcs.analysis.cli` — the subcommand.
+* :mod:`gcs.analysis.plots` — PNGs (matplotlib, Agg); :mod:`gcs.analysis.plots_law` — attitude set-point, U PSD.
+  :mod:`gcs.analysis.cli` — the subcommand.
 * Many files on Dask: :mod:`gcs.analysis.fleet` (the task, the summary rows, the per-law table),
   :mod:`gcs.analysis.cluster` (LocalCluster or ``--scheduler``), :mod:`gcs.analysis.fleet_cli` (the command).
 

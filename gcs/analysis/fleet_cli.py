@@ -94,7 +94,7 @@ def _outputs(args: argparse.Namespace, reports: list[Any], table: dict[str, Any]
     if segs is not None:
         print(gap + render_comparison(segs), file=info)
     if args.json is not None:
-        extra = {} if table is None else {"laws": table}
+        extra: dict[str, Any] = {} if table is None else {"laws": table}
         extra = {**extra, "laws_left_out": out} if table is not None or out else extra
         write_json(args.json, reports, {**extra, **({} if segs is None else {"comparison": segs})} or None)
     for png in pngs:

@@ -98,7 +98,7 @@ def attitude_errors(flight: Flight, report: FileReport) -> list[tuple[str, list[
         return None
     order = np.argsort(att[0], kind="stable")
     ta, rpy = att[0][order], att[1][order]
-    out = []
+    out: list[tuple[str, list[float | None]]] = []
     for seg in report.segments or ():
         if seg.window_s is None:
             continue
@@ -143,8 +143,8 @@ def plot_attitude_setpoint(flight: Flight, report: FileReport, path: Path) -> Pa
                      fontsize=8, loc="left")
     axes[1].legend(loc="upper right", fontsize=7)
     axes[-1].set_xlabel("vehicle time [s]")
-    fig.suptitle(f"{Path(report.path).name}: attitude set-point (CTL 34–36) against measured, ENU/FLU — top strips: law "
-                 "segments; dotted: mode changes; dashed: events", fontsize=10)
+    fig.suptitle(f"{Path(report.path).name}: attitude set-point (CTL 34–36) against measured, ENU/FLU — top "
+                 "strips: law segments; dotted: mode changes; dashed: events", fontsize=10)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

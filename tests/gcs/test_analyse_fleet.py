@@ -191,7 +191,11 @@ def test_directory_on_two_workers(logs: Path, tmp_path: Path, capsys: pytest.Cap
     code, _out, _err = call_main(gcs_main, ["analyse", *(logs / n for n, _l, _o in GOOD), "--json", serial_json],
                                  capsys)
     assert code == 0
-    assert doc["files"] == json.loads(serial_json.read_text())["files"]
+    serial = json.loads(serial_json.read_text())
+    assert doc["files"] == serial["files"]
+    # the law segments' comparison (issue 17 item 9) is the serial run's, beside the per-file table
+    assert doc["comparison"] == serial["comparison"] and set(doc["comparison"]["laws"]) == {"astrl", "csmc"}
+    assert doc["comparison"]["laws"]["csmc"]["files"] == 3 and "law comparison over the law segments" in out
 
 
 @pytest.mark.process
