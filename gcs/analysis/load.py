@@ -203,9 +203,13 @@ def attitude_enu(flight: Flight) -> tuple[np.ndarray, np.ndarray] | None:
 def ctl_columns(flight: Flight) -> tuple[np.ndarray, np.ndarray] | None:
     """DEBUG_FLOAT_ARRAY named ``CTL``: (t_s (C,), values (C, 58)) on the vehicle time base, or None.
     Layout in the README (U1..U4, σ, e, ė, L, w per channel x y z roll pitch yaw, φ_d θ_d ψ_d, law)."""
+    if "ctl" in flight._cache:  # decoded once: the controller, the law segments and the figures all read it
+        cached: tuple[np.ndarray, np.ndarray] | None = flight._cache["ctl"]
+        return cached
     msgs = [m for m in flight.vehicle_messages("DEBUG_FLOAT_ARRAY") if m[2].get("name") == CTL_ARRAY_NAME]
-    if not msgs:
-        return None
-    c = columns(msgs, ["time_usec", "data"])
-    data = c["data"].astype(float)
-    return c["time_usec"].astype(float) / 1e6 - flight.t0_boot_s, data
+    out = None
+    if msgs:
+        c = columns(msgs, ["time_usec", "data"])
+        out = (c["time_usec"].astype(float) / 1e6 - flight.t0_boot_s, c["data"].astype(float))
+    flight._cache["ctl"] = out
+    return out

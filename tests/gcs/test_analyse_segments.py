@@ -245,3 +245,23 @@ def test_the_new_figures_are_written_only_with_ctl(tone_log: Path, tmp_path: Pat
     code, _out, err = call_main(gcs_main, ["analyse", bare, "--plot", tmp_path / "png2"], capsys)
     assert code == 0, err
     assert sorted(p.name for p in (tmp_path / "png2").iterdir()) == ["bare_position_attitude.png", "bare_track_xy.png"]
+
+
+def test_a_ctl_law_echo_that_cannot_be_read_makes_no_segment(tmp_path: Path) -> None:
+    """A CTL_LAW PARAM_VALUE that is no law code (9, −1): no segment, no error (the rest of the report as before)."""
+    for name, value, ptype in (("minus", -1.0, mav.MAV_PARAM_TYPE_INT32), ("nine", 9.0, mav.MAV_PARAM_TYPE_INT32)):
+        f = write_flight(tmp_path / f"{name}.mcap", SynthFlight(pos=constant((0.03, 0.0, 0.0)), duration_s=12.0,
+                                                                gust_s=(2.0, 10.0), params={"CTL_LAW": value},
+                                                                param_types={"CTL_LAW": ptype}))
+        r = analyse_file(f)
+        assert r.segments == [] and r.hover.rms_3d_m == pytest.approx(0.03, rel=1e-4)
+        assert "law segments" not in render_text(r)
+
+
+def test_param_numbers_that_cannot_be_decoded_are_none() -> None:
+    from gcs.analysis.segments import _param_number
+
+    assert _param_number({"param_value": 1.401298464324817e-45, "param_type": mav.MAV_PARAM_TYPE_INT32}) == 1.0
+    assert _param_number({"param_value": 1.0, "param_type": mav.MAV_PARAM_TYPE_UINT64}) is None  # not carried
+    assert _param_number({"param_value": 1.0, "param_type": None}) is None
+    assert _param_number({"param_value": "1", "param_type": mav.MAV_PARAM_TYPE_REAL32}) is None
