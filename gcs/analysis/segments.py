@@ -7,10 +7,10 @@ from what the vehicle says it flew, never from what the ground station asked for
   50 Hz sample, on the vehicle clock. A segment is a run of samples with the same law; a sample whose value is
   not a law code is skipped. A segment starts at its first sample and ends where the next one starts (the last
   at the last CTL sample), so segments tile the record without overlap.
-* ``"param_value"`` (a log without CTL): the vehicle's PARAM_VALUE of ``CTL_LAW`` (an INT32, bytewise as PX4's:
-  ``link.params.values.decode_value``), placed by receive time; a
-  segment runs from one echo that changes the law to the next (the last to the end of the position record).
-  Before the first echo the law is not known: no segment.
+* ``"param_value"`` (a log without CTL, or whose CTL names no law): the vehicle's PARAM_VALUE of ``CTL_LAW``
+  (an INT32, bytewise as PX4's: ``link.params.values.decode_value``), placed by receive time; a segment runs from
+  one echo that changes the law to the next (the last to the end of the position record). Before the first echo
+  the law is not known: no segment.
 
 The ground station's ``law`` events in ``/gcs/events`` (what was asked) are matched to the segment of that law:
 ``requested_t_s`` is the one nearest the segment's start (within ``REQUEST_MATCH_S``; the client records it once
@@ -182,9 +182,8 @@ def score_segment(flight: Flight, objective: list[float], window: tuple[float, f
 def law_segments(flight: Flight, hover: HoverScore) -> list[LawSegment]:
     """The flight's law segments, each scored against the whole-flight score's objective and window."""
     ctl = ctl_columns(flight)
-    if ctl is not None and ctl[0].size:
-        runs, source = ctl_runs(ctl[0], ctl[1][:, Ctl.LAW]), "ctl"
-    else:
+    runs, source = (ctl_runs(ctl[0], ctl[1][:, Ctl.LAW]) if ctl is not None else []), "ctl"
+    if not runs:  # no CTL, or none of its samples names a law
         runs, source = param_runs(flight), "param_value"
     requests = law_requests(flight)
     window = (float(hover.window_s[0]), float(hover.window_s[1]))
