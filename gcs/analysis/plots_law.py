@@ -85,6 +85,13 @@ def timeline(ax: Any, report: FileReport) -> None:
     ax.tick_params(axis="x", labelsize=7)
 
 
+def _in_scored(t: np.ndarray, seg: Any, last: bool) -> np.ndarray:
+    """The samples of ``t`` in a segment's scored part, as the segment's score selects them (start <= t < end, the
+    window's end or the last segment's end included)."""
+    a, b = seg.window_s
+    return (t >= a) & ((t <= b) if (last or b < seg.t_s[1]) else (t < b))
+
+
 def _wrap_deg(rad: np.ndarray) -> np.ndarray:
     return np.degrees(np.mod(rad + math.pi, 2 * math.pi) - math.pi)
 
@@ -99,10 +106,11 @@ def attitude_errors(flight: Flight, report: FileReport) -> list[tuple[str, list[
     order = np.argsort(att[0], kind="stable")
     ta, rpy = att[0][order], att[1][order]
     out: list[tuple[str, list[float | None]]] = []
-    for seg in report.segments or ():
+    segs = report.segments or []
+    for k, seg in enumerate(segs):
         if seg.window_s is None:
             continue
-        sel = (ctl[0] >= seg.window_s[0]) & (ctl[0] <= seg.window_s[1])
+        sel = _in_scored(ctl[0], seg, k == len(segs) - 1)
         if not sel.any():
             out.append((seg.law, [None, None, None]))
             continue
@@ -170,10 +178,11 @@ def input_psd(flight: Flight, report: FileReport) -> list[dict[str, Any]]:
     if ctl is None:
         return []
     out: list[dict[str, Any]] = []
-    for seg in report.segments or ():
+    segs = report.segments or []
+    for k, seg in enumerate(segs):
         if seg.window_s is None:
             continue
-        sel = (ctl[0] >= seg.window_s[0]) & (ctl[0] <= seg.window_s[1])
+        sel = _in_scored(ctl[0], seg, k == len(segs) - 1)
         n = int(np.count_nonzero(sel))
         if n < MIN_PSD_SAMPLES:
             out.append({"law": seg.law, "window_s": seg.window_s, "too_short": n})
