@@ -30,6 +30,7 @@ from types import TracebackType
 from typing import Any, TypeVar
 
 from gcs.client.health import LinkHealth
+from gcs.client.inspector_thread import ThreadedInspector
 from gcs.client.recording import RecorderLike
 from gcs.client.signing import SigningHealth
 from gcs.client.state import State
@@ -98,6 +99,8 @@ class ThreadedVehicle:
         self._closed = False
         self._published: tuple[State, LinkHealth] | None = None  # replaced whole: one atomic store
         self._publisher = thread.submit(self._publish())
+        self._inspector = ThreadedInspector(thread.loop, vehicle.inspector)
+        self._inspector_publisher = thread.submit(self._inspector.publish())
 
     async def _publish(self) -> None:  # link loop
         while True:
@@ -131,6 +134,7 @@ class ThreadedVehicle:
             return
         self._closed = True
         self._publisher.cancel()
+        self._inspector_publisher.cancel()
         try:
             if self._thread.alive:
                 await self._thread.run(self._vehicle.close())
@@ -160,6 +164,11 @@ class ThreadedVehicle:
     def link(self) -> LinkHealth:
         """The latest link health published by the link thread (at most PUBLISH_PERIOD_S old)."""
         return self._snapshot()[1]
+
+    @property
+    def inspector(self) -> ThreadedInspector:
+        """The link's ``MessageInspector`` through snapshots the link thread publishes (gcs.client.inspector_thread)."""
+        return self._inspector
 
     @property
     def signing(self) -> SigningHealth:

@@ -25,6 +25,7 @@ from gcs.client.commands import GCS_COMPID, GCS_SYSID, Commands
 from gcs.client.errors import ConnectTimeout, GcsError
 from gcs.client.flat import FlatApi
 from gcs.client.health import HealthMonitor, LinkHealth
+from gcs.client.inspector import MessageInspector
 from gcs.client.missions import Missions
 from gcs.client.params import Params
 from gcs.client.recording import RecorderLike, RecordHook
@@ -81,6 +82,8 @@ class Vehicle(FlatApi):
         self._peers = PeerTracker(own_sysid=GCS_SYSID, own_compid=GCS_COMPID)
         self._health = HealthMonitor()
         self._state = State()
+        #: every accepted frame's message type per component, its rate and last values (gcs.client.inspector)
+        self.inspector = MessageInspector(clock=self._loop.time)
         self._found: asyncio.Future[int] = self._loop.create_future()
         self.sysid = 0
         self._wind_compid: int | None = None
@@ -255,6 +258,7 @@ class Vehicle(FlatApi):
 
     def _on_target(self, sysid: int) -> None:
         self.sysid = sysid
+        self.inspector.vehicle_sysid = sysid
         for svc in self._services:
             svc.attach(sysid)
         # our HEARTBEAT before connect() returns: a command sent at once must not overtake it (the vehicle's
@@ -283,6 +287,10 @@ class Vehicle(FlatApi):
                     changed |= self._on_frame(frame, addr, now)
                 except Exception:  # one bad message must not stop the link
                     log.exception("error handling %s", frame.name)
+                try:
+                    self.inspector.on_frame(frame, now)
+                except Exception:
+                    log.exception("inspector: error on %s", frame.name)
             for frame in self._codec.unknown_frames:  # another dialect's (PX4's own): not lost, and logged raw
                 self._hook.rx_raw(frame.raw, log_ns, signing.verdict(frame))
                 self._peers.handle(frame, now, addr)

@@ -1,0 +1,404 @@
+"""``MessageInspector``: every message type seen per component, its rate and last values, and live series of
+picked fields (QGroundControl's MAVLink inspector, sans-IO: frames and times in, snapshots out).
+
+It is fed from ``gcs.client.Vehicle``'s receive path with every frame the codec accepted (valid CRC, the signing
+policy passed): garbage and refused frames never reach it, so they never create an entry. Per source
+``(sysid, compid)`` and message name it keeps a count, the receive times of the last ``RATE_SAMPLES`` frames (the
+rate over the last ``RATE_WINDOW_S``), the last time and the last message (its fields are read only when a
+snapshot asks for them). Bounds, whatever arrives: at most ``MAX_SOURCES`` sources (a new source beyond it is
+refused and counted, except one of the vehicle's own system, which takes the place of the least recently heard
+source of another system: a flood of forged system ids never evicts the vehicle); per source at most as many
+message types as the dialect knows; at most ``MAX_SERIES`` picked fields, each a ring of ``SERIES_POINTS``
+samples. Times are s on any monotonic clock (the Vehicle's loop time); ``clock`` gives "now" to snapshots that
+are not handed one.
+
+Field names: every numeric field of the message (``roll``), array elements as ``field[i]`` (``data[3]``,
+``repr_offset_q[2]``); char arrays (``STATUSTEXT.text``) are not numeric. Units come from the MAVLink XML
+(pymavlink's ``fieldunits_by_name``), an array element's from its array.
+"""
+
+from __future__ import annotations
+
+import math
+from array import array
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from link.codec import Frame
+from link.dialect import MAVLinkMessage, mav
+
+#: Sources (sysid, compid) tracked at most.
+MAX_SOURCES = 64
+#: Message types per source at most: as many as the dialect knows (only known ids are decoded).
+MAX_TYPES = len(mav.mavlink_map)
+#: s over which a rate is measured.
+RATE_WINDOW_S = 5.0
+#: Receive times kept per (source, message) for the rate (a faster stream is measured over fewer seconds).
+RATE_SAMPLES = 64
+#: Picked fields (live series) at most.
+MAX_SERIES = 8
+#: Samples per series (30 s of a 50 Hz message fit 2.7 times; a faster one keeps fewer seconds).
+SERIES_POINTS = 4096
+#: Default length of a series snapshot, s.
+DEFAULT_SPAN_S = 30.0
+#: Refused sources remembered (to count them) at most.
+MAX_REFUSED_KEPT = 4096
+#: Rows in a snapshot's table at most (the vehicle's system first).
+MAX_ROWS = 400
+
+Source = tuple[int, int]
+
+
+@dataclass(frozen=True, order=True)
+class MessageKey:
+    """One message type of one source."""
+
+    sysid: int
+    compid: int
+    name: str
+
+    @property
+    def source(self) -> Source:
+        return self.sysid, self.compid
+
+    def __str__(self) -> str:
+        return f"{self.sysid}:{self.compid} {self.name}"
+
+
+@dataclass(frozen=True, order=True)
+class FieldKey:
+    """One numeric field (``roll``, ``data[3]``) of one message type of one source."""
+
+    message: MessageKey
+    field: str
+
+    @property
+    def label(self) -> str:
+        """``ATTITUDE.roll`` (the ``gcs plot`` name of the same field)."""
+        return f"{self.message.name}.{self.field}"
+
+
+@dataclass(frozen=True)
+class FieldValue:
+    """A field's last value (float; NaN stays NaN) and unit ("" when the XML gives none); ``enum``: the value's
+    name when the field is an enum and the value one of its entries (``MAV_STATE_ACTIVE``)."""
+
+    name: str
+    value: float
+    unit: str
+    enum: str | None = None
+
+
+def unit_of(msg_type: type, field_name: str) -> str:
+    """The unit of ``field_name`` (``repr_offset_q[2]`` takes its array's) from the MAVLink XML, else ""."""
+    units: dict[str, str] = getattr(msg_type, "fieldunits_by_name", {}) or {}
+    return units.get(field_name.split("[", 1)[0], "")
+
+
+def numeric_fields(msg: MAVLinkMessage) -> Iterator[tuple[str, float]]:
+    """``(name, value)`` of every numeric field of ``msg`` in the XML's order; array elements as ``name[i]``."""
+    for name in msg.get_fieldnames():
+        value = getattr(msg, name, None)
+        if isinstance(value, (list, tuple)):
+            for i, v in enumerate(value):
+                if isinstance(v, (int, float)) and not isinstance(v, bool):
+                    yield f"{name}[{i}]", float(v)
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            yield name, float(value)
+
+
+def field_value(msg: MAVLinkMessage, name: str) -> float | None:
+    """The value of field ``name`` (``roll``, ``data[3]``) of ``msg``; None if it has no such numeric field."""
+    base, _, rest = name.partition("[")
+    value = getattr(msg, base, None) if base in msg.get_fieldnames() else None
+    if rest:
+        if not rest.endswith("]") or not rest[:-1].isdigit() or not isinstance(value, (list, tuple)):
+            return None
+        i = int(rest[:-1])
+        value = value[i] if i < len(value) else None
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    return None
+
+
+def _enum_name(msg_type: type, name: str, value: float) -> str | None:
+    enum = (getattr(msg_type, "fieldenums_by_name", {}) or {}).get(name)
+    if enum is None or not value.is_integer():
+        return None
+    entry = mav.enums.get(enum, {}).get(int(value))
+    return None if entry is None or entry.name.endswith("_ENUM_END") else str(entry.name)
+
+
+def fields_of(msg: MAVLinkMessage) -> list[FieldValue]:
+    """Every numeric field of ``msg`` with its value, unit and enum name."""
+    t = type(msg)
+    return [FieldValue(n, v, unit_of(t, n), _enum_name(t, n, v)) for n, v in numeric_fields(msg)]
+
+
+class _Entry:
+    """One (source, message type): count, recent receive times (a ring), the last message."""
+
+    __slots__ = ("count", "first_s", "last", "last_s", "times", "_i")
+
+    def __init__(self, msg: MAVLinkMessage, now_s: float) -> None:
+        self.count = 0
+        self.first_s = now_s
+        self.times = array("d", [-math.inf]) * RATE_SAMPLES
+        self._i = 0
+        self.last = msg
+        self.last_s = now_s
+
+    def add(self, msg: MAVLinkMessage, now_s: float) -> None:
+        self.count += 1
+        self.last = msg
+        self.last_s = now_s
+        self.times[self._i] = now_s
+        self._i = (self._i + 1) % RATE_SAMPLES
+
+    def rate_hz(self, now_s: float) -> float:
+        """Frames per second over the last RATE_WINDOW_S (over the last RATE_SAMPLES frames when those are
+        newer); after the stream stops it decays as 1 / (time since the last frame), then 0."""
+        since = now_s - RATE_WINDOW_S
+        k, oldest = 0, self.last_s
+        for j in range(1, RATE_SAMPLES + 1):  # newest to oldest
+            t = self.times[(self._i - j) % RATE_SAMPLES]
+            if t < since:
+                break
+            k, oldest = k + 1, t
+        if k == 0:
+            return 0.0
+        if k == 1:
+            return 1.0 / max(now_s - self.last_s, RATE_WINDOW_S / 2)
+        interval = max((self.last_s - oldest) / (k - 1), now_s - self.last_s)
+        return 1.0 / interval if interval > 0 else math.inf
+
+
+class Series:
+    """A ring of (t_s, value) samples of one field: ``SERIES_POINTS`` at most."""
+
+    def __init__(self, key: FieldKey, unit: str, capacity: int = SERIES_POINTS) -> None:
+        self.key = key
+        self.unit = unit
+        self._t = np.full(capacity, np.nan)
+        self._v = np.full(capacity, np.nan)
+        self._n = 0  # samples written so far
+
+    def add(self, t_s: float, value: float) -> None:
+        i = self._n % self._t.size
+        self._t[i] = t_s
+        self._v[i] = value
+        self._n += 1
+
+    def window(self, now_s: float, span_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """(t − now s, values) of the samples of the last ``span_s`` s, oldest first (copies), shape (K,)."""
+        cap = self._t.size
+        if self._n <= cap:
+            t, v = self._t[:self._n], self._v[:self._n]
+        else:
+            i = self._n % cap
+            t, v = np.concatenate((self._t[i:], self._t[:i])), np.concatenate((self._v[i:], self._v[:i]))
+        keep = t >= now_s - span_s
+        return t[keep] - now_s, v[keep].copy()
+
+
+@dataclass(frozen=True)
+class Row:
+    """One (source, message type) of the table: ``rate_hz`` over the last RATE_WINDOW_S, ``age_s`` since the
+    last one, ``summary`` its first numeric fields as text."""
+
+    key: MessageKey
+    count: int
+    rate_hz: float
+    age_s: float
+    summary: str
+
+
+@dataclass(frozen=True)
+class SeriesView:
+    """A picked field's last samples: ``t_s`` (s before the snapshot, ≤ 0) and ``values``, shape (K,)."""
+
+    key: FieldKey
+    unit: str
+    t_s: np.ndarray
+    values: np.ndarray
+
+
+@dataclass(frozen=True)
+class InspectorSnapshot:
+    """What the inspector holds at ``now_s``: the table (the vehicle's system first, then by sysid, compid,
+    name; at most MAX_ROWS, ``rows_left_out`` beyond), the asked message's fields, every picked series."""
+
+    now_s: float
+    rows: list[Row] = field(default_factory=list)
+    rows_left_out: int = 0
+    detail: MessageKey | None = None
+    fields: list[FieldValue] = field(default_factory=list)
+    series: list[SeriesView] = field(default_factory=list)
+    sources: int = 0
+    refused_sources: int = 0
+    refused_frames: int = 0
+    frames: int = 0
+
+
+def summary_text(msg: MAVLinkMessage, width: int = 60) -> str:
+    """``roll=0.012 pitch=-0.003 …`` cut to ``width`` characters."""
+    out: list[str] = []
+    used = 0
+    for name, value in numeric_fields(msg):
+        part = f"{name}={value:.4g}"
+        if used + len(part) > width:
+            out.append("…")
+            break
+        out.append(part)
+        used += len(part) + 1
+    return " ".join(out)
+
+
+class MessageInspector:
+    """Feed ``on_frame(frame, now_s)`` with accepted frames; read ``snapshot(...)``; ``watch``/``unwatch`` fields.
+
+    Args:
+        clock: "now" (s) for a snapshot not handed ``now_s`` (the Vehicle passes its loop's ``time``).
+        max_sources: sources tracked at most.
+    """
+
+    def __init__(self, clock: Callable[[], float] | None = None, *, max_sources: int = MAX_SOURCES) -> None:
+        self._clock = clock
+        self.max_sources = max_sources
+        self._sources: dict[Source, dict[str, _Entry]] = {}
+        self._last_heard: dict[Source, float] = {}
+        self._series: dict[FieldKey, Series] = {}
+        self._watched: dict[MessageKey, list[Series]] = {}
+        #: frames fed so far, sources refused (distinct, counted once each), frames of refused sources
+        self.frames = 0
+        self.refused_frames = 0
+        self._refused: set[Source] = set()
+        self.evicted_sources = 0
+        #: the vehicle's system: its sources are always admitted (``Vehicle`` sets it when it finds the vehicle)
+        self.vehicle_sysid: int | None = None
+
+    # ------------------------------------------------------------------ feeding
+
+    def on_frame(self, frame: Frame, now_s: float) -> None:
+        """One accepted frame, received at ``now_s``."""
+        self.feed(frame.src_system, frame.src_component, frame.msg, now_s)
+
+    def feed(self, sysid: int, compid: int, msg: MAVLinkMessage, now_s: float) -> None:
+        """One message of ``(sysid, compid)`` received at ``now_s`` (``on_frame`` without a frame)."""
+        self.frames += 1
+        src = (sysid, compid)
+        entries = self._sources.get(src)
+        if entries is None:
+            entries = self._admit(src)
+            if entries is None:
+                self.refused_frames += 1
+                return
+        self._last_heard[src] = now_s
+        name = str(msg.get_type())
+        entry = entries.get(name)
+        if entry is None:
+            if len(entries) >= MAX_TYPES:
+                self.refused_frames += 1
+                return
+            entry = entries[name] = _Entry(msg, now_s)
+        entry.add(msg, now_s)
+        if self._watched:
+            watchers = self._watched.get(MessageKey(sysid, compid, name))
+            if watchers:
+                for s in watchers:
+                    v = field_value(msg, s.key.field)
+                    s.add(now_s, math.nan if v is None else v)
+
+    def _admit(self, src: Source) -> dict[str, _Entry] | None:
+        if len(self._sources) < self.max_sources:
+            entries: dict[str, _Entry] = {}
+            self._sources[src] = entries
+            return entries
+        others = ([] if self.vehicle_sysid is None or src[0] != self.vehicle_sysid
+                  else [s for s in self._sources if s[0] != self.vehicle_sysid])
+        if not others:  # refused (a 65th source, or a 65th component of the vehicle itself)
+            if len(self._refused) < MAX_REFUSED_KEPT:
+                self._refused.add(src)
+            return None
+        victim = min(others, key=lambda s: self._last_heard.get(s, -math.inf))
+        self._forget(victim)
+        self.evicted_sources += 1
+        entries = {}
+        self._sources[src] = entries
+        return entries
+
+    def _forget(self, src: Source) -> None:
+        del self._sources[src]
+        self._last_heard.pop(src, None)
+        for key in [k for k in self._series if k.message.source == src]:
+            self.unwatch(key)
+
+    @property
+    def refused_sources(self) -> int:
+        """Distinct sources refused for want of room (counted up to MAX_REFUSED_KEPT)."""
+        return len(self._refused)
+
+    # ------------------------------------------------------------------ picking fields
+
+    def watch(self, key: FieldKey) -> bool:
+        """Start a live series of ``key``; False when MAX_SERIES are already picked (True if it already is)."""
+        if key in self._series:
+            return True
+        if len(self._series) >= MAX_SERIES:
+            return False
+        entries = self._sources.get(key.message.source, {})
+        entry = entries.get(key.message.name)
+        unit = unit_of(type(entry.last), key.field) if entry is not None else ""
+        s = Series(key, unit)
+        self._series[key] = s
+        self._watched.setdefault(key.message, []).append(s)
+        return True
+
+    def unwatch(self, key: FieldKey) -> None:
+        """Stop and drop the series of ``key`` (nothing if it is not picked)."""
+        s = self._series.pop(key, None)
+        if s is None:
+            return
+        lst = self._watched.get(key.message, [])
+        lst.remove(s)
+        if not lst:
+            del self._watched[key.message]
+
+    @property
+    def watched(self) -> list[FieldKey]:
+        return list(self._series)
+
+    # ------------------------------------------------------------------ reading
+
+    @property
+    def sources(self) -> list[Source]:
+        return sorted(self._sources)
+
+    def message_keys(self) -> list[MessageKey]:
+        """Every (source, message type) seen, in the table's order."""
+        vs = self.vehicle_sysid
+        keys = [MessageKey(s, c, n) for (s, c), entries in self._sources.items() for n in entries]
+        keys.sort(key=lambda k: (k.sysid != vs, k.sysid, k.compid, k.name))
+        return keys
+
+    def fields(self, key: MessageKey) -> list[FieldValue]:
+        """The last values of ``key``'s message (empty if never seen)."""
+        entry = self._sources.get(key.source, {}).get(key.name)
+        return [] if entry is None else fields_of(entry.last)
+
+    def snapshot(self, now_s: float | None = None, *, detail: MessageKey | None = None,
+                 span_s: float = DEFAULT_SPAN_S, summary_width: int = 60) -> InspectorSnapshot:
+        """The table, ``detail``'s fields and the series of the last ``span_s`` s, at ``now_s`` (else the clock)."""
+        if now_s is None:
+            now_s = self._clock() if self._clock is not None else 0.0
+        keys = self.message_keys()
+        rows = []
+        for k in keys[:MAX_ROWS]:
+            e = self._sources[k.source][k.name]
+            rows.append(Row(k, e.count, e.rate_hz(now_s), now_s - e.last_s, summary_text(e.last, summary_width)))
+        series = [SeriesView(s.key, s.unit, *s.window(now_s, span_s)) for s in self._series.values()]
+        return InspectorSnapshot(now_s, rows, max(len(keys) - MAX_ROWS, 0), detail,
+                                 self.fields(detail) if detail is not None else [], series, len(self._sources),
+                                 self.refused_sources, self.refused_frames, self.frames)
