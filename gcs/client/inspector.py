@@ -83,7 +83,8 @@ class FieldKey:
 @dataclass(frozen=True)
 class FieldValue:
     """A field's last value (float; NaN stays NaN) and unit ("" when the XML gives none); ``enum``: the value's
-    name when the field is an enum and the value one of its entries (``MAV_STATE_ACTIVE``)."""
+    name when the field is an enum and the value one of its entries, without the enum's prefix (``ACTIVE`` of
+    ``MAV_STATE_ACTIVE``)."""
 
     name: str
     value: float
@@ -128,7 +129,9 @@ def _enum_name(msg_type: type, name: str, value: float) -> str | None:
     if enum is None or not value.is_integer():
         return None
     entry = mav.enums.get(enum, {}).get(int(value))
-    return None if entry is None or entry.name.endswith("_ENUM_END") else str(entry.name)
+    if entry is None or entry.name.endswith("_ENUM_END"):
+        return None
+    return str(entry.name).removeprefix(f"{enum}_")
 
 
 def fields_of(msg: MAVLinkMessage) -> list[FieldValue]:
@@ -243,17 +246,9 @@ class InspectorSnapshot:
 
 
 def summary_text(msg: MAVLinkMessage, width: int = 60) -> str:
-    """``roll=0.012 pitch=-0.003 …`` cut to ``width`` characters."""
-    out: list[str] = []
-    used = 0
-    for name, value in numeric_fields(msg):
-        part = f"{name}={value:.4g}"
-        if used + len(part) > width:
-            out.append("…")
-            break
-        out.append(part)
-        used += len(part) + 1
-    return " ".join(out)
+    """``roll=0.012 pitch=-0.003 …``: the numeric fields but the timestamps (``time_*``), cut to ``width``."""
+    out = " ".join(f"{name}={value:.4g}" for name, value in numeric_fields(msg) if not name.startswith("time_"))
+    return out if len(out) <= width else out[:max(width - 1, 0)] + "…"
 
 
 class MessageInspector:

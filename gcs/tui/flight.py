@@ -86,6 +86,7 @@ class FlightScreen(Screen[None]):
         Binding("c", "cycle_law", "Law"),
         Binding("s", "record", "Rec"),
         Binding("d", "disarm", "Disarm"),
+        Binding("i", "inspector", "Inspect"),
     ]
 
     DEFAULT_CSS = """
@@ -371,6 +372,11 @@ class FlightScreen(Screen[None]):
         from gcs.tui.params import ParamsScreen
 
         self.app.push_screen(ParamsScreen(self.session))
+
+    def action_inspector(self) -> None:
+        from gcs.tui.inspector import InspectorScreen
+
+        self.app.push_screen(InspectorScreen(self.session))
 
     def action_cycle_law(self) -> None:
         """The next law (``CTL_LAW``); a vehicle whose law is not known yet is asked for ``CTL_LAW`` first,

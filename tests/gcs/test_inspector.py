@@ -89,7 +89,7 @@ def test_fields_arrays_units_and_enum_names() -> None:
     text = mav.MAVLink_statustext_message(4, b"hello")
     assert [v.name for v in fields_of(text)] == ["severity", "id", "chunk_seq"]
     hb = {v.name: v for v in fields_of(_hb())}
-    assert hb["system_status"].enum == "MAV_STATE_ACTIVE" and hb["type"].enum == "MAV_TYPE_QUADROTOR"
+    assert hb["system_status"].enum == "ACTIVE" and hb["type"].enum == "QUADROTOR"
     assert hb["custom_mode"].value == float(4 << 16 | 3 << 24)
 
 
