@@ -28,6 +28,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "gcs.analysis.cli",  # gcs analyse
     "gcs.convert.cli",  # gcs convert
     "gcs.experiment",  # gcs experiment
+    "gcs.plot.cli",  # gcs plot
 )
 
 
@@ -59,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if args.command is None:
-        parser.error("missing command (expected: tui, analyse, convert or experiment)")
+        parser.error("missing command (expected: tui, analyse, convert, experiment or plot)")
     try:
         return int(args.func(args))
     except BrokenPipeError:  # `gcs analyse F | head -1`: the reader is gone; end quietly

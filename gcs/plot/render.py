@@ -1,0 +1,147 @@
+"""``gcs plot``'s two outputs: a terminal plot (plotext) and a PNG (matplotlib, Agg backend).
+
+One panel per unit (series of the same unit share a y axis, labelled with it), sharing the time axis. The
+vehicle's modes: PNG, shaded spans (alternating tints) named at the top; terminal, a vertical line at each change
+named at the top of the first panel. Events: dashed lines with their names (PNG), dotted-colour lines (terminal).
+The terminal output also lists the mode changes and events with their times below the plot.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from gcs.plot.series import Mark, PlotData, Series, Span
+
+#: panels at most (one per unit); series of further units join the last one.
+MAX_PANELS = 4
+_COLOURS = ("cyan", "orange", "green", "magenta", "blue", "red", "yellow", "gray")
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+_MARKERS = ("•", "+", "x", "*", "o", "#", "@", "%")
+
+
+def by_unit(series: Sequence[Series]) -> list[tuple[str, list[Series]]]:
+    """The series grouped by unit, in the order the units first appear; at most MAX_PANELS groups."""
+    groups: dict[str, list[Series]] = {}
+    for s in series:
+        groups.setdefault(s.unit, []).append(s)
+    items = list(groups.items())
+    if len(items) > MAX_PANELS:
+        rest = [s for _u, ss in items[MAX_PANELS - 1:] for s in ss]
+        items = items[:MAX_PANELS - 1] + [(" / ".join(u or "-" for u, _ in items[MAX_PANELS - 1:]), rest)]
+    return items
+
+
+def _axis_label(unit: str) -> str:
+    return unit if unit else "(no unit)"
+
+
+def _finite(s: Series) -> tuple[np.ndarray, np.ndarray]:
+    ok = np.isfinite(s.values)
+    return s.t_s[ok], s.values[ok]
+
+
+def listing(data: PlotData) -> list[str]:
+    """The modes and events as text lines (``modes: 0.0 s AUTO.LOITER, …``)."""
+    lines = []
+    if data.modes:
+        lines.append("modes: " + ", ".join(f"{m.t0_s:.1f} s {m.label}" for m in data.modes))
+    if data.events:
+        lines.append("events: " + ", ".join(f"{e.t_s:.1f} s {e.label}" for e in data.events))
+    return lines
+
+
+def terminal(data: PlotData, width: int, height: int, colour: bool) -> str:
+    """The plot as text, ``width`` × ``height`` characters (ANSI colours when ``colour``)."""
+    import plotext as plt
+
+    plt.clear_figure()
+    groups = by_unit(data.series)
+    plt.subplots(len(groups), 1)
+    plt.plotsize(width, height)
+    plt.theme("pro" if colour else "clear")
+    for row, (unit, series) in enumerate(groups, start=1):
+        plt.subplot(row, 1)
+        lo, hi = math.inf, -math.inf
+        for k, s in enumerate(series):
+            t, v = _finite(s)
+            if t.size:
+                lo, hi = min(lo, float(v.min())), max(hi, float(v.max()))
+                plt.plot(t.tolist(), v.tolist(), label=f"{s.label} {unit}".strip(),
+                         marker="braille" if colour else _MARKERS[k % len(_MARKERS)],
+                         color=_COLOURS[k % len(_COLOURS)] if colour else None)
+        plt.ylabel(_axis_label(unit))
+        if row == len(groups):
+            plt.xlabel("t s")
+        _terminal_marks(plt, data.modes, data.events, (lo, hi), names=row == 1, colour=colour)
+    out: str = plt.build()
+    plt.clear_figure()
+    return out if colour else _ANSI.sub("", out)
+
+
+def _terminal_marks(plt: object, modes: list[Span], events: list[Mark], ylim: tuple[float, float], *,
+                    names: bool, colour: bool) -> None:
+    lo, hi = ylim
+    if not math.isfinite(lo):
+        return
+    for m in modes[1:]:
+        plt.vline(m.t0_s, "gray" if colour else None)  # type: ignore[attr-defined]
+    for e in events:
+        plt.vline(e.t_s, "red" if colour else None)  # type: ignore[attr-defined]
+    if names:
+        for m in modes:
+            plt.text(m.label, m.t0_s, hi, color="gray" if colour else None)  # type: ignore[attr-defined]
+
+
+def png(data: PlotData, path: Path, title: str) -> Path:
+    """The plot as a PNG at ``path`` (matplotlib, Agg)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as mplt
+
+    groups = by_unit(data.series)
+    fig, axes = mplt.subplots(len(groups), 1, sharex=True, figsize=(11, 2.2 + 2.3 * len(groups)), squeeze=False)
+    try:
+        for ax, (unit, series) in zip(axes[:, 0], groups, strict=True):
+            for s in series:
+                ax.plot(s.t_s, s.values, lw=1.0, label=f"{s.label} ({unit})" if unit else s.label)
+            ax.set_ylabel(_axis_label(unit))
+            ax.grid(True, alpha=0.3)
+            ax.legend(loc="upper right", fontsize=8)
+            _png_marks(ax, data.modes, data.events)
+        _png_names(axes[0, 0], data.modes, data.events)
+        axes[-1, 0].set_xlabel("t s (receive time since the first message read)")
+        fig.suptitle(title, fontsize=10)
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+    finally:
+        mplt.close(fig)
+    return path
+
+
+_TINTS = ("#dbe9f6", "#f6e7d6", "#dff2df", "#efe0f3", "#f3f1d2", "#e4e4e4")
+
+
+def _png_marks(ax: object, modes: list[Span], events: list[Mark]) -> None:
+    tints: dict[str, str] = {}
+    for m in modes:
+        tint = tints.setdefault(m.label, _TINTS[len(tints) % len(_TINTS)])
+        ax.axvspan(m.t0_s, m.t1_s, color=tint, alpha=0.6, lw=0, zorder=0)  # type: ignore[attr-defined]
+    for e in events:
+        ax.axvline(e.t_s, color="0.35", ls="--", lw=0.8, zorder=1)  # type: ignore[attr-defined]
+
+
+def _png_names(ax: object, modes: list[Span], events: list[Mark]) -> None:
+    """Mode names above the first panel (at each span's start), event names along their lines."""
+    trans = ax.get_xaxis_transform()  # type: ignore[attr-defined]
+    for m in modes:
+        ax.text(m.t0_s, 1.02, m.label, transform=trans, fontsize=7, rotation=20,  # type: ignore[attr-defined]
+                ha="left", va="bottom", clip_on=False)
+    for e in events:
+        ax.text(e.t_s, 0.97, e.label, transform=trans, fontsize=6, rotation=90,  # type: ignore[attr-defined]
+                ha="right", va="top", color="0.25")
