@@ -55,6 +55,7 @@ SLOW: frozenset[str] = frozenset({
     "tests/gcs/test_recorder.py::test_generated_schema_content",
     "tests/gcs/test_recorder_memory.py::test_fast_writer_writes_the_same_bytes_as_mcaps_writer",
     "tests/gcs/test_recorder_memory.py::test_memory_stays_flat_over_thousands_of_chunks",
+    "tests/gcs/test_tui_inspector.py::test_inspector_screen_lists_picks_and_plots_at_80x24",  # a pilot, 3-9 s
     "tests/gcs/test_tui_snapshots.py",  # Textual renders each screen to SVG and compares
     "tests/link/test_codec.py::test_fuzzed_datagrams_never_hide_a_valid_frame_appended_to_them",
     "tests/link/test_heartbeat.py::test_in_order_loss_equals_the_numbers_skipped",

@@ -3,14 +3,15 @@ picked fields (QGroundControl's MAVLink inspector, sans-IO: frames and times in,
 
 It is fed from ``gcs.client.Vehicle``'s receive path with every frame the codec accepted (valid CRC, the signing
 policy passed): garbage and refused frames never reach it, so they never create an entry. Per source
-``(sysid, compid)`` and message name it keeps a count, the receive times of the last ``RATE_SAMPLES`` frames (the
-rate over the last ``RATE_WINDOW_S``), the last time and the last message (its fields are read only when a
-snapshot asks for them). Bounds, whatever arrives: at most ``MAX_SOURCES`` sources (a new source beyond it is
-refused and counted, except one of the vehicle's own system, which takes the place of the least recently heard
-source of another system: a flood of forged system ids never evicts the vehicle); per source at most as many
-message types as the dialect knows; at most ``MAX_SERIES`` picked fields, each a ring of ``SERIES_POINTS``
-samples. Times are s on any monotonic clock (the Vehicle's loop time); ``clock`` gives "now" to snapshots that
-are not handed one.
+``(sysid, compid)`` and message name it keeps a count, the receive times of the last ``RATE_SAMPLES`` frames and
+frame counts per ``RATE_BUCKET_S`` (the rate over the last ``RATE_WINDOW_S``), the last time and the last message
+(its fields are read only when a snapshot asks for them).
+
+Bounds, whatever arrives: at most ``MAX_SOURCES`` sources (a new source beyond it is refused and counted, except
+one of the vehicle's own system, which takes the place of the least recently heard source of another system: a
+flood of forged system ids never evicts the vehicle); per source at most as many message types as the dialect
+knows; at most ``MAX_SERIES`` picked fields, each a ring of ``SERIES_POINTS`` samples. Times are s on any
+monotonic clock (the Vehicle's loop time); ``clock`` gives "now" to snapshots that are not handed one.
 
 Field names: every numeric field of the message (``roll``), array elements as ``field[i]`` (``data[3]``,
 ``repr_offset_q[2]``); char arrays (``STATUSTEXT.text``) are not numeric. Units come from the MAVLink XML
@@ -35,8 +36,11 @@ MAX_SOURCES = 64
 MAX_TYPES = len(mav.mavlink_map)
 #: s over which a rate is measured.
 RATE_WINDOW_S = 5.0
-#: Receive times kept per (source, message) for the rate (a faster stream is measured over fewer seconds).
-RATE_SAMPLES = 64
+#: Receive times kept per (source, message) for the rate of a slow stream.
+RATE_SAMPLES = 32
+#: s per bucket of the frame counts that measure a fast stream's rate.
+RATE_BUCKET_S = 0.25
+_BUCKETS = round(RATE_WINDOW_S / RATE_BUCKET_S)
 #: Picked fields (live series) at most.
 MAX_SERIES = 8
 #: Samples per series (30 s of a 50 Hz message fit 2.7 times; a faster one keeps fewer seconds).
@@ -141,15 +145,18 @@ def fields_of(msg: MAVLinkMessage) -> list[FieldValue]:
 
 
 class _Entry:
-    """One (source, message type): count, recent receive times (a ring), the last message."""
+    """One (source, message type): count, the last RATE_SAMPLES receive times (a ring), frames per RATE_BUCKET_S
+    over the last RATE_WINDOW_S (a ring of counts), the last message."""
 
-    __slots__ = ("count", "first_s", "last", "last_s", "times", "_i")
+    __slots__ = ("bucket", "count", "counts", "first_s", "last", "last_s", "times", "_i")
 
     def __init__(self, msg: MAVLinkMessage, now_s: float) -> None:
         self.count = 0
         self.first_s = now_s
         self.times = array("d", [-math.inf]) * RATE_SAMPLES
         self._i = 0
+        self.counts = array("I", [0]) * _BUCKETS
+        self.bucket = math.floor(now_s / RATE_BUCKET_S)  # the absolute index of the newest bucket
         self.last = msg
         self.last_s = now_s
 
@@ -159,10 +166,20 @@ class _Entry:
         self.last_s = now_s
         self.times[self._i] = now_s
         self._i = (self._i + 1) % RATE_SAMPLES
+        b = math.floor(now_s / RATE_BUCKET_S)
+        if b != self.bucket:
+            for j in range(max(self.bucket + 1, b - _BUCKETS + 1), b + 1):  # the buckets passed since: empty
+                self.counts[j % _BUCKETS] = 0
+            self.bucket = max(b, self.bucket)
+        self.counts[b % _BUCKETS] += 1
 
     def rate_hz(self, now_s: float) -> float:
-        """Frames per second over the last RATE_WINDOW_S (over the last RATE_SAMPLES frames when those are
-        newer); after the stream stops it decays as 1 / (time since the last frame), then 0."""
+        """Frames per second over the last RATE_WINDOW_S; after the stream stops it decays as 1 / (time since the
+        last frame), then 0.
+
+        A slow stream (fewer than RATE_SAMPLES frames in the window) is measured by its mean interval, a fast one by
+        the frames counted in the window's buckets over the time they cover (receive bursts after a stall of the
+        link thread then do not inflate it)."""
         since = now_s - RATE_WINDOW_S
         k, oldest = 0, self.last_s
         for j in range(1, RATE_SAMPLES + 1):  # newest to oldest
@@ -170,11 +187,21 @@ class _Entry:
             if t < since:
                 break
             k, oldest = k + 1, t
+        if k == RATE_SAMPLES:  # fast: count the window's buckets
+            b_now = math.floor(now_s / RATE_BUCKET_S)
+            first = b_now - _BUCKETS + 1
+            n = sum(self.counts[j % _BUCKETS] for j in range(max(first, self.bucket - _BUCKETS + 1),
+                                                               min(b_now, self.bucket) + 1))
+            span = now_s - max(first * RATE_BUCKET_S, self.first_s)
+            return n / span if span > 0 else math.inf
         if k == 0:
             return 0.0
         if k == 1:
             return 1.0 / max(now_s - self.last_s, RATE_WINDOW_S / 2)
-        interval = max((self.last_s - oldest) / (k - 1), now_s - self.last_s)
+        interval = (self.last_s - oldest) / (k - 1)
+        gap = now_s - self.last_s
+        if gap > 2 * interval:  # slower than it was, or stopped
+            interval = gap
         return 1.0 / interval if interval > 0 else math.inf
 
 

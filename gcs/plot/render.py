@@ -45,13 +45,14 @@ def _finite(s: Series) -> tuple[np.ndarray, np.ndarray]:
     return s.t_s[ok], s.values[ok]
 
 
-def listing(data: PlotData) -> list[str]:
-    """The modes and events as text lines (``modes: 0.0 s AUTO.LOITER, …``)."""
+def listing(data: PlotData, limit: int = 40) -> list[str]:
+    """The modes and events as text lines (``modes: 0.0 s AUTO.LOITER, …``), the first ``limit`` of each."""
     lines = []
-    if data.modes:
-        lines.append("modes: " + ", ".join(f"{m.t0_s:.1f} s {m.label}" for m in data.modes))
-    if data.events:
-        lines.append("events: " + ", ".join(f"{e.t_s:.1f} s {e.label}" for e in data.events))
+    for what, items in (("modes", [f"{m.t0_s:.1f} s {m.label}" for m in data.modes]),
+                        ("events", [f"{e.t_s:.1f} s {e.label}" for e in data.events])):
+        if items:
+            more = f", … ({len(items) - limit} more)" if len(items) > limit else ""
+            lines.append(f"{what}: " + ", ".join(items[:limit]) + more)
     return lines
 
 

@@ -9,9 +9,11 @@ Names (``TOPIC.FIELD``):
   ``DEBUG_FLOAT_ARRAY[CTL]``.
 - ``FIELD`` is a field of the recorded JSON: ``roll``, an array element ``data[3]`` / ``repr_offset_q[2]``, a nested
   one ``pose.position.x``. Only numbers plot; ``null`` (NaN or ±inf on the wire) is a gap.
+- ``@SYSID`` or ``@SYSID:COMPID`` at the end picks the sender (``ATTITUDE.roll@1:25``). Without it a MAVLink topic
+  plots the vehicle's system only (the one that sent the most autopilot HEARTBEATs, else the topic's most
+  frequent one): one series per component of it. What other systems sent (a second vehicle, forged frames) needs ``@``.
 
-Time: s since the first message read (the receive clock, ``log_time``, which every topic has). A topic with
-messages from several components (``_sysid``/``_compid``) gives one series per component. Units: the MAVLink XML's
+Time: s since the first message read (the receive clock, ``log_time``, which every topic has). Units: the MAVLink XML's
 for ``/mavlink/*`` and ``/gcs/tx/*``; elsewhere the unit in the field's name (``rms_3d_m``: m, ``window_s``: s).
 """
 
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections import Counter
 from dataclasses import dataclass, field
 from os import PathLike
 from typing import Any
@@ -31,7 +34,8 @@ from link.dialect import mav
 from link.profile import px4_mode_name
 
 HEARTBEAT_TOPIC = RX_PREFIX + "HEARTBEAT"
-_SPEC = re.compile(r"^(?P<topic>/?[A-Za-z0-9_]+(?:/[A-Za-z0-9_]+)*)(?:\[(?P<name>[^\]\[]+)\])?\.(?P<field>.+)$")
+_SPEC = re.compile(r"^(?P<topic>/?[A-Za-z0-9_]+(?:/[A-Za-z0-9_]+)*)(?:\[(?P<name>[^\]\[]+)\])?\.(?P<field>[^@]+)"
+                   r"(?:@(?P<sysid>\d+)(?::(?P<compid>\d+))?)?$")
 _SEGMENT = re.compile(r"^(?P<key>[A-Za-z_][A-Za-z0-9_]*)(?P<idx>(?:\[\d+\])*)$")
 _CLASSES = {c.msgname: c for c in mav.mavlink_map.values()}
 #: unit suffixes of field names outside MAVLink (the project's habit: ``t_s``, ``pos_enu_m``)
@@ -46,16 +50,19 @@ class PlotError(ValueError):
 
 @dataclass(frozen=True)
 class FieldSpec:
-    """One parsed name: ``topic`` (full), ``name_filter`` (the ``[NAME]`` or None), ``path`` of (key, indices)."""
+    """One parsed name: ``topic`` (full), ``name_filter`` (the ``[NAME]`` or None), ``path`` of (key, indices),
+    ``sysid``/``compid`` (the ``@`` part, or None)."""
 
     text: str
     topic: str
     name_filter: str | None
     path: tuple[tuple[str, tuple[int, ...]], ...]
+    sysid: int | None = None
+    compid: int | None = None
 
     @property
     def field(self) -> str:
-        return self.text.split(".", 1)[1] if "." in self.text else ""
+        return self.text.split(".", 1)[1].split("@", 1)[0] if "." in self.text else ""
 
 
 @dataclass(frozen=True)
@@ -112,8 +119,9 @@ def parse_spec(text: str) -> FieldSpec:
             raise PlotError(f"{text!r}: {seg!r} is not a field name (letters, digits, _, then [i] indices)")
         path.append((s.group("key"), tuple(int(i) for i in re.findall(r"\d+", s.group("idx")))))
     topic = m.group("topic")
+    sysid, compid = (None if m.group(g) is None else int(m.group(g)) for g in ("sysid", "compid"))
     return FieldSpec(text.strip(), topic if topic.startswith("/") else RX_PREFIX + topic, m.group("name"),
-                     tuple(path))
+                     tuple(path), sysid, compid)
 
 
 def _get(obj: Any, path: tuple[tuple[str, tuple[int, ...]], ...]) -> tuple[bool, float]:
@@ -173,12 +181,35 @@ def _short(items: list[str], limit: int = 40) -> str:
     return head + (f", … ({len(items) - limit} more)" if len(items) > limit else "")
 
 
-def extract(spec: FieldSpec, msgs: TopicMessages, t0_ns: int) -> list[Series]:
-    """The spec's series from its topic's messages, one per (sysid, compid) when there are several.
+def _pick_sources(spec: FieldSpec, msgs: TopicMessages, vehicle_sysid: int | None) -> TopicMessages:
+    """The messages of the sender ``spec`` names (``@``), else of the vehicle's system (when they carry _sysid)."""
+    senders = Counter((o.get("_sysid"), o.get("_compid")) for _l, _p, o in msgs)
+    if spec.sysid is not None:
+        out = [m for m in msgs if m[2].get("_sysid") == spec.sysid
+               and (spec.compid is None or m[2].get("_compid") == spec.compid)]
+        if not out:
+            have = sorted(f"{s}:{c}" for s, c in senders if s is not None)
+            raise PlotError(f"{spec.text}: nothing on {spec.topic} from {spec.sysid}"
+                            f"{'' if spec.compid is None else f':{spec.compid}'}; senders: {_short(have) or '(none)'}")
+        return out
+    if all(s is None for s, _c in senders):
+        return msgs
+    systems = Counter({s: 0 for s, _c in senders})
+    for (s, _c), n in senders.items():
+        systems[s] += n
+    sysid = vehicle_sysid if vehicle_sysid in systems else systems.most_common(1)[0][0]
+    return [m for m in msgs if m[2].get("_sysid") == sysid]
+
+
+def extract(spec: FieldSpec, msgs: TopicMessages, t0_ns: int, vehicle_sysid: int | None = None) -> list[Series]:
+    """The spec's series from its topic's messages: of the sender it names, else of the vehicle's system
+    (``vehicle_sysid``, else the topic's most frequent), one per component when there are several.
 
     Raises:
-        PlotError: no message has the field (or none passes the ``[NAME]`` filter): the message lists what there is.
+        PlotError: no message has the field (or none passes the ``[NAME]`` filter or is from the ``@`` sender): the
+            message lists what there is.
     """
+    msgs = _pick_sources(spec, msgs, vehicle_sysid)
     if spec.name_filter is not None:
         names = sorted({str(o.get("name")) for _l, _p, o in msgs if "name" in o})
         msgs = [m for m in msgs if m[2].get("name") == spec.name_filter]
@@ -198,24 +229,33 @@ def extract(spec: FieldSpec, msgs: TopicMessages, t0_ns: int) -> list[Series]:
     unit = unit_of(spec)
     out = []
     for (sysid, compid), (ts, vs) in sorted(groups.items(), key=lambda g: (str(g[0][0]), str(g[0][1]))):
-        label = spec.text if len(groups) == 1 or sysid is None else f"{spec.text} {sysid}:{compid}"
+        label = spec.text if len(groups) == 1 or sysid is None else f"{spec.text}@{sysid}:{compid}"
         out.append(Series(label, unit, (np.array(ts, dtype=np.int64) - t0_ns) / 1e9, np.array(vs, dtype=float)))
     return out
 
 
+def _is_autopilot(o: dict[str, Any]) -> bool:
+    return (o.get("_compid") == mav.MAV_COMP_ID_AUTOPILOT1 and o.get("type") != mav.MAV_TYPE_GCS
+            and o.get("autopilot") != mav.MAV_AUTOPILOT_INVALID)
+
+
+def vehicle_sysid(heartbeats: TopicMessages) -> int | None:
+    """The system that sent the most autopilot HEARTBEATs (compid 1, not a GCS; the first of equals): the vehicle,
+    not a one-off forged or stray one."""
+    counts = Counter(o.get("_sysid") for _l, _p, o in heartbeats if _is_autopilot(o))
+    return counts.most_common(1)[0][0] if counts else None
+
+
 def mode_spans(heartbeats: TopicMessages, t0_ns: int) -> list[Span]:
-    """The autopilot's modes (compid 1, not a GCS, the first such system) from its HEARTBEATs, named as the client
-    names them (PX4 custom mode; ``armed`` from base_mode): one span per change of (custom_mode, base_mode)."""
+    """The vehicle's modes from its autopilot's HEARTBEATs (compid 1, not a GCS, ``vehicle_sysid``'s system), named
+    as the client names them (PX4 custom mode; ``armed`` from base_mode): a span per (custom_mode, base_mode) change."""
     spans: list[Span] = []
     last: tuple[int, int] | None = None
     start = end = 0.0
     label = ""
-    sysid = None
+    sysid = vehicle_sysid(heartbeats)
     for log_ns, _pub, o in heartbeats:
-        if o.get("_compid") != mav.MAV_COMP_ID_AUTOPILOT1 or o.get("type") == mav.MAV_TYPE_GCS:
-            continue
-        sysid = o.get("_sysid") if sysid is None else sysid
-        if o.get("_sysid") != sysid:  # the first autopilot's system only
+        if not _is_autopilot(o) or o.get("_sysid") != sysid:
             continue
         t = (log_ns - t0_ns) / 1e9
         key = (int(o.get("custom_mode") or 0), int(o.get("base_mode") or 0))
@@ -273,8 +313,9 @@ def load(path: str | PathLike[str], specs: list[FieldSpec]) -> PlotData:
             raise PlotError(f"{s.text}: no topic {s.topic} in {path}; it has: {_short(have, 60)}")
     t0_ns = min(m[0][0] for m in rec.topics.values() if m)
     data = PlotData()
+    vehicle = vehicle_sysid(rec.topics.get(HEARTBEAT_TOPIC, []))
     for s in specs:
-        data.series += extract(s, rec.topics[s.topic], t0_ns)
+        data.series += extract(s, rec.topics[s.topic], t0_ns, vehicle)
     data.modes = mode_spans(rec.topics.get(HEARTBEAT_TOPIC, []), t0_ns)
     data.events = event_marks(rec.topics.get(EVENTS_TOPIC, []), t0_ns)
     if rec.recovered or rec.skipped:

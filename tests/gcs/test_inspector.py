@@ -52,10 +52,23 @@ def test_rates_over_the_window_and_decay_after_the_stream_stops() -> None:
     assert rows["HEARTBEAT"].rate_hz == pytest.approx(1.0, rel=0.05)
     assert rows["HOME_POSITION"].rate_hz == pytest.approx(0.5, rel=0.05)
     assert rows["ATTITUDE"].age_s == pytest.approx(0.01)
-    later = {r.key.name: r for r in insp.snapshot(t + 1.0).rows}  # ATTITUDE stopped 1 s ago: ~1 Hz, not 50
-    assert later["ATTITUDE"].rate_hz == pytest.approx(1.0, rel=0.05)
+    later = {r.key.name: r for r in insp.snapshot(t + 1.0).rows}  # stopped 1 s ago: 4 s of 50 Hz in the window
+    assert later["ATTITUDE"].rate_hz == pytest.approx(40.0, rel=0.02)
+    assert later["HEARTBEAT"].rate_hz == pytest.approx(1.0, rel=0.05)  # not late yet
+    late = {r.key.name: r for r in insp.snapshot(t + 4.5).rows}
+    assert late["ATTITUDE"].rate_hz == pytest.approx(1 / 4.5)  # a few left in the window: 1 / time since the last
+    assert late["HEARTBEAT"].rate_hz == 0.0  # its last one is 5.5 s old
     gone = {r.key.name: r for r in insp.snapshot(t + RATE_WINDOW_S + 0.1).rows}
     assert gone["ATTITUDE"].rate_hz == 0.0 and gone["ATTITUDE"].count == 1000
+
+
+def test_bursts_after_a_stall_do_not_inflate_a_fast_rate() -> None:
+    insp = MessageInspector()
+    for k in range(100):  # 200 Hz arriving as 40 frames at once every 0.2 s (a link thread reading a backlog)
+        for _ in range(40):
+            insp.feed(1, 1, _att(), k * 0.2)
+    rate = insp.snapshot(99 * 0.2 + 0.1).rows[0].rate_hz
+    assert rate == pytest.approx(200.0, rel=0.03)
 
 
 def test_only_frames_the_codec_accepted_create_entries() -> None:
