@@ -1,9 +1,10 @@
 """``gcs plot``'s two outputs: a terminal plot (plotext) and a PNG (matplotlib, Agg backend).
 
 One panel per unit (series of the same unit share a y axis, labelled with it), sharing the time axis. The
-vehicle's modes: PNG, shaded spans (alternating tints) named at the top; terminal, a vertical line at each change
-named at the top of the first panel. Events: dashed lines with their names (PNG), dotted-colour lines (terminal).
-The terminal output also lists the mode changes and events with their times below the plot.
+vehicle's modes: PNG, shaded spans (a tint per mode) named above the first panel; terminal, a vertical line at
+each change, named at the bottom of the first panel (its legend is at the top). Events: dashed lines with their
+names (PNG), red lines (terminal). The terminal output also lists the mode changes and events with their times
+below the plot.
 """
 
 from __future__ import annotations
@@ -76,6 +77,9 @@ def terminal(data: PlotData, width: int, height: int, colour: bool) -> str:
                          marker="braille" if colour else _MARKERS[k % len(_MARKERS)],
                          color=_COLOURS[k % len(_COLOURS)] if colour else None)
         plt.ylabel(_axis_label(unit))
+        if math.isfinite(lo):
+            ticks = [lo] if hi == lo else np.linspace(lo, hi, 4).tolist()
+            plt.yticks(ticks, [f"{v:.4g}" for v in ticks])  # short labels, however large the values
         if row == len(groups):
             plt.xlabel("t s")
         _terminal_marks(plt, data.modes, data.events, (lo, hi), names=row == 1, colour=colour)
@@ -95,7 +99,7 @@ def _terminal_marks(plt: object, modes: list[Span], events: list[Mark], ylim: tu
         plt.vline(e.t_s, "red" if colour else None)  # type: ignore[attr-defined]
     if names:
         for m in modes:
-            plt.text(m.label, m.t0_s, hi, color="gray" if colour else None)  # type: ignore[attr-defined]
+            plt.text(m.label, m.t0_s, lo, color="gray" if colour else None)  # type: ignore[attr-defined]
 
 
 def png(data: PlotData, path: Path, title: str) -> Path:

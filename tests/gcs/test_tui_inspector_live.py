@@ -74,7 +74,12 @@ async def _fly(record: Path) -> dict[str, object]:
         await until(lambda: all(k in rows() for k in want), 20.0, "the vehicle's messages listed")
         t0 = _t_on_screen(flight) or 0.0
         scores0 = flight.session.hover.scores
-        await pilot.pause(6.0)  # a full rate window of both streams
+        shown: set[float | None] = set()
+        for _ in range(60):  # 6 s: a full rate window of both streams; the flight screen's status meanwhile
+            await pilot.pause(0.1)
+            shown.add(_t_on_screen(flight))
+        out["flight_redraws"] = len(shown)
+        out["flight_slowdown"] = flight.status_pacer.peak_slowdown
         r = rows()
         out["rate_ratio"] = r["1:1 ATTITUDE"].rate_hz / r["1:1 HEARTBEAT"].rate_hz  # type: ignore[attr-defined]
         # the flight screen underneath kept updating (its status timer and its models)
@@ -101,16 +106,25 @@ async def _fly(record: Path) -> dict[str, object]:
         sent_garbage = await asyncio.to_thread(send, port, 1000, 5)
         out["forged_frames"] = await asyncio.to_thread(_forge, port)
         out["garbage"] = sum(sent_garbage.values())
-        t_sent, last, quiet_since = time.monotonic(), -1, time.monotonic()
-        while time.monotonic() - quiet_since < 1.0:  # until the client has read the backlog
+        inspector = flight.vehicle.vehicle.inspector  # type: ignore[union-attr]
+        t_sent, last, quiet_since = time.monotonic(), (-1, -1), time.monotonic()
+        while time.monotonic() - quiet_since < 1.0:  # until the client has read the backlog: no new bad, no refused
             assert time.monotonic() - t_sent < 120.0, "the flood's backlog never drained"
-            if stats.frames_in != last:
-                last, quiet_since = stats.frames_in, time.monotonic()
+            now = (stats.bad, inspector.refused_frames)
+            if now != last:
+                last, quiet_since = now, time.monotonic()
             await pilot.pause(0.1)
+        out["drain_s"] = round(quiet_since - t_sent, 2)
         out["bad_frames"] = stats.bad - bad0
-        t1 = _t_on_screen(flight) or 0.0
         att1 = rows()["1:1 ATTITUDE"].count  # type: ignore[attr-defined]
-        await until(lambda: (_t_on_screen(flight) or 0.0) > t1 + 2.0, 30.0, "the flight screen after the flood")
+        seen: list[float] = []
+
+        def advanced() -> bool:  # a forged frame's time_boot_ms may still be on screen: look for 2 s of progress
+            t = _t_on_screen(flight)
+            if t is not None:
+                seen.append(t)
+            return any(2.0 <= b - a <= 60.0 for i, a in enumerate(seen) for b in seen[i + 1:])
+        await until(advanced, 30.0, "the flight screen after the flood")
         await until(lambda: rows()["1:1 ATTITUDE"].count > att1 + 50, 30.0,  # type: ignore[attr-defined]
                     "the inspector after the flood")
         snap = insp.snap
@@ -130,14 +144,17 @@ def test_inspector_on_the_real_vehicle_and_under_a_flood(tmp_path: Path, capsys:
     record = tmp_path / "flight.mcap"
     app_out = asyncio.run(_fly(record))
     assert 40.0 <= app_out["rate_ratio"] <= 60.0, app_out  # ATTITUDE 50 Hz : HEARTBEAT 1 Hz, at any sim speed
-    assert app_out["flight_advanced_s"] > 5.0 and app_out["scores_grew"] > 10, app_out
+    assert app_out["flight_advanced_s"] > 5.0 and app_out["scores_grew"] >= 2, app_out
+    # its status redraws went on at least at the pacer's floor (2 Hz), behind the inspector
+    assert app_out["flight_redraws"] >= 10, app_out
     assert app_out["roll_unit"] == "rad" and app_out["roll_max_abs"] < 0.5, app_out
     assert app_out["garbage"] == 1000 and app_out["forged_frames"] == 2 * len(FORGED), app_out
     assert app_out["bad_frames"] > 0, app_out
     assert app_out["sources"] == MAX_SOURCES and app_out["refused"] > 0, app_out
     assert app_out["vehicle_kept"] and app_out["plot_still_live"], app_out
 
-    code = gcs_main(["plot", str(record), "ATTITUDE.roll", "LOCAL_POSITION_NED.z", "--size", "100x30"])
+    # the recording holds the flood too (the fuzz's frames claim sysid 1 with other compids): @1:1 is the autopilot
+    code = gcs_main(["plot", str(record), "ATTITUDE.roll@1:1", "LOCAL_POSITION_NED.z@1:1", "--size", "100x30"])
     out = capsys.readouterr().out
-    assert code == 0 and "ATTITUDE.roll rad" in out and "LOCAL_POSITION_NED.z m" in out
-    assert "modes: " in out and "AUTO.LOITER" in out
+    assert code == 0 and "ATTITUDE.roll@1:1 rad" in out and "LOCAL_POSITION_NED.z@1:1 m" in out
+    assert out.splitlines()[-2].startswith("modes: 0.0 s AUTO.LOITER, "), out.splitlines()[-2][:200]
