@@ -59,7 +59,7 @@ def listing(data: PlotData, limit: int = 40) -> list[str]:
 
 def terminal(data: PlotData, width: int, height: int, colour: bool) -> str:
     """The plot as text, ``width`` × ``height`` characters (ANSI colours when ``colour``)."""
-    import plotext as plt
+    import plotext as plt  # type: ignore[import-untyped]  # (textual-plotext's stubs type its figure only)
 
     plt.clear_figure()
     groups = by_unit(data.series)
@@ -129,6 +129,8 @@ def png(data: PlotData, path: Path, title: str) -> Path:
     return path
 
 
+#: names drawn at most (modes: beyond it only the long spans; events: the first ones).
+MAX_NAMED = 30
 _TINTS = ("#dbe9f6", "#f6e7d6", "#dff2df", "#efe0f3", "#f3f1d2", "#e4e4e4")
 
 
@@ -144,9 +146,12 @@ def _png_marks(ax: object, modes: list[Span], events: list[Mark]) -> None:
 def _png_names(ax: object, modes: list[Span], events: list[Mark]) -> None:
     """Mode names above the first panel (at each span's start), event names along their lines."""
     trans = ax.get_xaxis_transform()  # type: ignore[attr-defined]
+    total = (modes[-1].t1_s - modes[0].t0_s) if modes else 0.0
     for m in modes:
+        if len(modes) > MAX_NAMED and m.t1_s - m.t0_s < total / MAX_NAMED:
+            continue  # a storm of changes (a flood of forged HEARTBEATs): only the spans long enough to read
         ax.text(m.t0_s, 1.02, m.label, transform=trans, fontsize=7, rotation=20,  # type: ignore[attr-defined]
                 ha="left", va="bottom", clip_on=False)
-    for e in events:
+    for e in events[:MAX_NAMED]:
         ax.text(e.t_s, 0.97, e.label, transform=trans, fontsize=6, rotation=90,  # type: ignore[attr-defined]
                 ha="right", va="top", color="0.25")

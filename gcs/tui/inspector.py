@@ -241,9 +241,9 @@ class InspectorScreen(Screen[None]):
                 side = "left" if s.unit == units[0] else "right"
                 plt.plot(t, v, marker="braille", color=colour, yside=side)
         if units:
-            plt.ylabel(units[0] or "-", yside="left")
+            plt.ylabel(units[0] or "-", yside="left")  # type: ignore[call-arg]  # the stub says xside; plotext: yside
             if len(units) > 1:
-                plt.ylabel(" ".join(u or "-" for u in units[1:]), yside="right")
+                plt.ylabel(" ".join(u or "-" for u in units[1:]), yside="right")  # type: ignore[call-arg]
         legend = "  ".join(f"[{self._colours[s.key]}]━ {escape(series_label(s))}"
                            f"{' (right)' if len(units) > 1 and s.unit != units[0] else ''}[/]" for s in series)
         self.query_one("#legend", Static).update(legend or "pick a field: Enter on a message, then Enter or space"
