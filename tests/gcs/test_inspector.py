@@ -211,3 +211,45 @@ def test_the_vehicle_feeds_its_inspector_from_the_receive_path() -> None:
         return [str(k) for k in v.inspector.message_keys()]
 
     assert asyncio.run(main()) == ["1:1 ATTITUDE", "1:1 HEARTBEAT", "77:1 ATTITUDE"]
+
+
+def test_the_threaded_inspector_publishes_snapshots_from_the_link_thread() -> None:
+    import time
+
+    from gcs.client.inspector_thread import ThreadedInspector
+    from gcs.client.threaded import LinkThread
+
+    thread = LinkThread(name="test-inspector")
+    insp = MessageInspector(clock=thread.loop.time)
+    ti = ThreadedInspector(thread.loop, insp)
+    publisher = thread.submit(ti.publish())
+    roll = FieldKey(MessageKey(1, 1, "ATTITUDE"), "roll")
+
+    def feed(n: int) -> None:  # on the link loop, as the receive path does
+        for _ in range(n):
+            insp.feed(1, 1, _att(roll=0.25), thread.loop.time())
+
+    def wait(cond: object, what: str) -> object:
+        deadline = time.monotonic() + 10.0
+        while True:
+            snap = ti.snapshot(detail=roll.message)
+            if cond(snap):  # type: ignore[operator]
+                return snap
+            assert time.monotonic() < deadline, f"timed out waiting for {what}"
+            time.sleep(0.01)
+
+    try:
+        assert ti.snapshot().rows == []  # nothing published yet: an empty snapshot, at once
+        thread.loop.call_soon_threadsafe(feed, 10)
+        snap = wait(lambda s: s.rows and s.rows[0].count == 10 and s.detail == roll.message, "the first rows")
+        assert [f.name for f in snap.fields][:2] == ["time_boot_ms", "roll"]  # type: ignore[attr-defined]
+        assert ti.watch(roll)
+        wait(lambda s: len(s.series) == 1, "the picked field")
+        thread.loop.call_soon_threadsafe(feed, 5)
+        snap = wait(lambda s: s.series and s.series[0].values.size == 5, "its samples")
+        assert snap.series[0].values.tolist() == [0.25] * 5  # type: ignore[attr-defined]
+        ti.unwatch(roll)
+        wait(lambda s: not s.series, "unpicked")
+    finally:
+        publisher.cancel()
+        thread.stop()
