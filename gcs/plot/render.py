@@ -93,6 +93,7 @@ def _terminal_marks(plt: object, modes: list[Span], events: list[Mark], ylim: tu
     lo, hi = ylim
     if not math.isfinite(lo):
         return
+    modes = _readable(modes)
     for m in modes[1:]:
         plt.vline(m.t0_s, "gray" if colour else None)  # type: ignore[attr-defined]
     for e in events:
@@ -134,6 +135,15 @@ MAX_NAMED = 30
 _TINTS = ("#dbe9f6", "#f6e7d6", "#dff2df", "#efe0f3", "#f3f1d2", "#e4e4e4")
 
 
+def _readable(modes: list[Span]) -> list[Span]:
+    """All the spans, or in a storm of changes (more than MAX_NAMED: a flood of forged HEARTBEATs) only those
+    longer than 1/MAX_NAMED of the whole, so that what is drawn stays readable (the listing has them all)."""
+    if len(modes) <= MAX_NAMED:
+        return modes
+    total = modes[-1].t1_s - modes[0].t0_s
+    return [m for m in modes if m.t1_s - m.t0_s >= total / MAX_NAMED]
+
+
 def _png_marks(ax: object, modes: list[Span], events: list[Mark]) -> None:
     tints: dict[str, str] = {}
     for m in modes:
@@ -146,10 +156,7 @@ def _png_marks(ax: object, modes: list[Span], events: list[Mark]) -> None:
 def _png_names(ax: object, modes: list[Span], events: list[Mark]) -> None:
     """Mode names above the first panel (at each span's start), event names along their lines."""
     trans = ax.get_xaxis_transform()  # type: ignore[attr-defined]
-    total = (modes[-1].t1_s - modes[0].t0_s) if modes else 0.0
-    for m in modes:
-        if len(modes) > MAX_NAMED and m.t1_s - m.t0_s < total / MAX_NAMED:
-            continue  # a storm of changes (a flood of forged HEARTBEATs): only the spans long enough to read
+    for m in _readable(modes):
         ax.text(m.t0_s, 1.02, m.label, transform=trans, fontsize=7, rotation=20,  # type: ignore[attr-defined]
                 ha="left", va="bottom", clip_on=False)
     for e in events[:MAX_NAMED]:

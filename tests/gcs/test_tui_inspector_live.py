@@ -19,6 +19,7 @@ from textual.widgets import DataTable
 
 from gcs.cli import main as gcs_main
 from gcs.client.inspector import MAX_SOURCES
+from gcs.plot.series import load, parse_spec
 from gcs.tui import GcsApp
 from gcs.tui.flight import FlightScreen
 from gcs.tui.inspector import InspectorScreen
@@ -154,7 +155,11 @@ def test_inspector_on_the_real_vehicle_and_under_a_flood(tmp_path: Path, capsys:
     assert app_out["vehicle_kept"] and app_out["plot_still_live"], app_out
 
     # the recording holds the flood too (the fuzz's frames claim sysid 1 with other compids): @1:1 is the autopilot
-    code = gcs_main(["plot", str(record), "ATTITUDE.roll@1:1", "LOCAL_POSITION_NED.z@1:1", "--size", "100x30"])
+    png = record.with_suffix(".png")
+    code = gcs_main(["plot", str(record), "ATTITUDE.roll@1:1", "LOCAL_POSITION_NED.z@1:1", "--png", str(png)])
+    assert code == 0 and capsys.readouterr().out == f"wrote {png}\n" and png.stat().st_size > 20_000
+    code = gcs_main(["plot", str(record), "LOCAL_POSITION_NED.z@1:1", "--size", "100x30"])
     out = capsys.readouterr().out
-    assert code == 0 and "ATTITUDE.roll@1:1 rad" in out and "LOCAL_POSITION_NED.z@1:1 m" in out
-    assert out.splitlines()[-2].startswith("modes: 0.0 s AUTO.LOITER, "), out.splitlines()[-2][:200]
+    assert code == 0 and out.splitlines()[-2].startswith("modes: 0.0 s AUTO.LOITER, "), out.splitlines()[-2][:200]
+    data = load(record, [parse_spec("ATTITUDE.roll@1:1")])
+    assert [s.label for s in data.series] == ["ATTITUDE.roll@1:1"] and data.series[0].t_s.size > 1000
