@@ -13,6 +13,7 @@ import math
 import re
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -59,48 +60,47 @@ def listing(data: PlotData, limit: int = 40) -> list[str]:
 
 def terminal(data: PlotData, width: int, height: int, colour: bool) -> str:
     """The plot as text, ``width`` × ``height`` characters (ANSI colours when ``colour``)."""
-    import plotext as plt  # type: ignore[import-untyped]  # (textual-plotext's stubs type its figure only)
+    from plotext._figure import _figure_class  # type: ignore[import-untyped]  # a figure of its own per call
 
-    plt.clear_figure()
     groups = by_unit(data.series)
-    plt.subplots(len(groups), 1)
-    plt.plotsize(width, height)
-    plt.theme("pro" if colour else "clear")
+    fig = _figure_class()
+    fig.subplots(len(groups), 1)
+    fig.plot_size(width, height)
     for row, (unit, series) in enumerate(groups, start=1):
-        plt.subplot(row, 1)
+        sub = fig.subplot(row, 1)
+        sub.theme("pro" if colour else "clear")
         lo, hi = math.inf, -math.inf
         for k, s in enumerate(series):
             t, v = _finite(s)
             if t.size:
                 lo, hi = min(lo, float(v.min())), max(hi, float(v.max()))
-                plt.plot(t.tolist(), v.tolist(), label=f"{s.label} {unit}".strip(),
+                sub.plot(t.tolist(), v.tolist(), label=f"{s.label} {unit}".strip(),
                          marker="braille" if colour else _MARKERS[k % len(_MARKERS)],
                          color=_COLOURS[k % len(_COLOURS)] if colour else None)
-        plt.ylabel(_axis_label(unit))
+        sub.ylabel(_axis_label(unit))
         if math.isfinite(lo):
             ticks = [lo] if hi == lo else np.linspace(lo, hi, 4).tolist()
-            plt.yticks(ticks, [f"{v:.4g}" for v in ticks])  # short labels, however large the values
+            sub.yticks(ticks, [f"{v:.4g}" for v in ticks])  # short labels, however large the values
         if row == len(groups):
-            plt.xlabel("t s")
-        _terminal_marks(plt, data.modes, data.events, (lo, hi), names=row == 1, colour=colour)
-    out: str = plt.build()
-    plt.clear_figure()
+            sub.xlabel("t s")
+        _terminal_marks(sub, data.modes, data.events, (lo, hi), names=row == 1, colour=colour)
+    out: str = fig.build()
     return out if colour else _ANSI.sub("", out)
 
 
-def _terminal_marks(plt: object, modes: list[Span], events: list[Mark], ylim: tuple[float, float], *,
+def _terminal_marks(plt: Any, modes: list[Span], events: list[Mark], ylim: tuple[float, float], *,
                     names: bool, colour: bool) -> None:
-    lo, hi = ylim
+    lo, _hi = ylim
     if not math.isfinite(lo):
         return
     modes = _readable(modes)
     for m in modes[1:]:
-        plt.vline(m.t0_s, "gray" if colour else None)  # type: ignore[attr-defined]
+        plt.vline(m.t0_s, "gray" if colour else None)
     for e in events:
-        plt.vline(e.t_s, "red" if colour else None)  # type: ignore[attr-defined]
+        plt.vline(e.t_s, "red" if colour else None)
     if names:
         for m in modes:
-            plt.text(m.label, m.t0_s, lo, color="gray" if colour else None)  # type: ignore[attr-defined]
+            plt.text(m.label, m.t0_s, lo, color="gray" if colour else None)
 
 
 def png(data: PlotData, path: Path, title: str) -> Path:

@@ -162,3 +162,12 @@ def test_the_vehicles_system_by_default_other_senders_with_at(tmp_path: Path,
     assert load(path, [parse_spec("ATTITUDE.roll@1:25")]).series[0].label == "ATTITUDE.roll@1:25"
     code, out, err = _run(capsys, path, "ATTITUDE.roll@9")
     assert code == 2 and out == "" and err.strip().endswith("senders: 1:1, 1:25, 7:1"), err
+
+
+def test_terminal_plots_do_not_share_state(flight: Path) -> None:
+    from gcs.plot import render
+
+    two = load(flight, [parse_spec("ATTITUDE.roll"), parse_spec("WIND_COV.wind_x")])
+    one = load(flight, [parse_spec("LOCAL_POSITION_NED.z")])
+    panels = [render.terminal(d, 80, 20, colour=False).count("┌") for d in (two, one, two)]
+    assert panels == [2, 1, 2]  # plotext's global figure kept the subplots of the call before (an IndexError)
