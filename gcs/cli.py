@@ -31,6 +31,7 @@ SUBCOMMANDS: tuple[str, ...] = (
     "gcs.experiment",  # gcs experiment
     "gcs.files.cli_params",  # gcs params save|load|diff
     "gcs.files.cli_mission",  # gcs mission save|load|convert
+    "gcs.plot.cli",  # gcs plot
 )
 
 
@@ -63,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     if args.command is None:
-        parser.error("missing command (expected: tui, analyse, convert, experiment, params or mission)")
+        parser.error("missing command (expected: tui, analyse, convert, experiment, params, mission or plot)")
     try:
         return int(args.func(args))
     except BrokenPipeError:  # `gcs analyse F | head -1`: the reader is gone; end quietly
