@@ -213,3 +213,37 @@ def test_bad_replay_and_forward_arguments_exit_2_with_one_line(argv: list[str], 
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("gcs tui: error: ") and message in err, err
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(90)
+def test_replay_feeds_the_inspector_at_the_recorded_rate(flight: Path) -> None:
+    """``i`` during a replay at ×8: the inspector lists the recorded messages, and their rates are the
+    recording's (the inspector runs on the replay's clock, not the wall clock)."""
+    from textual.widgets import DataTable
+
+    from gcs.tui.inspector import InspectorScreen
+
+    app = GcsApp(replay=ReplaySource.load(flight), replay_rate=8.0)
+
+    def row(name: str) -> list[str] | None:
+        table = app.screen.query_one("#messages", DataTable)
+        for i in range(table.row_count):
+            cells = [str(c) for c in table.get_row_at(i)]
+            if cells[1] == name:
+                return cells
+        return None
+
+    async def main() -> None:
+        async with app.run_test(size=(80, 24)) as pilot:
+            await _until(pilot, lambda: "Mode AUTO.LOITER" in _status(app), 20, "the recorded mode on screen")
+            await pilot.press("i")
+            await _until(pilot, lambda: isinstance(app.screen, InspectorScreen), 5, "the inspector")
+            await _until(pilot, lambda: (r := row("LOCAL_POSITION_NED")) is not None and int(r[3]) > 8 * RATE_HZ,
+                         20, "LOCAL_POSITION_NED counted for more than 8 s of recording")
+            cells = row("LOCAL_POSITION_NED")
+            assert cells is not None and cells[0] == "1:1"
+            hz = float(cells[2].split()[0])
+            assert 0.7 * RATE_HZ < hz < 1.3 * RATE_HZ, cells  # the recorded rate, not 8 times it
+
+    asyncio.run(main())
