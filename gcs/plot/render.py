@@ -64,6 +64,7 @@ def terminal(data: PlotData, width: int, height: int, colour: bool) -> str:
 
     groups = by_unit(data.series)
     fig = _figure_class()
+    fig._limit_size(False, False)  # plotext clips a figure to the terminal's size by default: take the size asked
     fig.subplots(len(groups), 1)
     fig.plot_size(width, height)
     for row, (unit, series) in enumerate(groups, start=1):

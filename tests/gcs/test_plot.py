@@ -171,3 +171,19 @@ def test_terminal_plots_do_not_share_state(flight: Path) -> None:
     one = load(flight, [parse_spec("LOCAL_POSITION_NED.z")])
     panels = [render.terminal(d, 80, 20, colour=False).count("┌") for d in (two, one, two)]
     assert panels == [2, 1, 2]  # plotext's global figure kept the subplots of the call before (an IndexError)
+
+
+def test_size_is_honoured_beyond_the_terminal(flight: Path, capsys: pytest.CaptureFixture[str],
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """``--size`` wider and taller than the terminal (here 80×24, as when stdout is a pipe): plotext limits a
+    figure to the terminal by default, which cut every ``--size`` to 80 columns."""
+    monkeypatch.setenv("COLUMNS", "80")
+    monkeypatch.setenv("LINES", "24")
+    code, out, err = _run(capsys, flight, "ATTITUDE.roll", "--size", "150x40")
+    assert code == 0 and err == ""
+    lines = out.splitlines()
+    plot = lines[:next(i for i, line in enumerate(lines) if line.startswith("modes:"))]
+    while plot and not plot[-1].strip():
+        plot.pop()
+    assert max(len(line) for line in plot) == 150
+    assert len(plot) == 40 - 3  # the rows left for the modes and events lines
