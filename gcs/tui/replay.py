@@ -52,6 +52,8 @@ def event_text(log_time_s: float, kind: str, data: dict[str, Any]) -> str:
         what = "objective (" + ", ".join(f"{float(x):g}" for x in data["enu_m"]) + ") m ENU"
     elif kind == "command":
         what = f"command {data.get('command')} → {data.get('result')}"
+    elif kind == "law" and "law" in data:
+        what = f"law {data['law']}" + (f" (CTL_LAW {data['ctl_law']})" if "ctl_law" in data else "")
     else:
         what = kind + " " + ", ".join(f"{k} {v}" for k, v in data.items())
     return f"[rec {clock_text(log_time_s)}] {what}"

@@ -76,6 +76,8 @@ def test_source_reads_the_received_frames_and_events(flight: Path) -> None:
     assert [(k, d) for _, k, d in src.events] == [("objective", {"enu_m": [1.0, 1.0, 1.0]})]
     assert clock_text(75.25) == "1:15.2" and clock_text(3725) == "1:02:05"
     assert event_text(3.0, "objective", {"enu_m": [1, 1, 1]}) == "[rec 0:03.0] objective (1, 1, 1) m ENU"
+    # the law event ({"law", "ctl_law"}, gcs/client/actions.py) once read "law law pid, ctl_law 3"
+    assert event_text(2.0, "law", {"law": "pid", "ctl_law": 3}) == "[rec 0:02.0] law pid (CTL_LAW 3)"
 
 
 def test_clock_pauses_seeks_and_clamps() -> None:
