@@ -319,3 +319,22 @@ def test_cli_convert(tmp_path: Path) -> None:
     r = _gcs("mission", "convert", "m.waypoints", "m.plan", cwd=tmp_path)
     assert r.returncode == 0 and "wrote m.plan: 4 mission, 0 fence, 0 rally items" in r.stdout
     assert _same(read_any_plan(tmp_path / "m.plan").mission, back.mission)
+
+
+def test_written_files_get_the_usual_mode(tmp_path: Path) -> None:
+    """A written file is readable as any file the user creates (0666 less the umask; mkstemp's 0600 made every
+    saved .params / .plan private), and overwriting keeps the mode the file had."""
+    from gcs.files.errors import write_text_atomic
+
+    old = os.umask(0o022)
+    try:
+        new = tmp_path / "new.params"
+        write_text_atomic(new, "x\n")
+        assert new.stat().st_mode & 0o777 == 0o644
+        kept = tmp_path / "kept.plan"
+        kept.write_text("old\n")
+        kept.chmod(0o640)
+        write_text_atomic(kept, "new\n")
+        assert kept.read_text() == "new\n" and kept.stat().st_mode & 0o777 == 0o640
+    finally:
+        os.umask(old)
