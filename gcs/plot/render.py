@@ -101,7 +101,7 @@ def _terminal_marks(plt: Any, modes: list[Span], events: list[Mark], ylim: tuple
         plt.vline(e.t_s, "red" if colour else None)
     if names:
         for m in modes:
-            plt.text(m.label, m.t0_s, lo, color="gray" if colour else None)
+            plt.text(m.label, m.t0_s, lo, color="gray" if colour else None, alignment="left")  # from t0 on
 
 
 def png(data: PlotData, path: Path, title: str) -> Path:

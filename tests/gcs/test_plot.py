@@ -187,3 +187,13 @@ def test_size_is_honoured_beyond_the_terminal(flight: Path, capsys: pytest.Captu
         plot.pop()
     assert max(len(line) for line in plot) == 150
     assert len(plot) == 40 - 3  # the rows left for the modes and events lines
+
+
+def test_terminal_mode_names_start_at_their_change(flight: Path) -> None:
+    """Mode names are written from the time of the change on (plotext centres a text on x by default, which cut
+    the name of a mode that starts at the left edge: ``O.LOITER`` for ``AUTO.LOITER``)."""
+    from gcs.plot import render
+
+    text = render.terminal(load(flight, [parse_spec("ATTITUDE.roll")]), 120, 20, colour=False)
+    bottom = next(line for line in text.splitlines() if "AUTO.MISSION armed" in line)
+    assert "┤AUTO.LOITER" in bottom and "AUTO.LOITER armed" in bottom
