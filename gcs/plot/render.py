@@ -64,6 +64,7 @@ def terminal(data: PlotData, width: int, height: int, colour: bool) -> str:
 
     groups = by_unit(data.series)
     fig = _figure_class()
+    fig._limit_size(False, False)  # plotext clips a figure to the terminal's size by default: take the size asked
     fig.subplots(len(groups), 1)
     fig.plot_size(width, height)
     for row, (unit, series) in enumerate(groups, start=1):
@@ -100,7 +101,7 @@ def _terminal_marks(plt: Any, modes: list[Span], events: list[Mark], ylim: tuple
         plt.vline(e.t_s, "red" if colour else None)
     if names:
         for m in modes:
-            plt.text(m.label, m.t0_s, lo, color="gray" if colour else None)
+            plt.text(m.label, m.t0_s, lo, color="gray" if colour else None, alignment="left")  # from t0 on
 
 
 def png(data: PlotData, path: Path, title: str) -> Path:
