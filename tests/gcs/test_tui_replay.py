@@ -227,6 +227,10 @@ def test_replay_feeds_the_inspector_at_the_recorded_rate(flight: Path) -> None:
     from gcs.tui.inspector import InspectorScreen
 
     app = GcsApp(replay=ReplaySource.load(flight), replay_rate=8.0)
+    flight_screen: list[ReplayFlightScreen] = []
+
+    def _title_of(app: GcsApp) -> str:
+        return str(flight_screen[0].query_one("#status", Static).border_title)
 
     def row(name: str) -> list[str] | None:
         table = app.screen.query_one("#messages", DataTable)
@@ -239,10 +243,21 @@ def test_replay_feeds_the_inspector_at_the_recorded_rate(flight: Path) -> None:
     async def main() -> None:
         async with app.run_test(size=(80, 24)) as pilot:
             await _until(pilot, lambda: "Mode AUTO.LOITER" in _status(app), 20, "the recorded mode on screen")
+            flight_screen.append(_screen(app))
             await pilot.press("i")
             await _until(pilot, lambda: isinstance(app.screen, InspectorScreen), 5, "the inspector")
             await _until(pilot, lambda: (r := row("LOCAL_POSITION_NED")) is not None and int(r[3]) > 8 * RATE_HZ,
                          20, "LOCAL_POSITION_NED counted for more than 8 s of recording")
+            # paused, the replay's clock stands still: once the feed has caught up with it, the rate over the
+            # last 5 s of recording is exact, however late a loaded machine delivered the frames at x8
+            # (space plots a field on the inspector: pause on the flight screen, then look again)
+            await pilot.press("escape")
+            await _until(pilot, lambda: app.screen is flight_screen[0], 5, "the flight screen")
+            await pilot.press("space")
+            await _until(pilot, lambda: "PAUSED" in _title_of(app), 5, "paused")
+            await pilot.press("i")
+            await _until(pilot, lambda: isinstance(app.screen, InspectorScreen), 5, "the inspector again")
+            await pilot.pause(1.0)
             cells = row("LOCAL_POSITION_NED")
             assert cells is not None and cells[0] == "1:1"
             hz = float(cells[2].split()[0])
