@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import inspect
 import sys
 from pathlib import Path
@@ -104,6 +105,22 @@ def typed_service(v: Any) -> bool:
     return "mission_type" in inspect.signature(v.mission.upload).parameters
 
 
+async def _home_position(v: Any, timeout_s: float) -> Any:
+    """The vehicle's HOME_POSITION: streamed at 0.5 Hz by ours (PX4 sends it on change), so a save right after
+    connecting may not have it yet: ask for it (MAV_CMD_REQUEST_MESSAGE 242) and wait at most ``timeout_s``."""
+    from gcs.client import GcsError
+    from link.dialect import mav
+
+    if v.state.home is not None:
+        return v.state.home
+    with contextlib.suppress(GcsError):
+        await v.commands.command(mav.MAV_CMD_REQUEST_MESSAGE, float(mav.MAVLINK_MSG_ID_HOME_POSITION))
+    deadline = asyncio.get_running_loop().time() + timeout_s
+    while v.state.home is None and asyncio.get_running_loop().time() < deadline:
+        await asyncio.sleep(0.05)
+    return v.state.home
+
+
 async def _save(args: argparse.Namespace, fmt: str, home: str) -> int:
     from gcs.client import GcsError
     from gcs.files import Plan, format_plan, lost_in
@@ -121,14 +138,16 @@ async def _save(args: argparse.Namespace, fmt: str, home: str) -> int:
                 rally = await v.mission.download(mission_type=RALLY)
             elif fmt != "wpl":
                 note = " (geofence and rally points not downloaded: this client transfers missions only)"
-            h = v.state.home
+            h = await _home_position(v, args.timeout)
     except (GcsError, OSError) as exc:
         print(f"gcs mission save: {exc}", file=sys.stderr)
         return 1
     plan = Plan(mission=tuple(mission), fence=tuple(fence), rally=tuple(rally),
                 home=None if h is None else (h.lat_deg, h.lon_deg, h.alt_m))
     if fmt == "wpl" and home == HOME_FIRST_LINE and plan.home is None:
-        note += " (no HOME_POSITION yet: no home line written)"
+        note += f" (no HOME_POSITION within {args.timeout:g} s: no home line written)"
+    elif fmt != "wpl" and plan.home is None:
+        note += f" (no HOME_POSITION within {args.timeout:g} s: plannedHomePosition written as 0, 0, 0)"
     assert lost_in(plan, fmt) is None
     write_text_atomic(args.file, format_plan(plan, fmt, wpl_home=home))
     c = plan.counts()
