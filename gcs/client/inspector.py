@@ -56,7 +56,32 @@ MAX_REFUSED_KEPT = 4096
 #: Rows in a snapshot's table at most (the vehicle's system first).
 MAX_ROWS = 400
 
+#: Messages that carry a name beside their values (our U1..U4, σ, CTL): one row per name, ``NAMED_VALUE_FLOAT[U1]``
+#: (``gcs plot``'s spelling), else U1..U4 would share a row and a plot of ``value`` would interleave them.
+NAMED_TYPES = frozenset({"NAMED_VALUE_FLOAT", "NAMED_VALUE_INT", "DEBUG_FLOAT_ARRAY", "DEBUG_VECT"})
+#: Names per named message type and source at most; frames of further names share the type's plain row.
+MAX_NAMES = 32
+
 Source = tuple[int, int]
+
+
+def _safe_name(raw: object) -> str:
+    """A sender's name as a row label: printable ASCII letters, digits, ``_ . -`` kept, anything else ``?``
+    (no markup, no brackets, no control characters reach a screen)."""
+    text = raw.decode("ascii", "replace") if isinstance(raw, bytes) else str(raw)
+    text = text.split("\0", 1)[0].strip()
+    return "".join(c if c.isascii() and (c.isalnum() or c in "_.-") else "?" for c in text) or "?"
+
+
+def _row_name(msg: MAVLinkMessage, entries: dict[str, _Entry]) -> str:
+    """The row a message goes to: its type, or ``TYPE[name]`` for the named types (at most MAX_NAMES each)."""
+    kind = str(msg.get_type())
+    if kind not in NAMED_TYPES:
+        return kind
+    row = f"{kind}[{_safe_name(getattr(msg, 'name', ''))}]"
+    if row in entries or sum(1 for k in entries if k.startswith(kind + "[")) < MAX_NAMES:
+        return row
+    return kind
 
 
 @dataclass(frozen=True, order=True)
@@ -256,10 +281,10 @@ class MessageInspector:
                 self.refused_frames += 1
                 return
         self._last_heard[src] = now_s
-        name = str(msg.get_type())
+        name = _row_name(msg, entries)
         entry = entries.get(name)
         if entry is None:
-            if len(entries) >= MAX_TYPES:
+            if len(entries) >= MAX_TYPES + len(NAMED_TYPES) * MAX_NAMES:
                 self.refused_frames += 1
                 return
             entry = entries[name] = _Entry(msg, now_s)

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from typing import Any, Protocol
 
 import numpy as np
+from rich.text import Text
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
@@ -194,8 +195,8 @@ class InspectorScreen(Screen[None]):
             current = self._rows[table.cursor_row] if 0 <= table.cursor_row < len(self._rows) else None
             table.clear()
             for r, k in zip(snap.rows, keys, strict=True):
-                table.add_row(f"{r.key.sysid}:{r.key.compid}", r.key.name, rate_text(r.rate_hz), str(r.count),
-                              r.summary, key=k)
+                table.add_row(f"{r.key.sysid}:{r.key.compid}", Text(r.key.name), rate_text(r.rate_hz), str(r.count),
+                              Text(r.summary), key=k)
             self._rows = keys
             if current in keys:
                 table.move_cursor(row=keys.index(current), animate=False)
@@ -203,7 +204,7 @@ class InspectorScreen(Screen[None]):
         for r, k in zip(snap.rows, keys, strict=True):
             table.update_cell(k, "hz", rate_text(r.rate_hz))
             table.update_cell(k, "count", str(r.count))
-            table.update_cell(k, "values", r.summary)
+            table.update_cell(k, "values", Text(r.summary))
 
     def _fill_fields(self, snap: InspectorSnapshot) -> None:
         table = self.query_one("#fields", DataTable)
@@ -214,7 +215,7 @@ class InspectorScreen(Screen[None]):
             for f in snap.fields:
                 table.add_row(_mark(f.name, picked), value_text(f.value, f.enum), f.unit, key=f.name)
             self._fields_of, self._field_rows = snap.detail, names
-            table.border_title = snap.detail.name if snap.detail else "Fields"
+            table.border_title = escape(snap.detail.name) if snap.detail else "Fields"
             return
         for f in snap.fields:
             table.update_cell(f.name, "field", _mark(f.name, picked))

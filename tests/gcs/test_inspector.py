@@ -253,3 +253,41 @@ def test_the_threaded_inspector_publishes_snapshots_from_the_link_thread() -> No
     finally:
         publisher.cancel()
         thread.stop()
+
+
+def _nvf(t_ms: int, name: bytes, value: float) -> object:
+    return mav.MAVLink_named_value_float_message(t_ms, name, value)
+
+
+def test_named_values_get_a_row_and_a_series_per_name() -> None:
+    """Our U1..U4 (NAMED_VALUE_FLOAT at 5 Hz each) are four rows at 5 Hz, not one at 20 Hz, and a plot of U2's
+    value holds U2 alone (they used to share a row, and a plot of ``value`` interleaved the four)."""
+    insp = MessageInspector()
+    u2 = FieldKey(MessageKey(1, 1, "NAMED_VALUE_FLOAT[U2]"), "value")
+    assert insp.watch(u2)
+    for k in range(50):  # 10 s
+        t = k * 0.2
+        for i, name in enumerate((b"U1", b"U2", b"U3", b"U4")):
+            insp.feed(1, 1, _nvf(k * 200, name, 10.0 * i + k), t)
+    snap = insp.snapshot(10.0, span_s=60.0)
+    rows = {r.key.name: r for r in snap.rows}
+    assert sorted(rows) == [f"NAMED_VALUE_FLOAT[U{i}]" for i in (1, 2, 3, 4)]
+    assert all(r.count == 50 and r.rate_hz == pytest.approx(5.0, rel=0.1) for r in rows.values())
+    series = {s.key: s for s in snap.series}[u2]
+    np.testing.assert_allclose(series.values, 10.0 + np.arange(50))
+
+
+def test_named_rows_are_bounded_and_their_names_sanitised() -> None:
+    """A sender inventing names gets at most 32 rows per named type (further names share the plain row), and a
+    name's markup, brackets and control characters never reach a label."""
+    insp = MessageInspector()
+    for i in range(200):
+        insp.feed(1, 1, _nvf(i, f"n{i}".encode(), 1.0), i * 0.01)
+    insp.feed(1, 1, _nvf(0, b"[red]x\x1b", 2.0), 3.0)
+    names = [r.key.name for r in insp.snapshot(3.0).rows]
+    assert sum(n.startswith("NAMED_VALUE_FLOAT[") for n in names) == 32 and "NAMED_VALUE_FLOAT" in names
+    plain = {r.key.name: r for r in insp.snapshot(3.0).rows}["NAMED_VALUE_FLOAT"]
+    assert plain.count == 200 - 32 + 1
+    fresh = MessageInspector()
+    fresh.feed(1, 1, _nvf(0, b"[red]x\x1b", 2.0), 0.0)
+    assert [r.key.name for r in fresh.snapshot(0.0).rows] == ["NAMED_VALUE_FLOAT[?red?x?]"]

@@ -71,7 +71,8 @@ async def _fly(record: Path) -> dict[str, object]:
         def rows() -> dict[str, object]:
             return {str(r.key): r for r in (insp.snap.rows if insp.snap is not None else [])}
 
-        want = ("1:1 ATTITUDE", "1:1 HEARTBEAT", "1:1 LOCAL_POSITION_NED", "1:1 DEBUG_FLOAT_ARRAY")
+        want = ("1:1 ATTITUDE", "1:1 HEARTBEAT", "1:1 LOCAL_POSITION_NED", "1:1 DEBUG_FLOAT_ARRAY[CTL]",
+            "1:1 NAMED_VALUE_FLOAT[U1]", "1:1 NAMED_VALUE_FLOAT[U4]")  # one row per name
         await until(lambda: all(k in rows() for k in want), 20.0, "the vehicle's messages listed")
         t0 = _t_on_screen(flight) or 0.0
         scores0 = flight.session.hover.scores
