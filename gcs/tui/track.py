@@ -64,6 +64,10 @@ def nice_ticks(lo: float, hi: float, count: int = 4) -> list[float]:
     return best or [lo, hi]
 
 
+#: Rows of the track panel from which the axes get their labels (``E m``, ``N m``: one row).
+LABELS_MIN_ROWS = 10
+
+
 def plot_limits(points: Sequence[tuple[float, float]], width_cells: int, height_cells: int) -> tuple[
         tuple[float, float], tuple[float, float]]:
     """x and y limits around ``points`` with the same metres per braille dot on both axes.
@@ -106,15 +110,19 @@ class TrackPlot(PlotextPlot):
         rally = finite_points(view.rally_en_m)
         pts = track + waypoints + ([objective] if objective is not None else []) + rally
         pts += [p for _, line in outlines for p in line]
-        (x0, x1), (y0, y1) = plot_limits(pts, self.size.width, self.size.height)
+        # a short panel (80x24: 6 rows) spends no row on the axis labels: the title says "E, N m" instead
+        labelled = self.size.height >= LABELS_MIN_ROWS
+        self.border_title = "Track 30 s" if labelled else "Track 30 s (E, N m)"
+        (x0, x1), (y0, y1) = plot_limits(pts, self.size.width, self.size.height + (0 if labelled else 1))
         plt.xlim(x0, x1)
         plt.ylim(y0, y1)
         xt = nice_ticks(x0, x1, max(2, self.size.width // 12))
         yt = nice_ticks(y0, y1, max(2, self.size.height // 4))
         plt.xticks(xt, [f"{v:g}" for v in xt])
         plt.yticks(yt, [f"{v:g}" for v in yt])
-        plt.xlabel("E m")
-        plt.ylabel("N m")
+        if labelled:
+            plt.xlabel("E m")
+            plt.ylabel("N m")
         if waypoints:
             wx = [w[0] for w in waypoints]
             wy = [w[1] for w in waypoints]
