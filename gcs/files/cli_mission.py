@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     except FileFormatError as exc:
         return fail(parser, str(exc))
     if args.verb == "load":
-        return asyncio.run(_load(args, plan))
+        return asyncio.run(_load(args, plan, whole_plan=plan_format_for(args.file) == "plan"))
     assert fmt is not None
     return _convert(args, plan, fmt, write_home)
 
@@ -155,35 +155,44 @@ async def _save(args: argparse.Namespace, fmt: str, home: str) -> int:
     return 0
 
 
-async def _load(args: argparse.Namespace, plan: Any) -> int:
+async def _load(args: argparse.Namespace, plan: Any, *, whole_plan: bool = False) -> int:
+    """Upload the file's mission, then its fence and rally points. A ``.plan`` is the whole plan, as QGC uploads
+    it: an empty geoFence / rallyPoints section clears the vehicle's; a WPL file holds a mission only and leaves
+    the vehicle's fence and rally points as they are."""
     from gcs.client import GcsError
     from link.mission import FENCE, RALLY
 
     uploaded = {"mission": 0, "fence": 0, "rally": 0}
     skipped = {"mission": 0, "fence": 0, "rally": 0}
+    cleared: list[str] = []
     info = sys.stderr if args.json == "-" else sys.stdout
     try:
         async with await connect(args) as v:
             await v.upload_mission(list(plan.mission))
             uploaded["mission"] = len(plan.mission)
             for kind, items, mtype in (("fence", plan.fence, FENCE), ("rally", plan.rally, RALLY)):
-                if not items:
+                if not items and not whole_plan:
                     continue
-                if typed_service(v):
+                if not typed_service(v):
+                    skipped[kind] = len(items)
+                elif items:
                     await v.mission.upload(list(items), mission_type=mtype)
                     uploaded[kind] = len(items)
                 else:
-                    skipped[kind] = len(items)
+                    await v.mission.clear(mission_type=mtype)
+                    cleared.append(kind)
     except (GcsError, OSError) as exc:
-        print(f"gcs mission load: {exc}", file=sys.stderr)
+        done = ", ".join(f"{n} {k}" for k, n in uploaded.items() if n) or "nothing"
+        print(f"gcs mission load: {exc} (uploaded before that: {done})", file=sys.stderr)
         return 1
+    gone = f"; cleared the vehicle's {' and '.join(cleared)} (none in the plan)" if cleared else ""
     print(f"uploaded {args.file}: {uploaded['mission']} mission, {uploaded['fence']} fence, "
-          f"{uploaded['rally']} rally items", file=info)
+          f"{uploaded['rally']} rally items{gone}", file=info)
     if any(skipped.values()):
         print(f"gcs mission load: NOT uploaded: {skipped['fence']} fence and {skipped['rally']} rally items "
               "(this client transfers missions only)", file=sys.stderr)
     if args.json is not None:
-        emit_json(args.json, {"file": str(args.file), "uploaded": uploaded, "skipped": skipped,
+        emit_json(args.json, {"file": str(args.file), "uploaded": uploaded, "skipped": skipped, "cleared": cleared,
                               "home": list(plan.home) if plan.home else None})
     return 1 if any(skipped.values()) else 0
 
