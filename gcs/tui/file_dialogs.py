@@ -95,6 +95,10 @@ def diff_rows(file_entries: Any, label: str, vehicle_entries: list[ParamEntry]) 
     return diff_params(ParamSet.from_entries(label, file_entries), ParamSet.from_entries("vehicle", vehicle_entries))
 
 
+_DIFF_ORDER = {"differs": 0, "only-left": 1, "only-right": 2}
+_DIFF_LABEL = {"differs": "differs", "only-left": "only in file", "only-right": "only on vehicle"}
+
+
 class DiffScreen(ModalScreen[None]):
     """The parameters that differ between a file and the vehicle; Escape closes."""
 
@@ -122,10 +126,11 @@ class DiffScreen(ModalScreen[None]):
         table = self.query_one(DataTable)
         table.border_title = self.diff_title
         table.add_columns("name", "file", "vehicle", "status")
-        for r in self.rows:
-            if r.status != SAME:
-                table.add_row(r.name, "-" if r.left is None else f"{r.left:g}",
-                              "-" if r.right is None else f"{r.right:g}", r.status)
+        # what differs first, then what only the file has, then what only the vehicle has (a partial file's
+        # many vehicle-only rows no longer bury the few that differ)
+        for r in sorted((r for r in self.rows if r.status != SAME), key=lambda r: _DIFF_ORDER.get(r.status, 9)):
+            table.add_row(r.name, "-" if r.left is None else f"{r.left:g}",
+                          "-" if r.right is None else f"{r.right:g}", _DIFF_LABEL.get(r.status, r.status))
         table.focus()
 
     def action_close(self) -> None:

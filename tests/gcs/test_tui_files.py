@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 from textual.app import App
 
+from gcs.files import ParamEntry
 from gcs.tui.forms import FormScreen
 from gcs.tui.mission import MissionScreen
 from gcs.tui.session import Session
@@ -90,3 +91,33 @@ def test_mission_screen_save_keeps_fence_and_rally(tmp_path: Path, monkeypatch: 
     back = read_plan(out)
     assert (len(back.mission), len(back.fence), len(back.rally)) == (4, len(plan.fence), 1)
     assert [i.command for i in back.fence] == [i.command for i in plan.fence]
+
+
+def test_diff_screen_lists_what_differs_first_in_plain_words() -> None:
+    """``D``'s table: a partial file against the vehicle puts the rows that differ first, then the file's own,
+    then the many the vehicle alone has; equal rows are left out; the status reads as words."""
+    from textual.widgets import DataTable
+
+    from gcs.files.params_ops import DiffRow, ParamSet, diff_params
+    from gcs.tui.file_dialogs import DiffScreen
+
+    file_rows = [ParamEntry("ZZ_CHANGED", 2.0), ParamEntry("AA_SAME", 1.0), ParamEntry("MM_FILE_ONLY", 5.0)]
+    vehicle = [ParamEntry("ZZ_CHANGED", 3.0), ParamEntry("AA_SAME", 1.0)] + [
+        ParamEntry(f"B{i:02d}_VEHICLE", float(i)) for i in range(20)]
+    rows: list[DiffRow] = diff_params(ParamSet.from_entries("f", file_rows), ParamSet.from_entries("v", vehicle))
+
+    class _Diff(App[None]):
+        def on_mount(self) -> None:
+            self.push_screen(DiffScreen("f vs vehicle", rows))
+
+    async def go() -> list[list[str]]:
+        app = _Diff()
+        async with app.run_test(size=(80, 24)) as pilot:
+            await pilot.pause()
+            table = app.screen.query_one(DataTable)
+            return [[str(c) for c in table.get_row_at(i)] for i in range(table.row_count)]
+
+    got = asyncio.run(go())
+    assert got[0] == ["ZZ_CHANGED", "2", "3", "differs"]
+    assert got[1] == ["MM_FILE_ONLY", "5", "-", "only in file"]
+    assert len(got) == 22 and {r[3] for r in got[2:]} == {"only on vehicle"}
