@@ -185,7 +185,8 @@ class InspectorScreen(Screen[None]):
             self._fill_fields(snap)
         more = f" (+{snap.rows_left_out} not listed)" if snap.rows_left_out else ""
         refused = f"; {snap.refused_sources} sources refused (over 64)" if snap.refused_sources else ""
-        info.update(f"{len(snap.rows)} messages{more} from {snap.sources} components{refused}; "
+        comps = f"{snap.sources} component" + ("" if snap.sources == 1 else "s")
+        info.update(f"{len(snap.rows)} messages{more} from {comps}{refused}; "
                     f"{len(snap.series)}/{MAX_SERIES} plotted")
 
     def _fill_messages(self, snap: InspectorSnapshot) -> None:

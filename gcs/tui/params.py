@@ -295,4 +295,9 @@ class ParamsScreen(Screen[None]):
         file_dialogs.diff_params_file(self)
 
     def action_back(self) -> None:
+        """Escape: out of the search box first (back to the table, the filter kept), then off the screen."""
+        search = self.query_one("#search", Input)
+        if search.has_focus:
+            self.query_one("#params", DataTable).focus()
+            return
         self.app.pop_screen()
