@@ -79,12 +79,15 @@ async def _until(pilot: Pilot[None], cond: Callable[[], bool], timeout_s: float,
 
 
 @pytest.mark.timeout(150)
-def test_a_real_gcs_loss_failsafe_is_on_screen_at_the_next_redraw(vehicle_process) -> None:  # noqa: ANN001, F811
+def test_a_real_gcs_loss_failsafe_is_on_screen_at_the_next_redraw(vehicle_process, tmp_path) -> None:  # noqa: ANN001, F811
+    """Live, then replayed: the recording of that flight (``--record``) driven through ``--replay`` shows
+    the same failsafe (the red line, the FAILSAFE ready line) and reaches its end."""
     tui_port = free_port()
+    record = tmp_path / "failsafe.mcap"
     relay = UplinkCut(tui_port)
     try:
         vehicle_process(port=relay.port)
-        app = GcsApp(url=f"udpin://127.0.0.1:{tui_port}")
+        app = GcsApp(url=f"udpin://127.0.0.1:{tui_port}", record=record)
 
         async def main() -> None:
             async with app.run_test(size=(80, 24)) as pilot:
@@ -130,3 +133,28 @@ def test_a_real_gcs_loss_failsafe_is_on_screen_at_the_next_redraw(vehicle_proces
         asyncio.run(asyncio.wait_for(main(), 140))
     finally:
         relay.close()
+
+    from gcs.client.replay import ReplaySource
+
+    replay = GcsApp(replay=ReplaySource.load(record), replay_rate=1.0)
+
+    async def again() -> None:
+        async with replay.run_test(size=(80, 24)) as pilot:
+            screen = replay.screen
+            ready = screen.query_one("#ready", ReadyIndicator)
+            events = screen.query_one("#events", Log)
+            seen: list[tuple[str, str]] = []
+
+            def failsafe_shown() -> bool:  # the recorded failsafe lasts about 1 s: at x1, several redraws
+                if ready.text.startswith("FAILSAFE"):
+                    seen.append((ready.text, ready.level))
+                return bool(seen) and f"[CRIT] {LOST_TEXT}" in events.lines
+
+            await _until(pilot, failsafe_shown, 60.0, "the replayed failsafe: its red line and the FAILSAFE line")
+            assert seen[0] == (f"FAILSAFE  vehicle CRITICAL: {LOST_TEXT}", "-bad")
+            await _until(pilot, lambda: "END OF RECORDING" in str(screen.query_one("#status").border_title), 60.0,
+                         "the end of the recording")
+            assert "[INFO] GCS connection regained" in events.lines and "Traceback" not in "\n".join(events.lines)
+            await pilot.press("ctrl+q")
+
+    asyncio.run(asyncio.wait_for(again(), 130))
