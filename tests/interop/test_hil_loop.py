@@ -441,8 +441,12 @@ def test_serial_link_over_a_pty_pair_with_gcs_routed_through_the_bridge(spawn: C
             assert hb is not None, ap.log() + bridge.log()
             assert (hb.type, hb.autopilot) == (2, 12)
             gcs.target_system, gcs.target_component = 1, 1
-            gcs.mav.param_request_read_send(1, 1, b"MIS_TAKEOFF_ALT", -1)
-            pv = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
+            pv = None
+            for _ in range(3):  # a ground station retries an unanswered read (ours, QGC and MAVProxy do)
+                gcs.mav.param_request_read_send(1, 1, b"MIS_TAKEOFF_ALT", -1)
+                pv = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=4)
+                if pv is not None:
+                    break
             assert pv is not None and pv.param_id == "MIS_TAKEOFF_ALT" and pv.param_value == pytest.approx(2.5)
             gcs.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
             ack = gcs.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
