@@ -26,7 +26,10 @@ def test_the_client_holds_up_under_fuzz(tmp_path: Path) -> None:
     # the hostile input was actually read: bad frames, unknown ids and non-finite values were seen and counted
     assert rep.bad > 500 and rep.unknown > 50 and rep.frames_in > COUNT
     assert rep.nonfinite.get("LOCAL_POSITION_NED", 0) > 10, rep.nonfinite
-    assert rep.state_checks > 20 and rep.max_peers > 10  # spoofed sources were tracked, within the cap
+    # the monitor sampled the state while the fuzz ran (every 20 ms: how many times depends on the machine's speed,
+    # 12 with two pytest workers on two cores, 40+ alone; it only has to have run) and spoofed sources were
+    # tracked, within the cap
+    assert rep.state_checks >= 3 and rep.max_peers > 10
 
 
 def test_the_fuzzer_is_seeded() -> None:
