@@ -1,6 +1,7 @@
 # make run   - set up .venv (if needed) and open the ground-station TUI flying a simulated vehicle,
 #              recording to flights/<UTC time>.mcap
-# make test  - set up .venv (if needed), run the lint gates (make lint), then the whole test suite
+# make test  - set up .venv (if needed), run the lint gates (make lint), then the whole test suite on two
+#              pytest-xdist workers (--dist loadfile: a module's tests, and its module-scoped vehicle, on one worker)
 # make test-fast - the same set-up, then only the pure, in-memory tests (no processes, no sockets, not slow;
 #              markers set by tests/conftest.py), on two pytest-xdist workers: < 1 min
 # make lint  - ruff check . and mypy (strict on link/ and controllers/, the rest within mypy-baseline.txt)
@@ -48,7 +49,7 @@ lint: $(VENV)/.installed
 
 # pytest exit code 5 means "no tests collected": nothing was checked, so it fails like any other.
 test: lint $(VENV)/.compiled
-	@$(PY) -m pytest $(PYTEST_ARGS); rc=$$?; \
+	@$(PY) -m pytest -n 2 --dist loadfile $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests (exit 5): failing" >&2; fi; \
 	exit $$rc
 
