@@ -16,7 +16,6 @@ import asyncio
 import contextlib
 import logging
 import math
-import time
 from collections.abc import Awaitable, Callable
 from pathlib import Path
 
@@ -34,7 +33,7 @@ from gcs.tui.alerts import EventLog, ReadyIndicator, notify_alerts
 from gcs.tui.banner import SigningBanner
 from gcs.tui.forms import Field, FormScreen
 from gcs.tui.models import parse_number, parse_triple
-from gcs.tui.pacing import RedrawPacer
+from gcs.tui.pacing import paced
 from gcs.tui.session import Session
 from gcs.tui.status import hover_lines, new_statustexts, next_law, status_lines, statustext_line
 from gcs.tui.track import TrackPlot, TrackView
@@ -154,31 +153,11 @@ class FlightScreen(Screen[None]):
         self.query_one("#track", TrackPlot).border_title = "Track 30 s"
         self.query_one("#side", Vertical).border_title = "Hover score"
         self.query_one("#events", Log).border_title = "Events"
-        self.status_pacer = self._paced(self.refresh_status, REFRESH_HZ)
-        self.plot_pacer = self._paced(self.refresh_plot, PLOT_HZ)
+        self.status_pacer = paced(self, self.refresh_status, REFRESH_HZ)
+        self.plot_pacer = paced(self, self.refresh_plot, PLOT_HZ)
         if self.record is not None:
             self._start_recording()
         self.connect_link()
-
-    def _paced(self, redraw: Callable[[], None], hz: float) -> RedrawPacer:
-        """Run ``redraw`` about ``hz`` times a second, less often while redrawing is costly (RedrawPacer)."""
-        pacer = RedrawPacer(1.0 / hz)
-        due = time.monotonic() + pacer.base_period_s
-
-        def run() -> None:
-            nonlocal due
-            started = time.monotonic()
-            try:
-                redraw()
-            finally:
-                ended = time.monotonic()
-                delay = pacer.next_delay(due, started, ended)
-                due = ended + delay
-                if self.is_attached:
-                    self.set_timer(delay, run)
-
-        self.set_timer(pacer.base_period_s, run)
-        return pacer
 
     def on_screen_resume(self) -> None:
         """Back from the mission or params screen: show the newest events (written while hidden)."""

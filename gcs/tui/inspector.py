@@ -11,9 +11,7 @@ keeps its timers and its models fed while this one is shown.
 from __future__ import annotations
 
 import math
-import time
-from collections.abc import Callable
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 from rich.text import Text
@@ -26,7 +24,7 @@ from textual.widgets import DataTable, Footer, Header, Static
 from textual_plotext import PlotextPlot
 
 from gcs.client.inspector import MAX_SERIES, FieldKey, InspectorSnapshot, MessageKey, SeriesView
-from gcs.tui.pacing import RedrawPacer
+from gcs.tui.pacing import paced
 from gcs.tui.session import Session
 
 #: Hz of the tables' redraw.
@@ -152,8 +150,8 @@ class InspectorScreen(Screen[None]):
             messages.add_column(label, key=key)
         self._field_columns()
         self.query_one("#plotbox", Vertical).border_title = f"Plot {self.span_s:g} s"
-        self.table_pacer = _paced(self, self.refresh_tables, TABLE_HZ)
-        self.plot_pacer = _paced(self, self.refresh_plot, PLOT_HZ)
+        self.table_pacer = paced(self, self.refresh_tables, TABLE_HZ)
+        self.plot_pacer = paced(self, self.refresh_plot, PLOT_HZ)
         self.refresh_tables()
         messages.focus()
 
@@ -304,24 +302,3 @@ class InspectorScreen(Screen[None]):
 
     def action_back(self) -> None:
         self.app.pop_screen()
-
-
-def _paced(screen: Screen[Any], redraw: Callable[[], None], hz: float) -> RedrawPacer:
-    """Run ``redraw`` about ``hz`` times a second while ``screen`` is attached, less often while it is costly."""
-    pacer = RedrawPacer(1.0 / hz)
-    due = time.monotonic() + pacer.base_period_s
-
-    def run() -> None:
-        nonlocal due
-        started = time.monotonic()
-        try:
-            redraw()
-        finally:
-            ended = time.monotonic()
-            delay = pacer.next_delay(due, started, ended)
-            due = ended + delay
-            if screen.is_attached:
-                screen.set_timer(delay, run)
-
-    screen.set_timer(pacer.base_period_s, run)
-    return pacer

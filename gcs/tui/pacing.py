@@ -11,7 +11,10 @@ base period as soon as the cost falls. Pure: times are passed in (s, any monoton
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 #: the slowest a redraw gets: this many times its base period.
 MAX_SLOWDOWN = 5.0
@@ -54,3 +57,26 @@ class RedrawPacer:
         self.period_s = min(max(want, self.base_period_s), self.base_period_s * self.max_slowdown)
         self.peak_slowdown = max(self.peak_slowdown, self.slowdown)
         return max(self.period_s - work, MIN_DELAY_FRACTION * self.base_period_s)
+
+
+def paced(screen: Any, redraw: Callable[[], None], hz: float) -> RedrawPacer:
+    """Run ``redraw`` about ``hz`` times a second on ``screen``'s timers (a Textual ``Screen``: ``set_timer``,
+    ``is_attached``) while it is attached, less often while redrawing is costly; the pacer (its
+    ``peak_slowdown``) is returned. The one impure helper here: it reads the monotonic clock."""
+    pacer = RedrawPacer(1.0 / hz)
+    due = time.monotonic() + pacer.base_period_s
+
+    def run() -> None:
+        nonlocal due
+        started = time.monotonic()
+        try:
+            redraw()
+        finally:
+            ended = time.monotonic()
+            delay = pacer.next_delay(due, started, ended)
+            due = ended + delay
+            if screen.is_attached:
+                screen.set_timer(delay, run)
+
+    screen.set_timer(pacer.base_period_s, run)
+    return pacer
