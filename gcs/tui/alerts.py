@@ -23,13 +23,15 @@ screen at the first redraw after its STATUSTEXT or HEARTBEAT arrived.
 from __future__ import annotations
 
 import re
+from typing import Any
 
 from rich.highlighter import Highlighter
 from rich.text import Text
 from textual.app import App
-from textual.widgets import Log, Static
+from textual.widgets import Log
 
 from gcs.client import LinkHealth, State, StatusText
+from gcs.tui.level_line import LevelLine
 from gcs.tui.status import SEVERITY, printable
 from link.dialect import mav
 
@@ -156,7 +158,7 @@ def readiness(state: State | None, link: LinkHealth | None, prearm_seen: bool = 
     return f"READY to arm{lossy}", "-warn" if lossy else "-ok"
 
 
-class ReadyIndicator(Static):
+class ReadyIndicator(LevelLine):
     """One line under the signing banner: :func:`readiness`, coloured by level; redrawn only when it changes."""
 
     LEVELS = ("-ok", "-warn", "-bad", "-unknown")
@@ -173,28 +175,10 @@ class ReadyIndicator(Static):
     ReadyIndicator.-unknown { background: $panel; }
     """
 
-    def __init__(self, **kwargs: object) -> None:
-        text, level = readiness(None, None)
-        super().__init__(text, markup=False, **kwargs)  # type: ignore[arg-type]
-        self._shown = (text, level)
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(*readiness(None, None), **kwargs)
         self._prearm_seen = False
-        self.add_class(level)
 
     def show(self, state: State | None, link: LinkHealth | None) -> None:
         self._prearm_seen = (self._prearm_seen or prearm_reported(state)) and state is not None
-        text, level = readiness(state, link, self._prearm_seen)
-        if (text, level) == self._shown:
-            return
-        if level != self._shown[1]:
-            self.remove_class(*self.LEVELS)
-            self.add_class(level)
-        self._shown = (text, level)
-        self.update(text)
-
-    @property
-    def text(self) -> str:
-        return self._shown[0]
-
-    @property
-    def level(self) -> str:
-        return self._shown[1]
+        self.set_line(*readiness(state, link, self._prearm_seen))

@@ -14,10 +14,11 @@ States (the widget's CSS class):
 
 from __future__ import annotations
 
-from textual.widgets import Static
+from typing import Any
 
 from gcs.client import LinkHealth
 from gcs.client.signing import SigningHealth
+from gcs.tui.level_line import LevelLine
 from link.signing_session import key_id
 
 LEVELS = ("-signed", "-bad", "-unsigned")
@@ -57,7 +58,7 @@ def waiting_text(key: bytes | None) -> tuple[str, str]:
     return f"SIGNING with key {key_id(key)}: waiting for the vehicle's signed frames", "-signed"
 
 
-class SigningBanner(Static):
+class SigningBanner(LevelLine):
     """One line above the status panel; :meth:`show` redraws it only when the text changed."""
 
     DEFAULT_CSS = """
@@ -80,26 +81,10 @@ class SigningBanner(Static):
     }
     """
 
-    def __init__(self, key: bytes | None, **kwargs: object) -> None:
-        text, level = waiting_text(key)
-        super().__init__(text, markup=False, **kwargs)  # type: ignore[arg-type]
-        self._shown = (text, level)
-        self.add_class(level)
+    LEVELS = LEVELS
+
+    def __init__(self, key: bytes | None, **kwargs: Any) -> None:
+        super().__init__(*waiting_text(key), **kwargs)
 
     def show(self, link: LinkHealth) -> None:
-        text, level = banner_text(link.signing)
-        if (text, level) == self._shown:
-            return
-        if level != self._shown[1]:
-            self.remove_class(*LEVELS)
-            self.add_class(level)
-        self._shown = (text, level)
-        self.update(text)
-
-    @property
-    def text(self) -> str:
-        return self._shown[0]
-
-    @property
-    def level(self) -> str:
-        return self._shown[1]
+        self.set_line(*banner_text(link.signing))
