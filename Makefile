@@ -3,6 +3,7 @@
 # make test  - set up .venv (if needed), run the lint gates (make lint), then the whole test suite on two
 #              pytest-xdist workers (--dist loadfile: a module's tests, and its module-scoped vehicle, on one worker)
 # make test-fast - the same set-up, then only the pure, in-memory tests (no processes, no sockets, not slow;
+#              bytecode caches written even where PYTHONDONTWRITEBYTECODE is set, so a re-run skips recompiling;
 #              markers set by tests/conftest.py), on two pytest-xdist workers: < 1 min
 # make lint  - ruff check . and mypy (strict on link/ and controllers/, the rest within mypy-baseline.txt)
 # make test-px4 - the real-PX4 SITL flights (tests/px4), when PX4_BUILD points at a build; says SKIPPED otherwise
@@ -54,7 +55,7 @@ test: lint $(VENV)/.compiled
 	exit $$rc
 
 test-fast: $(VENV)/.compiled
-	@$(PY) -m pytest -q -n 2 -m "not process and not slow" $(PYTEST_ARGS); rc=$$?; \
+	@PYTHONDONTWRITEBYTECODE= $(PY) -m pytest -q -n 2 -m "not process and not slow" $(PYTEST_ARGS); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test-fast: pytest collected no tests (exit 5): failing" >&2; fi; \
 	exit $$rc
 
