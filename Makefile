@@ -49,8 +49,14 @@ lint: $(VENV)/.installed
 	$(PY) .ci/mypy_gate.py
 
 # pytest exit code 5 means "no tests collected": nothing was checked, so it fails like any other.
+# The client fuzz test runs alone after the rest: with a second worker beside it, the forged frames still in the
+# kernel's buffer when the fuzz ends reach its "after the fuzz" checks (README, known limitations).
+FUZZ_ALONE := tests/fuzz/test_fuzz_client.py::test_the_client_holds_up_under_fuzz
 test: lint $(VENV)/.compiled
-	@$(PY) -m pytest -n 2 --dist loadfile $(PYTEST_ARGS); rc=$$?; \
+	@$(PY) -m pytest -n 2 --dist loadfile --deselect $(FUZZ_ALONE) $(PYTEST_ARGS); rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests (exit 5): failing" >&2; fi; \
+	if [ $$rc -ne 0 ]; then exit $$rc; fi; \
+	$(PY) -m pytest -q $(FUZZ_ALONE); rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests (exit 5): failing" >&2; fi; \
 	exit $$rc
 
